@@ -1,0 +1,201 @@
+"""``PaperDDPG``: SB3's DDPG with the paper's networks, buffer, optimizers and noises, and a fast CPU update."""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from stable_baselines3 import DDPG
+from stable_baselines3.common.noise import ActionNoise, VectorizedActionNoise
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, Schedule
+from stable_baselines3.common.utils import FloatSchedule, update_learning_rate
+
+from sb3_cheetah.buffers import FIFOReplayBuffer
+from sb3_cheetah.fast import FastUpdate
+from sb3_cheetah.noise import AdaptiveGaussianNoise, SeededNoise
+from sb3_cheetah.policies import OPTIMIZERS, PaperPolicy
+
+SelfPaperDDPG = TypeVar("SelfPaperDDPG", bound="PaperDDPG")
+
+
+def member_noises(action_noise: ActionNoise | None) -> list[ActionNoise]:
+    """The noises inside ``action_noise``: itself, or each env's copy in a ``VectorizedActionNoise``."""
+    if action_noise is None:
+        return []
+    if isinstance(action_noise, VectorizedActionNoise):
+        return list(action_noise.noises)
+    return [action_noise]
+
+
+class PaperDDPG(DDPG):
+    """DDPG as in the study (sections 2–6), on HalfCheetah by default with its best configuration.
+
+    Differences from SB3's :class:`~stable_baselines3.DDPG`, and nothing else:
+
+    * the policy is :class:`~sb3_cheetah.policies.PaperPolicy` (section 6.1 init, ``net_arch`` [400, 300]);
+    * the optimizer is chosen by name (``adam``, ``rmsprop``, ``sgd``; section 6.1) with separate actor and
+      critic learning rates;
+    * the replay buffer is :class:`~sb3_cheetah.buffers.FIFOReplayBuffer` (float32, FIFO, bootstraps through
+      time-limit truncations unless ``replay_buffer_kwargs={"timeout_as_terminal": True}``);
+    * defaults are the paper's best setting (section 6): buffer 10,000, 10,000 initial random steps, batch 32,
+      γ = 0.99, τ = 0.005 (the paper's ρ of eq. 11);
+    * a :class:`~sb3_cheetah.noise.SeededNoise` is seeded from ``seed``, and an adaptive noise's t follows
+      ``num_timesteps``;
+    * ``fast=True`` (default) runs the same update (eqs. 4, 5 and 11) through :class:`~sb3_cheetah.fast.FastUpdate`:
+      flat parameter and gradient buffers, one optimizer step and one ``lerp_`` per network, a torch-side
+      minibatch sampler and a direct actor call for action selection. ``fast=False`` is SB3's own ``TD3.train``.
+
+    :param policy: ``"MlpPolicy"`` (= :class:`PaperPolicy`) or a policy class
+    :param env: the environment or its id
+    :param learning_rate: actor learning rate (constant or schedule); also the critic's unless given
+    :param critic_learning_rate: critic learning rate (default: ``learning_rate``)
+    :param optimizer: ``"adam"``, ``"rmsprop"`` or ``"sgd"``
+    :param fast: use the fast update path
+    :param num_threads: torch intra-op threads while training (None: leave torch's setting)
+    :param args: see :class:`~stable_baselines3.DDPG`
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": PaperPolicy}
+
+    def __init__(
+        self,
+        policy: str | type[PaperPolicy] = "MlpPolicy",
+        env: GymEnv | str | None = None,
+        learning_rate: float | Schedule = 1e-3,
+        buffer_size: int = 10_000,
+        learning_starts: int = 10_000,
+        batch_size: int = 32,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[FIFOReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        critic_learning_rate: float | Schedule | None = None,
+        optimizer: str = "adam",
+        fast: bool = True,
+        num_threads: int | None = None,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        if optimizer not in OPTIMIZERS:
+            raise ValueError(f"optimizer={optimizer!r}: allowed values are {', '.join(OPTIMIZERS)}")
+        policy_kwargs = dict(policy_kwargs or {})
+        policy_kwargs.setdefault("optimizer_class", OPTIMIZERS[optimizer])
+        super().__init__(
+            policy=policy,
+            env=env,  # type: ignore[arg-type]
+            learning_rate=learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class or FIFOReplayBuffer,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+        )
+        self.optimizer = optimizer
+        self.critic_learning_rate = learning_rate if critic_learning_rate is None else critic_learning_rate
+        self.fast = fast
+        self.num_threads = num_threads
+        if _init_setup_model:
+            self._setup_model()
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        self.critic_lr_schedule = FloatSchedule(self.critic_learning_rate)
+        # Seed each noise once, at construction; a loaded model keeps its noise's generator state.
+        if self.seed is not None and not getattr(self, "_noise_seeded", False):
+            self.seed_noise(self.seed)
+        self._fast_update: FastUpdate | None = None
+        if self.fast:
+            if FastUpdate.supports(self):
+                self._fast_update = FastUpdate(self)
+            else:
+                warnings.warn("fast=True needs plain ReLU MLPs on flat observations: using SB3's update", stacklevel=2)
+
+    def seed_noise(self, seed: int) -> None:
+        """Seed the noise generator(s) from ``seed``; each env's copy gets its own stream."""
+        for i, noise in enumerate(member_noises(self.action_noise)):
+            if isinstance(noise, SeededNoise):
+                noise.seed(int(np.random.SeedSequence([seed, i]).generate_state(1)[0]))
+        self._noise_seeded = True
+
+    def _setup_learn(self, *args: Any, **kwargs: Any) -> Any:
+        was_vectorized = isinstance(self.action_noise, VectorizedActionNoise)
+        result = super()._setup_learn(*args, **kwargs)
+        # SB3 deep-copies the noise per env: the copies would draw identical streams, so split them.
+        if not was_vectorized and isinstance(self.action_noise, VectorizedActionNoise) and self.seed is not None:
+            self.seed_noise(self.seed)
+        if self.num_threads is not None:
+            th.set_num_threads(self.num_threads)
+        return result
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_fast_update", "critic_lr_schedule"]
+
+    @property
+    def current_noise_sigma(self) -> float | None:
+        """Mean current σ over the noise(s), or None without noise (``noise/sigma``)."""
+        sigmas = [n.current_sigma for n in member_noises(self.action_noise) if isinstance(n, SeededNoise)]
+        return float(np.mean(sigmas)) if sigmas else None
+
+    def _sample_action(
+        self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        for noise in member_noises(action_noise):
+            if isinstance(noise, AdaptiveGaussianNoise):
+                noise.t = self.num_timesteps
+        if self._fast_update is None or self.num_timesteps < learning_starts:
+            return super()._sample_action(learning_starts, action_noise, n_envs)
+        scaled_action = self._fast_update.act(self._last_obs)  # type: ignore[arg-type]
+        if action_noise is not None:
+            scaled_action = np.clip(scaled_action + action_noise(), -1, 1)
+        return self.policy.unscale_action(scaled_action), scaled_action
+
+    def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
+        # Actor and critic have their own rates (SB3 would give both ``learning_rate``).
+        progress = self._current_progress_remaining
+        actor_lr, critic_lr = self.lr_schedule(progress), self.critic_lr_schedule(progress)
+        self.logger.record("train/learning_rate", actor_lr)
+        update_learning_rate(self.actor.optimizer, actor_lr)
+        update_learning_rate(self.critic.optimizer, critic_lr)
+
+    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        if self._fast_update is None:
+            super().train(gradient_steps, batch_size)
+            return
+        # No set_training_mode(True): the MLPs have no dropout or batch norm, and the toggle costs ~0.2 ms a step.
+        self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
+        for _ in range(gradient_steps):
+            self._n_updates += 1
+            self._fast_update.step(self._fast_update.sample(batch_size))
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+
+    def dump_logs(self) -> None:
+        if self._fast_update is not None:
+            for key, value in self._fast_update.pop_means().items():
+                self.logger.record(f"train/{key}", value)
+        sigma = self.current_noise_sigma
+        if sigma is not None:
+            self.logger.record("noise/sigma", sigma)
+        super().dump_logs()

@@ -1,0 +1,92 @@
+"""The paper's actor and critic networks (section 6.1) as an SB3 TD3-style policy."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Literal
+
+import torch as th
+from torch import nn
+from stable_baselines3.td3.policies import TD3Policy
+
+InitScheme = Literal["paper", "torch"]
+INIT_SCHEMES: tuple[str, ...] = ("paper", "torch")
+
+OPTIMIZERS: dict[str, type[th.optim.Optimizer]] = {
+    "adam": th.optim.Adam,
+    "rmsprop": th.optim.RMSprop,
+    "sgd": th.optim.SGD,
+}
+"""Registry of the optimizers compared in section 6.1, by YAML name."""
+
+
+def linear_layers(module: nn.Module) -> list[nn.Linear]:
+    """The ``nn.Linear`` layers of ``module`` in forward order (SB3's MLPs are ``nn.Sequential``)."""
+    return [m for m in module.modules() if isinstance(m, nn.Linear)]
+
+
+def paper_init_(layers: list[nn.Linear], final_layer_bound: float) -> None:
+    """Initialise an MLP in place as in section 6.1.
+
+    Hidden layers: weights and biases from U[-1/√n, 1/√n], n the layer's fan-in. Final layer: U[-b, b] with
+    b = ``final_layer_bound`` (3e-3 in the paper, after Lillicrap et al.), so initial actions and Q-values are
+    near zero and tanh is not saturated.
+    """
+    with th.no_grad():
+        for layer in layers[:-1]:
+            bound = 1.0 / math.sqrt(layer.in_features)
+            layer.weight.uniform_(-bound, bound)
+            layer.bias.uniform_(-bound, bound)
+        layers[-1].weight.uniform_(-final_layer_bound, final_layer_bound)
+        layers[-1].bias.uniform_(-final_layer_bound, final_layer_bound)
+
+
+class PaperPolicy(TD3Policy):
+    """TD3/DDPG policy with the paper's networks and initialisation.
+
+    Actor: state → hidden ReLU layers → tanh output. Critic: [state, action] concatenated at the input → hidden
+    ReLU layers → linear output (SB3's ``ContinuousCritic``). Hidden sizes come from ``net_arch`` (default
+    [400, 300]).
+
+    :param init: ``"paper"`` (section 6.1, see :func:`paper_init_`) or ``"torch"`` (PyTorch's default init, for
+        ablations)
+    :param final_layer_bound: bound b of the final layers' U[-b, b] init (paper: 3e-3)
+    :param args: passed to :class:`~stable_baselines3.td3.policies.TD3Policy`
+    :param kwargs: passed to :class:`~stable_baselines3.td3.policies.TD3Policy`
+    """
+
+    def __init__(
+        self,
+        *args: Any,
+        init: InitScheme = "paper",
+        final_layer_bound: float = 3e-3,
+        **kwargs: Any,
+    ) -> None:
+        if init not in INIT_SCHEMES:
+            raise ValueError(f"init={init!r}: allowed values are {', '.join(INIT_SCHEMES)}")
+        if final_layer_bound <= 0:
+            raise ValueError(f"final_layer_bound={final_layer_bound}: must be > 0")
+        self.init = init
+        self.final_layer_bound = final_layer_bound
+        super().__init__(*args, **kwargs)
+
+    def _build(self, lr_schedule: Any) -> None:
+        super()._build(lr_schedule)
+        if self.init == "paper":
+            paper_init_(linear_layers(self.actor), self.final_layer_bound)
+            for q_net in self.critic.q_networks:
+                paper_init_(linear_layers(q_net), self.final_layer_bound)
+            # Targets start as exact copies (the optimizers hold the same Parameter objects, so they stay valid).
+            self.actor_target.load_state_dict(self.actor.state_dict())
+            self.critic_target.load_state_dict(self.critic.state_dict())
+
+    def set_training_mode(self, mode: bool) -> None:
+        # SB3 toggles the mode around every rollout step and update; walking the modules costs ~0.1 ms each time.
+        if getattr(self, "_mode", None) is not mode:
+            super().set_training_mode(mode)
+            self._mode = mode
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(init=self.init, final_layer_bound=self.final_layer_bound)
+        return data
