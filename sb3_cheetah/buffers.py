@@ -58,7 +58,7 @@ class FIFOReplayBuffer(ReplayBuffer):
             raise ValueError(f"buffer_size={buffer_size}: must be > 0")
         self.timeout_as_terminal = timeout_as_terminal
         # Check the size before SB3's np.zeros, which only reserves address space and would fail late.
-        obs_dim = int(np.prod(get_obs_shape(observation_space)))
+        obs_dim = int(np.prod(get_obs_shape(observation_space)))  # type: ignore[arg-type]
         act_dim = get_action_dim(action_space)
         per_slot = 4 * (obs_dim * (1 if optimize_memory_usage else 2) + act_dim + 3)  # + reward, done, timeout
         needed = per_slot * max(buffer_size // n_envs, 1) * n_envs
@@ -106,4 +106,3 @@ class FIFOReplayBuffer(ReplayBuffer):
         state = self.__dict__.copy()
         state.pop("_torch_views", None)  # rebuilt on demand by the fast path
         return state
-

@@ -116,12 +116,14 @@ class MLP:
         raise AssertionError("unreachable: an MLP has at least one layer")
 
 
-def make_optimizer(optimizer_class: type[th.optim.Optimizer], param: nn.Parameter, lr: float, kwargs: dict) -> th.optim.Optimizer:
+def make_optimizer(
+    optimizer_class: type[th.optim.Optimizer], param: nn.Parameter, lr: float, kwargs: dict
+) -> th.optim.Optimizer:
     """The model's optimizer over one flat parameter, fused where the class offers it and the user did not choose."""
     kwargs = dict(kwargs)
     if "fused" in inspect.signature(optimizer_class).parameters and "foreach" not in kwargs:
         kwargs.setdefault("fused", True)
-    return optimizer_class([param], lr=lr, **kwargs)
+    return optimizer_class([param], lr=lr, **kwargs)  # type: ignore[call-arg]
 
 
 class FastUpdate:
@@ -165,9 +167,10 @@ class FastUpdate:
         """Whether the model's networks are plain MLPs on flat observations (else SB3's update is used)."""
         policy = model.policy
         nets = (policy.actor.mu, policy.critic.q_networks[0])
-        flat_obs = isinstance(policy.actor.features_extractor, nn.Flatten) or type(
-            policy.actor.features_extractor
-        ).__name__ == "FlattenExtractor"
+        flat_obs = (
+            isinstance(policy.actor.features_extractor, nn.Flatten)
+            or type(policy.actor.features_extractor).__name__ == "FlattenExtractor"
+        )
         return len(policy.critic.q_networks) == 1 and flat_obs and all(is_plain_mlp(n) for n in nets)
 
     def act(self, observation: np.ndarray) -> np.ndarray:
@@ -178,6 +181,7 @@ class FastUpdate:
 
     def _buffer_views(self) -> tuple[th.Tensor, ...]:
         buffer = self.model.replay_buffer
+        assert buffer is not None
         if self._views_of is not buffer:
             # Rebuilt after load_replay_buffer; views share memory with the numpy arrays, nothing is copied.
             n = buffer.buffer_size * buffer.n_envs
@@ -190,7 +194,12 @@ class FastUpdate:
     def sample(self, batch_size: int) -> Batch:
         """Uniform minibatch over the filled slots (and envs) of the replay buffer."""
         buffer = self.model.replay_buffer
-        if buffer.optimize_memory_usage or self.model._vec_normalize_env is not None or buffer.observations.dtype != np.float32:
+        assert buffer is not None
+        if (
+            buffer.optimize_memory_usage
+            or self.model._vec_normalize_env is not None
+            or buffer.observations.dtype != np.float32
+        ):
             data = buffer.sample(batch_size, env=self.model._vec_normalize_env)
             return Batch(data.observations, data.actions, data.rewards, data.next_observations, 1.0 - data.dones)
         obs, actions, rewards, next_obs, dones, timeouts = self._buffer_views()

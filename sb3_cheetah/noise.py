@@ -39,7 +39,7 @@ class SeededNoise(ActionNoise):
 
 
 class OrnsteinUhlenbeckNoise(SeededNoise):
-    r"""Discretised Ornstein-Uhlenbeck process, eq. (8): :math:`x \leftarrow x + \theta(\mu - x)\,dt + \sigma\,\Delta W`.
+    r"""Discretised Ornstein-Uhlenbeck process, eq. (8): :math:`x \leftarrow x + \theta(\mu - x)dt + \sigma\Delta W`.
 
     ``increments="gaussian"`` gives the textbook process, :math:`\Delta W \sim N(0, dt)`: stationary mean
     :math:`\mu`, variance :math:`\sigma^2 dt / (1 - (1 - \theta dt)^2)` and lag-1 autocorrelation

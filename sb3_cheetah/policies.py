@@ -6,8 +6,8 @@ import math
 from typing import Any, Literal
 
 import torch as th
-from torch import nn
 from stable_baselines3.td3.policies import TD3Policy
+from torch import nn
 
 InitScheme = Literal["paper", "torch"]
 INIT_SCHEMES: tuple[str, ...] = ("paper", "torch")

@@ -1,0 +1,100 @@
+"""PaperDDPG end to end on real environments: seeding, warm-up, noise time, learning, TensorBoard."""
+
+from __future__ import annotations
+
+import glob
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.evaluation import evaluate_policy
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from sb3_cheetah.algorithm import PaperDDPG
+from sb3_cheetah.noise import AdaptiveGaussianNoise, GaussianNoise, OrnsteinUhlenbeckNoise
+
+
+def train_briefly(env: gym.Env, fast: bool, seed: int = 3) -> PaperDDPG:
+    noise = OrnsteinUhlenbeckNoise(sigma=0.1, theta=1.0, dt=1.0, increments="uniform", shape=(6,))
+    model = PaperDDPG(env=env, seed=seed, device="cpu", learning_starts=100, action_noise=noise, fast=fast)
+    model.learn(300)
+    return model
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_same_seed_same_parameters(fast: bool) -> None:
+    a = train_briefly(gym.make("HalfCheetah-v5"), fast)
+    b = train_briefly(gym.make("HalfCheetah-v5"), fast)
+    for p, q in zip(a.policy.parameters(), b.policy.parameters(), strict=True):
+        assert th.equal(p, q)
+    c = train_briefly(gym.make("HalfCheetah-v5"), fast, seed=4)
+    assert not th.equal(next(a.policy.parameters()), next(c.policy.parameters()))
+
+
+def test_initial_steps_are_uniform_random(cheetah) -> None:
+    # With zero noise the policy's actions are ~0 (final layer init ±3e-3): uniform random ones fill [-1, 1].
+    model = PaperDDPG(
+        env=cheetah,
+        seed=0,
+        device="cpu",
+        learning_starts=2000,
+        buffer_size=3000,
+        action_noise=GaussianNoise(sigma=0.0, shape=(6,)),
+    )
+    model.learn(2500)
+    warmup, first_policy_action = model.replay_buffer.actions[:2000, 0], model.replay_buffer.actions[2000, 0]
+    assert warmup.min() < -0.99 and warmup.max() > 0.99
+    np.testing.assert_allclose(warmup.std(0), 1 / np.sqrt(3), atol=5 * 0.6 / np.sqrt(2 * 2000))
+    assert np.abs(first_policy_action).max() < 0.05  # step 2001: the untrained actor, no longer uniform draws
+
+
+def test_adaptive_noise_follows_num_timesteps_through_save_load(cheetah, tmp_path) -> None:
+    noise = AdaptiveGaussianNoise(sigma_max=0.4, sigma_min=0.0, decay_period=1000, shape=(6,))
+    model = PaperDDPG(env=cheetah, seed=0, device="cpu", learning_starts=100, action_noise=noise)
+    model.learn(400)
+    assert model.current_noise_sigma == pytest.approx(noise.sigma_at(400))
+    model.save(tmp_path / "m.zip")
+    loaded = PaperDDPG.load(tmp_path / "m.zip", env=cheetah, device="cpu")
+    loaded.learn(200, reset_num_timesteps=False)
+    assert loaded.num_timesteps == 600
+    assert loaded.current_noise_sigma == pytest.approx(noise.sigma_at(600))
+
+
+@pytest.mark.slow
+def test_learns_pendulum() -> None:
+    env = gym.make("Pendulum-v1")
+    model = PaperDDPG(
+        env=env,
+        seed=0,
+        device="cpu",
+        buffer_size=15_000,
+        learning_starts=1000,
+        batch_size=64,
+        gamma=0.98,
+        action_noise=GaussianNoise(sigma=0.1, shape=(1,)),
+    )
+    model.learn(15_000)
+    mean_return, _ = evaluate_policy(model, gym.make("Pendulum-v1"), n_eval_episodes=10, deterministic=True)
+    assert mean_return > -400
+
+
+@pytest.mark.slow
+def test_cheetah_tensorboard_losses(cheetah, tmp_path) -> None:
+    model = PaperDDPG(
+        env=cheetah,
+        seed=0,
+        device="cpu",
+        learning_starts=1000,
+        tensorboard_log=str(tmp_path),
+        action_noise=OrnsteinUhlenbeckNoise(sigma=0.1, shape=(6,)),
+    )
+    model.learn(2000, log_interval=1)
+    (event_file,) = glob.glob(str(tmp_path / "DDPG_1" / "events.out.tfevents.*"))
+    acc = EventAccumulator(event_file)
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    assert {"train/actor_loss", "train/critic_loss", "train/q_mean", "noise/sigma"} <= tags
+    steps = [e.step for e in acc.Scalars("train/critic_loss")]
+    assert steps == [2000]  # episodes end at 1000 and 2000; losses exist only after learning starts
+    assert np.isfinite(acc.Scalars("train/critic_loss")[0].value)

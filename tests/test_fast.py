@@ -1,0 +1,67 @@
+"""Proof of sameness: one fast update equals one SB3 DDPG update from the same weights and minibatch."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import DDPG
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
+
+from sb3_cheetah.algorithm import PaperDDPG
+from sb3_cheetah.fast import Batch
+
+
+def random_batch(rng: th.Generator, size: int = 32) -> ReplayBufferSamples:
+    obs, next_obs = th.randn(size, 17, generator=rng), th.randn(size, 17, generator=rng)
+    actions = th.rand(size, 6, generator=rng) * 2 - 1
+    rewards = th.randn(size, 1, generator=rng)
+    dones = (th.rand(size, 1, generator=rng) < 0.2).float()
+    return ReplayBufferSamples(obs, actions, next_obs, dones, rewards)
+
+
+@pytest.mark.parametrize("optimizer", ["adam", "rmsprop", "sgd"])
+def test_fast_update_equals_stock_update(cheetah, optimizer: str) -> None:
+    fast = PaperDDPG(env=cheetah, seed=0, device="cpu", optimizer=optimizer, critic_learning_rate=2e-3)
+    stock = DDPG(
+        "MlpPolicy",
+        cheetah,
+        learning_rate=1e-3,
+        batch_size=32,
+        tau=0.005,
+        gamma=0.99,
+        device="cpu",
+        policy_kwargs={"net_arch": [400, 300], "optimizer_class": type(fast.actor.optimizer)},
+    )
+    stock.policy.load_state_dict(fast.policy.state_dict())
+    stock.set_logger(configure(None, [""]))
+    stock.critic.optimizer.param_groups[0]["lr"] = 2e-3
+    stock._update_learning_rate = lambda optimizers: None  # keep the two rates SB3 would overwrite with one
+
+    rng = th.Generator().manual_seed(1)
+    for _ in range(3):  # several steps, so optimizer moments matter
+        samples = random_batch(rng)
+        fast._fast_update.step(  # type: ignore[union-attr]
+            Batch(samples.observations, samples.actions, samples.rewards, samples.next_observations, 1 - samples.dones)
+        )
+        stock.replay_buffer.sample = lambda *args, s=samples, **kwargs: s  # the same minibatch for SB3
+        stock.train(gradient_steps=1, batch_size=32)
+
+    for net in ("actor", "critic", "actor_target", "critic_target"):
+        ours, theirs = getattr(fast.policy, net).state_dict(), getattr(stock.policy, net).state_dict()
+        for key in ours:
+            np.testing.assert_allclose(
+                ours[key].numpy(), theirs[key].numpy(), rtol=1e-4, atol=2e-6, err_msg=f"{net}.{key}"
+            )
+    # and the weights did move (the comparison is not between two untouched copies)
+    assert not th.equal(fast.policy.actor.mu[0].weight, PaperDDPG(env=cheetah, seed=0, device="cpu").actor.mu[0].weight)
+
+
+def test_fast_sampler_uses_filled_slots_and_done_semantics(cheetah) -> None:
+    model = PaperDDPG(env=cheetah, seed=0, device="cpu", learning_starts=50, buffer_size=100)
+    model.learn(60)
+    batch = model._fast_update.sample(4000)  # type: ignore[union-attr]
+    filled = model.replay_buffer.observations[: model.replay_buffer.pos, 0]
+    assert set(map(tuple, batch.observations.numpy())) <= set(map(tuple, filled))
+    assert th.all(batch.not_done == 1.0)  # no termination within 60 steps
