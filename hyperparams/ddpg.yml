@@ -1,0 +1,71 @@
+# DDPG hyperparameters, zoo shape: one entry per env id (rl_zoo3's hyperparams/ddpg.yml layout).
+# Read with yaml.safe_load and validated (sb3_cheetah/config.py); nothing here is evaluated as Python.
+#
+# The paper's best configuration (section 6, reward 3873 on HalfCheetah-v2). We run HalfCheetah-v5:
+# same 17-D observation, 6-D action, reward (eq. 10) and 1000-step episodes; v2 needs mujoco-py.
+paper: &paper
+  n_timesteps: 50000
+  policy: MlpPolicy
+  learning_starts: 10000        # "initial random steps" = buffer size (Table 4)
+  buffer:
+    size: 10000                 # Table 1
+    timeout_as_terminal: false  # bootstrap through the step-1000 time limit; the paper's code treated it as terminal
+  batch_size: 32                # Table 2
+  gamma: 0.99                   # section 6.4
+  tau: 0.005                    # the paper's rho of eq. (11), Table 5
+  train_freq: 1                 # one gradient step per environment step
+  gradient_steps: 1
+  optimizer:
+    type: adam                  # section 6.1
+    # The paper does not give learning rates: 1e-3 for both is SB3's DDPG default and the common
+    # choice for 400-300 networks on MuJoCo (TD3 paper's DDPG baseline).
+    actor_lr: 1.0e-3
+    critic_lr: 1.0e-3
+  noise:
+    type: ornstein-uhlenbeck    # Table 8, theta 1.0, sigma 0.1
+    theta: 1.0
+    sigma: 0.1
+    mu: 0.0
+    # The paper's code: dt = 1 and Wiener increments drawn from U[0, 1) (section 4.0.1). With theta = 1 this
+    # is i.i.d. noise in [0, 0.1): see docs/noise.md. Set increments: gaussian for the textbook process.
+    dt: 1.0
+    increments: uniform
+  init:
+    type: paper                 # hidden layers U[-1/sqrt(fan_in), +], final layers U[-3e-3, 3e-3] (section 6.1)
+    final_layer_bound: 3.0e-3
+  policy_kwargs:
+    net_arch: [400, 300]        # the paper's figure 2 does not give sizes; 400-300 is DDPG's original choice
+
+HalfCheetah-v5: *paper
+HalfCheetah-v4: *paper
+
+# Our variant: the textbook OU process (Gaussian increments), everything else the paper's.
+HalfCheetah-v5-gaussian-ou:
+  <<: *paper
+  noise: {type: ornstein-uhlenbeck, theta: 1.0, sigma: 0.1, mu: 0.0, dt: 1.0, increments: gaussian}
+
+# rl_zoo3's DDPG defaults for MuJoCo (its hyperparams/ddpg.yml, HalfCheetah-v4 entry), for comparison.
+HalfCheetah-v5-zoo: &zoo
+  n_timesteps: 1000000
+  policy: MlpPolicy
+  learning_starts: 10000
+  noise_type: normal
+  noise_std: 0.1
+  gradient_steps: 1
+  train_freq: 1
+  learning_rate: 1.0e-3
+  batch_size: 256
+  buffer_size: 1000000
+  init: {type: torch}           # SB3's networks use PyTorch's default init
+  policy_kwargs:
+    net_arch: [400, 300]
+
+# Small classic-control entry for tests and quick checks.
+Pendulum-v1:
+  n_timesteps: 15000
+  policy: MlpPolicy
+  learning_starts: 1000
+  buffer: {size: 15000}
+  batch_size: 64
+  gamma: 0.98
+  noise: {type: gaussian, sigma: 0.1}

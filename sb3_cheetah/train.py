@@ -1,0 +1,351 @@
+"""``python -m sb3_cheetah.train --algo ddpg``: train the paper's agent with the RL Zoo's machinery.
+
+The zoo's :class:`~rl_zoo3.exp_manager.ExperimentManager` does the run folder (``logs/ddpg/<env>_<n>/``), the
+environments (``make_vec_env`` with Monitor files), evaluation (``EvalCallback``: ``evaluations.npz``,
+``best_model.zip``), the progress bar and Optuna. :class:`PaperExperimentManager` changes only what differs:
+hyperparameters are validated YAML (no ``eval``), ``ddpg`` means :class:`~sb3_cheetah.algorithm.PaperDDPG`,
+TensorBoard is on by default, checkpoints are atomic and resumable, and SIGINT/SIGTERM stop cleanly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import sys
+import time
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+import gymnasium as gym
+import numpy as np
+import yaml
+from rl_zoo3 import exp_manager as zoo_exp_manager
+from rl_zoo3.exp_manager import ExperimentManager
+from stable_baselines3.common.callbacks import EvalCallback
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.utils import set_random_seed
+
+from sb3_cheetah import config as cfg
+from sb3_cheetah.algorithm import PaperDDPG
+from sb3_cheetah.callbacks import (
+    FINAL_METRIC,
+    CheckpointCallback,
+    EpisodeLogCallback,
+    InterruptFlag,
+    tensorboard_writer,
+)
+
+ALGOS: dict[str, type[PaperDDPG]] = {"ddpg": PaperDDPG}
+"""Registry of ``--algo`` names; the zoo's ``ddpg`` becomes :class:`PaperDDPG` while a run is set up."""
+
+DEFAULT_ENV = "HalfCheetah-v5"
+
+
+class UsageError(Exception):
+    """Bad command-line input: one line, exit status 2."""
+
+
+def fail(message: str) -> NoReturn:
+    print(f"error: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+@contextlib.contextmanager
+def zoo_uses_our_algos() -> Iterator[None]:
+    """Make the zoo's module-level ``ALGOS`` (used by its setup and Optuna objective) resolve ``ddpg`` to ours."""
+    saved = zoo_exp_manager.ALGOS
+    zoo_exp_manager.ALGOS = {**saved, **ALGOS}
+    try:
+        yield
+    finally:
+        zoo_exp_manager.ALGOS = saved
+
+
+class PaperExperimentManager(ExperimentManager):
+    """The zoo's experiment manager with validated hyperparameters and resumable, interruptible runs.
+
+    :param resolved: the resolved configuration (:func:`sb3_cheetah.config.resolve`), validated before this exists
+    :param resume_dir: an existing run folder to continue in, instead of a new ``<env>_<n>``
+    :param interrupt: signal flag shared with the checkpoint callback
+    :param kwargs: the zoo's ``ExperimentManager`` arguments
+    """
+
+    def __init__(
+        self,
+        *args: Any,
+        resolved: dict[str, Any],
+        resume_dir: Path | None = None,
+        interrupt: InterruptFlag,
+        entry: str,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(*args, **kwargs)
+        self.resolved = resolved
+        self.entry = entry
+        self.interrupt = interrupt
+        self.resume_dir = resume_dir
+        if resume_dir is not None:
+            self.save_path = str(resume_dir)
+            self.params_path = f"{self.save_path}/{self.env_name}"
+        if self.tensorboard_log is None:  # TensorBoard by default: inside the run folder
+            self.tensorboard_log = self.save_path
+        self.checkpoint: CheckpointCallback | None = None
+
+    # -- hyperparameters: already validated; only turn them into objects
+    def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        return dict(self.resolved), dict(self.resolved)
+
+    def _preprocess_hyperparams(self, hyperparams: dict[str, Any]) -> tuple[dict[str, Any], None, list, None]:
+        self.n_envs = hyperparams["n_envs"]
+        self.n_timesteps = hyperparams["n_timesteps"]
+        self.env_kwargs = hyperparams.get("env_kwargs") or self.env_kwargs
+        return hyperparams, None, [], None
+
+    def _preprocess_action_noise(self, hyperparams: dict[str, Any], saved: dict[str, Any], env: Any) -> dict[str, Any]:
+        self.n_actions = env.action_space.shape[0]
+        return cfg.model_kwargs(hyperparams, self.n_actions)
+
+    def create_callbacks(self) -> None:
+        super().create_callbacks()
+        # The zoo's CheckpointCallback writes in place and skips the buffer: ours is atomic and resumable.
+        self.callbacks = [c for c in self.callbacks if type(c).__name__ != "CheckpointCallback"]
+        self.checkpoint = CheckpointCallback(
+            max(self.save_freq // self.n_envs, 0) if self.save_freq > 0 else -1,
+            self.save_path,
+            self.interrupt,
+            save_replay_buffer=True,
+        )
+        self.callbacks += [EpisodeLogCallback(flat_hparams(self.resolved)), self.checkpoint]
+
+    def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
+        # Plain YAML (the zoo dumps OrderedDicts, which yaml.safe_load cannot read back).
+        params = Path(self.params_path)
+        (params / "config.yml").write_text(yaml.safe_dump(dict(saved_hyperparams), sort_keys=True))
+        args = {k: v for k, v in sorted(vars(self.args).items())}
+        (params / "args.yml").write_text(yaml.safe_dump(args, sort_keys=True))
+        (params / "command.txt").write_text(" ".join(getattr(sys, "orig_argv", sys.argv)))
+
+    def setup_experiment(self) -> tuple[PaperDDPG, dict[str, Any]] | None:
+        if self.resume_dir is None:
+            with zoo_uses_our_algos():
+                return super().setup_experiment()  # type: ignore[return-value]
+        hyperparams, _, _, _ = self._preprocess_hyperparams(dict(self.resolved))
+        self.create_callbacks()
+        env = self.create_envs(self.n_envs)
+        self._hyperparams = self._preprocess_action_noise(hyperparams, {}, env)
+        checkpoint = latest_checkpoint(self.resume_dir)
+        model = PaperDDPG.load(checkpoint, env=env, device=self.device, tensorboard_log=self.tensorboard_log)
+        buffer = self.resume_dir / "replay_buffer.pkl"
+        if buffer.exists():
+            model.load_replay_buffer(buffer)
+        print(f"Resuming {checkpoint} at step {model.num_timesteps} of {self.n_timesteps}")
+        return model, self.resolved
+
+    def learn(self, model: PaperDDPG) -> None:  # type: ignore[override]
+        remaining = self.n_timesteps - model.num_timesteps if self.resume_dir else self.n_timesteps
+        log_interval = self.log_interval if self.log_interval > 0 else 1  # one TensorBoard point per episode
+        model.learn(
+            remaining,
+            callback=self.callbacks,
+            log_interval=log_interval,
+            reset_num_timesteps=self.resume_dir is None,
+            progress_bar=False,
+        )
+
+
+def flat_hparams(config: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A resolved configuration flattened to ``a.b`` keys with scalar values (what TensorBoard hparams take)."""
+    out: dict[str, Any] = {}
+    for key, value in config.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flat_hparams(value, f"{name}."))
+        elif isinstance(value, (bool, int, float, str)):
+            out[name] = value
+        else:
+            out[name] = str(value)
+    return out
+
+
+def latest_checkpoint(run_dir: Path) -> Path:
+    checkpoints = sorted(run_dir.glob("rl_model_*_steps.zip"), key=lambda p: int(p.stem.split("_")[2]))
+    if not checkpoints:
+        raise UsageError(f"resume={str(run_dir)!r} is invalid: no rl_model_<steps>_steps.zip checkpoint in it")
+    return checkpoints[-1]
+
+
+# ---------------------------------------------------------------- command line
+class OneLineParser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        fail(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = OneLineParser(prog="python -m sb3_cheetah.train", description=__doc__.split("\n")[0])
+    p.add_argument("--algo", default="ddpg", choices=list(ALGOS), help="RL algorithm (ddpg = PaperDDPG)")
+    p.add_argument("--env", default=DEFAULT_ENV, help="environment id (default: HalfCheetah-v5)")
+    p.add_argument("--entry", default=None, help="entry of the hyperparameter file (default: the env id)")
+    p.add_argument("-tb", "--tensorboard-log", default="", help="TensorBoard folder (default: inside the run folder)")
+    p.add_argument("-i", "--trained-agent", default="", help="a .zip model to continue training from")
+    p.add_argument("--resume", default=None, help="a run folder to resume from its latest checkpoint")
+    p.add_argument("-n", "--n-timesteps", type=int, default=-1, help="overwrite the number of timesteps")
+    p.add_argument("--num-threads", type=int, default=-1, help="torch threads (-1: torch's default)")
+    p.add_argument("--log-interval", type=int, default=-1, help="episodes between log dumps (default 1)")
+    p.add_argument("--eval-freq", type=int, default=5000, help="evaluate every n steps (≤ 0: never)")
+    p.add_argument("--eval-episodes", type=int, default=5, help="episodes per evaluation")
+    p.add_argument("--final-eval-episodes", type=int, default=10, help="episodes of the final evaluation")
+    p.add_argument("--n-eval-envs", type=int, default=1)
+    p.add_argument("--save-freq", type=int, default=-1, help="checkpoint every n steps (≤ 0: only on interrupt)")
+    p.add_argument("--save-replay-buffer", action="store_true", help="save the replay buffer with the final model")
+    p.add_argument("-f", "--log-folder", default="logs", help="log folder")
+    p.add_argument("--seed", type=int, default=-1, help="random seed (-1: random)")
+    p.add_argument("--vec-env", default="dummy", choices=["dummy", "subproc"])
+    p.add_argument("--device", default="auto", help="auto, cpu, cuda, cuda:N")
+    p.add_argument("-optimize", "--optimize-hyperparameters", "--optimize", action="store_true")
+    p.add_argument("--n-trials", type=int, default=500)
+    p.add_argument("--n-jobs", type=int, default=1)
+    p.add_argument("--sampler", default="tpe", choices=["random", "tpe", "auto"])
+    p.add_argument("--pruner", default="median", choices=["halving", "median", "none"])
+    p.add_argument("--n-startup-trials", type=int, default=10)
+    p.add_argument("--n-evaluations", type=int, default=None)
+    p.add_argument("--storage", default=None, help="Optuna storage URL for distributed optimisation")
+    p.add_argument("--study-name", default=None)
+    p.add_argument("--verbose", type=int, default=1)
+    p.add_argument("-params", "--hyperparams", nargs="+", default=[], help="override: key:value (YAML values)")
+    p.add_argument("-conf", "--conf-file", default=None, help="hyperparameter YAML (default: the packaged ddpg.yml)")
+    p.add_argument("-uuid", "--uuid", action="store_true", help="add a unique id to the run folder")
+    p.add_argument("-P", "--progress", action="store_true", help="progress bar (default: on in a terminal)")
+    return p
+
+
+def check_args(args: argparse.Namespace) -> None:
+    """Command-line checks that need no file: raise :class:`UsageError` with one line."""
+    positive = {"eval_episodes": args.eval_episodes, "final_eval_episodes": args.final_eval_episodes,
+                "n_eval_envs": args.n_eval_envs, "n_trials": args.n_trials, "n_jobs": args.n_jobs}  # fmt: skip
+    for key, value in positive.items():
+        if value < 1:
+            raise UsageError(f"{key}={value} is invalid: an integer >= 1")
+    if args.n_timesteps == 0 or args.n_timesteps < -1:
+        raise UsageError(f"n_timesteps={args.n_timesteps} is invalid: an integer >= 1 (or -1: from the file)")
+    if args.env not in gym.registry:
+        raise UsageError(f"env={args.env!r} is invalid: not a registered gymnasium environment id")
+    if args.trained_agent and not (args.trained_agent.endswith(".zip") and os.path.isfile(args.trained_agent)):
+        raise UsageError(f"trained_agent={args.trained_agent!r} is invalid: must be an existing .zip file")
+    if args.device not in ("auto", "cpu", "cuda", "mps") and not args.device.startswith("cuda:"):
+        raise UsageError(f"device={args.device!r} is invalid: auto, cpu, cuda, cuda:N or mps")
+    if args.resume is not None:
+        if not Path(args.resume).is_dir():
+            raise UsageError(f"resume={args.resume!r} is invalid: not a run folder")
+        latest_checkpoint(Path(args.resume))
+
+
+def resolve_config(args: argparse.Namespace) -> dict[str, Any]:
+    """The effective configuration, from the run being resumed or from the hyperparameter file."""
+    overrides = dict(cfg.parse_override(item) for item in args.hyperparams)
+    n_timesteps = args.n_timesteps if args.n_timesteps > 0 else None
+    if args.resume is not None:
+        saved = cfg.load_file(Path(args.resume) / args.env / "config.yml")
+        return cfg.resolve(saved, overrides, n_timesteps)
+    path = Path(args.conf_file) if args.conf_file else cfg.DEFAULT_FILE
+    entry = cfg.select_entry(cfg.load_file(path), args.entry or args.env, path)
+    return cfg.resolve(entry, overrides, n_timesteps)
+
+
+def summarize(model: PaperDDPG, manager: PaperExperimentManager, episodes: int, seconds: float, steps: int) -> None:
+    """Final deterministic evaluation, written to ``final_eval.json`` and TensorBoard, and printed."""
+    eval_env = manager.create_envs(1, eval_env=True)
+    episodes_out = evaluate_policy(
+        model, eval_env, n_eval_episodes=episodes, deterministic=True, return_episode_rewards=True
+    )
+    eval_env.close()
+    returns = [float(r) for r in episodes_out[0]]  # type: ignore[union-attr]
+    lengths = [int(n) for n in episodes_out[1]]  # type: ignore[union-attr]
+    mean, std = float(np.mean(returns)), float(np.std(returns))
+    summary = {
+        "mean_return": mean,
+        "std_return": std,
+        "returns": returns,
+        "lengths": lengths,
+        "num_timesteps": model.num_timesteps,
+        "wall_time_s": seconds,
+        "steps_per_s": steps / max(seconds, 1e-9),
+    }
+    Path(manager.save_path, "final_eval.json").write_text(json.dumps(summary, indent=2))
+    for cb in manager.callbacks:
+        if isinstance(cb, EpisodeLogCallback):
+            writer = tensorboard_writer(cb)
+            if writer is not None:
+                writer.add_scalar(FINAL_METRIC, mean, model.num_timesteps)
+                writer.flush()
+    tb = manager.tensorboard_log
+    print(
+        f"Final return {mean:.1f} ± {std:.1f} over {episodes} episodes | {model.num_timesteps} steps in "
+        f"{seconds:.0f} s ({summary['steps_per_s']:.0f} steps/s)\n"
+        f"Model: {manager.save_path}/{manager.env_name}.zip\nTensorBoard: tensorboard --logdir {tb}"
+    )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        check_args(args)
+        resolved = resolve_config(args)
+    except (UsageError, cfg.ConfigError) as error:
+        fail(str(error))
+    if args.seed < 0:
+        args.seed = int(np.random.SeedSequence().generate_state(1)[0])
+    set_random_seed(args.seed)
+    if args.num_threads > 0:
+        resolved["num_threads"] = args.num_threads
+    interrupt = InterruptFlag().install()
+    entry = args.entry or args.env
+    manager = PaperExperimentManager(
+        args, args.algo, args.env, args.log_folder, args.tensorboard_log, resolved["n_timesteps"],
+        args.eval_freq, args.eval_episodes, args.save_freq, None, None, None, args.trained_agent,
+        args.optimize_hyperparameters, args.storage, args.study_name, args.n_trials, None, args.n_jobs,
+        args.sampler, args.pruner, None, n_startup_trials=args.n_startup_trials, n_evaluations=args.n_evaluations,
+        uuid_str=f"_{os.urandom(4).hex()}" if args.uuid else "", seed=args.seed, log_interval=args.log_interval,
+        save_replay_buffer=args.save_replay_buffer, verbose=args.verbose, vec_env_type=args.vec_env,
+        n_eval_envs=args.n_eval_envs, device=args.device, config=None,
+        show_progress=args.progress or sys.stdout.isatty(), resolved=resolved,
+        resume_dir=Path(args.resume) if args.resume else None, interrupt=interrupt, entry=entry,
+    )  # fmt: skip
+    return run(manager, args)
+
+
+def run(manager: PaperExperimentManager, args: argparse.Namespace) -> int:
+    results = manager.setup_experiment()
+    if results is None:
+        with zoo_uses_our_algos():
+            manager.hyperparameters_optimization()
+        return 0
+    model, _ = results
+    start_steps, start = model.num_timesteps if args.resume else 0, time.perf_counter()
+    try:
+        manager.learn(model)
+    finally:
+        for cb in manager.callbacks:
+            if isinstance(cb, EvalCallback):
+                cb.eval_env.close()
+    seconds = time.perf_counter() - start
+    interrupt = manager.interrupt
+    if interrupt.signum is not None:
+        assert manager.checkpoint is not None
+        print(
+            f"Interrupted at step {model.num_timesteps}: checkpoint {manager.checkpoint.last_checkpoint}. "
+            f"Resume with: python -m sb3_cheetah.train --algo {args.algo} --env {args.env} "
+            f"--resume {manager.save_path}",
+            file=sys.stderr,
+        )
+        return interrupt.exit_code
+    interrupt.restore()
+    manager.save_trained_model(model)
+    summarize(model, manager, args.final_eval_episodes, seconds, model.num_timesteps - start_steps)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
