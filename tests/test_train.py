@@ -1,0 +1,166 @@
+"""The training CLI end to end: zoo layout, TensorBoard tags, validation, interrupt + resume, determinism."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+from tensorboard.plugins.hparams import plugin_data_pb2
+
+from sb3_cheetah.algorithm import PaperDDPG
+from sb3_cheetah.train import main
+
+QUICK = ["--eval-freq", "1000", "--eval-episodes", "1", "--final-eval-episodes", "2", "--verbose", "0"]
+
+
+def train_cli(tmp: Path, *args: str, **kwargs) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-m", "sb3_cheetah.train", "--algo", "ddpg", "-f", str(tmp / "logs"), *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp, **kwargs)
+
+
+def events(run: Path) -> EventAccumulator:
+    """TensorBoard's reader over the run's event folder (a resumed run adds a second file to it)."""
+    (folder,) = run.glob("DDPG_*")
+    acc = EventAccumulator(str(folder))
+    acc.Reload()
+    return acc
+
+
+@pytest.mark.slow
+def test_default_command_writes_zoo_layout_and_tensorboard(tmp_path: Path) -> None:
+    result = train_cli(tmp_path, "-n", "2500", "-params", "learning_starts:1000", "--seed", "0", *QUICK)
+    assert result.returncode == 0, result.stderr
+    run = tmp_path / "logs" / "ddpg" / "HalfCheetah-v5_1"
+    for name in ("HalfCheetah-v5.zip", "best_model.zip", "evaluations.npz", "final_eval.json", "0.monitor.csv"):
+        assert (run / name).is_file(), name
+    config = yaml.safe_load((run / "HalfCheetah-v5" / "config.yml").read_text())
+    assert config["noise"] == {"type": "ornstein-uhlenbeck", "theta": 1.0, "sigma": 0.1, "mu": 0.0, "dt": 1.0,
+                               "initial": 0.0, "increments": "uniform"}  # fmt: skip
+    assert (config["buffer"]["size"], config["batch_size"], config["learning_starts"]) == (10_000, 32, 1000)
+    assert config["n_timesteps"] == 2500 and config["tau"] == 0.005 and config["optimizer"]["type"] == "adam"
+    args = yaml.safe_load((run / "HalfCheetah-v5" / "args.yml").read_text())
+    assert args["seed"] == 0 and args["env"] == "HalfCheetah-v5"
+
+    acc = events(run)
+    scalars = set(acc.Tags()["scalars"])
+    expected = {"rollout/ep_rew_mean", "rollout/episode_return", "train/actor_loss", "train/critic_loss",
+                "train/q_mean", "noise/sigma", "eval/mean_reward", "time/fps", "eval/final_mean_reward"}  # fmt: skip
+    assert expected <= scalars
+    assert [e.step for e in acc.Scalars("rollout/episode_return")] == [1000, 2000]  # env steps, one per episode
+    assert [e.step for e in acc.Scalars("eval/mean_reward")] == [1000, 2000]
+    assert [e.step for e in acc.Scalars("train/critic_loss")] == [2000]  # first episode end after learning starts
+    final = json.loads((run / "final_eval.json").read_text())
+    assert acc.Scalars("eval/final_mean_reward")[0].value == pytest.approx(final["mean_return"], rel=1e-5)
+    assert final["num_timesteps"] == 2500 and len(final["returns"]) == 2
+    hparams = plugin_data_pb2.HParamsPluginData.FromString(
+        acc.PluginTagToContent("hparams")["_hparams_/session_start_info"]
+    ).session_start_info.hparams
+    assert hparams["batch_size"].number_value == 32 and hparams["noise.type"].string_value == "ornstein-uhlenbeck"
+    evaluations = np.load(run / "evaluations.npz")
+    np.testing.assert_array_equal(evaluations["timesteps"], [1000, 2000])
+    assert "Final return" in result.stdout and "tensorboard --logdir" in result.stdout
+
+
+def write(tmp: Path, name: str, text: str) -> str:
+    (tmp / name).write_text(text)
+    return str(tmp / name)
+
+
+BAD_INPUTS = [
+    (["-params", "buffer_size:0"], "buffer_size=0"),
+    (["-params", "batch_size:20000"], "batch_size=20000"),
+    (["-params", "learning_starts:60000"], "learning_starts=60000"),
+    (["-params", "tau:0"], "tau=0"),
+    (["-params", "tau:1.5"], "tau=1.5"),
+    (["-params", "gamma:1.2"], "gamma=1.2"),
+    (["-params", "noise:{type: gaussian, sigma: -0.1}"], "noise.sigma=-0.1"),
+    (["-params", "noise:{type: adaptive-gaussian, sigma_max: 0.1, sigma_min: 0.3}"], "noise.sigma_min=0.3"),
+    (["-params", "noise:{type: adaptive-gaussian, decay_period: 0}"], "noise.decay_period=0"),
+    (["-params", "noise:{type: laplace}"], "noise.type='laplace'"),
+    (["-params", "optimizer:{type: adamax}"], "optimizer.type='adamax'"),
+    (["-params", "batch_size:big"], "batch_size='big'"),
+    (["-params", "lerning_rate:0.1"], "lerning_rate=0.1"),
+    (["-params", "policy_kwargs:dict(net_arch=[64])"], "policy_kwargs="),
+    (["--env", "HalfCheetah-v9"], "env='HalfCheetah-v9'"),
+    (["-conf", "missing.yml"], "conf_file="),
+    (["-conf", "{tmp}/bad.yml"], "not YAML"),
+    (["-n", "0"], "n_timesteps=0"),
+    (["--eval-episodes", "0"], "eval_episodes=0"),
+    (["--device", "tpu"], "device='tpu'"),
+]
+
+
+@pytest.mark.parametrize(("argv", "needle"), BAD_INPUTS, ids=[needle for _, needle in BAD_INPUTS])
+def test_bad_input_one_line_exit_2_no_folder(tmp_path: Path, capsys, argv: list[str], needle: str) -> None:
+    write(tmp_path, "bad.yml", "HalfCheetah-v5: {n_timesteps: [1, 2\n")
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--algo", "ddpg", "-f", str(tmp_path / "logs"), *argv])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], err
+    assert not (tmp_path / "logs").exists()
+
+
+def test_bad_input_as_a_user_sees_it(tmp_path: Path) -> None:
+    result = train_cli(tmp_path, "-params", "gamma:-1")
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == ["error: gamma=-1 is invalid: a number in [0, 1]"]
+    assert not (tmp_path / "logs").exists()
+
+
+@pytest.mark.slow
+def test_sigterm_then_resume(tmp_path: Path) -> None:
+    noise = "noise:{type: adaptive-gaussian, sigma_max: 0.4, sigma_min: 0.0, decay_period: 4000}"
+    args = ["-n", "4000", "-params", "learning_starts:500", noise, "--save-freq", "1000", "--seed", "2", *QUICK]
+    cmd = [sys.executable, "-m", "sb3_cheetah.train", "--algo", "ddpg", "-f", str(tmp_path / "logs"), *args]
+    run = tmp_path / "logs" / "ddpg" / "HalfCheetah-v5_1"
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while not (run / "rl_model_2000_steps.zip").exists() and time.time() < deadline:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert "Resume with: python -m sb3_cheetah.train" in err and f"--resume {run}" in err
+    assert not (run / "HalfCheetah-v5.zip").exists()  # interrupted: no final model, only checkpoints
+    checkpoints = sorted(run.glob("rl_model_*_steps.zip"), key=os.path.getmtime)
+    interrupted = PaperDDPG.load(checkpoints[-1], device="cpu")
+    assert 2000 <= interrupted.num_timesteps < 4000
+    assert not list(run.glob(".*tmp*"))  # no temporary files left
+
+    result = train_cli(tmp_path, "--resume", str(run), *QUICK)
+    assert result.returncode == 0, result.stderr
+    final = PaperDDPG.load(run / "HalfCheetah-v5.zip", device="cpu")
+    assert final.num_timesteps == 4000
+    assert final.action_noise.t == 4000  # type: ignore[union-attr]
+    sigma = events(run).Scalars("noise/sigma")
+    steps = [e.step for e in sigma]
+    # points on both sides of the interruption (a resumed run starts a new episode at its checkpoint step)
+    assert steps == sorted(steps) and len(set(steps)) == len(steps)
+    assert steps[0] < interrupted.num_timesteps < steps[-1]
+    for e in sigma:  # σ continues from the right t across the interruption: eq. (9) at every logged step
+        assert e.value == pytest.approx(0.4 * (1 - min(1.0, e.step / 4000)), abs=1e-6)
+
+
+@pytest.mark.slow
+def test_same_seed_same_returns(tmp_path: Path) -> None:
+    returns = []
+    for name in ("a", "b"):
+        (tmp_path / name).mkdir()
+        result = train_cli(tmp_path / name, "-n", "1500", "-params", "learning_starts:500", "--seed", "5", *QUICK)
+        assert result.returncode == 0, result.stderr
+        run = tmp_path / name / "logs" / "ddpg" / "HalfCheetah-v5_1"
+        returns.append((json.loads((run / "final_eval.json").read_text())["returns"],
+                        np.load(run / "evaluations.npz")["results"].tolist()))  # fmt: skip
+    assert returns[0] == returns[1]
