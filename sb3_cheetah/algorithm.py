@@ -148,6 +148,10 @@ class PaperDDPG(DDPG):
             self.seed_noise(self.seed)
         if self.num_threads is not None:
             th.set_num_threads(self.num_threads)
+        if self._fast_update is not None:
+            # Denormal floats (tiny Adam moments, converged Polyak differences) made the elementwise ops of an
+            # update 4-6x slower here. Flushing them is process-wide: it also speeds up other torch code.
+            th.set_flush_denormal(True)
         return result
 
     def _excluded_save_params(self) -> list[str]:

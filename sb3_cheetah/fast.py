@@ -159,8 +159,6 @@ class FastUpdate:
         self._stat_count = 0
         self._views: tuple[th.Tensor, ...] = ()
         self._views_of: object = None
-        # Denormals in Adam's moments and the Polyak update cost far more than the matmuls (speed-facts).
-        th.set_flush_denormal(True)
 
     @staticmethod
     def supports(model: PaperDDPG) -> bool:

@@ -1,0 +1,180 @@
+"""``python -m sb3_cheetah.bench``: environment steps per second of stock SB3 DDPG and ``PaperDDPG``'s fast path.
+
+For each setting (the paper's batch 32, the zoo's batch 256) it builds stock ``stable_baselines3.DDPG`` and
+``PaperDDPG`` with the same hyperparameters, noise and networks, fills the buffer past ``learning_starts``, then
+alternates short timed ``learn`` rounds in one process, so that machine drift hits every variant alike:
+
+* ``stock``: SB3 as users run it (torch defaults; flush-denormal off during its rounds);
+* ``stock+ftz``: the same model with flush-denormal on, the one process-wide setting the fast path changes;
+* ``fast``: ``PaperDDPG`` with ``fast=True``.
+
+Peak memory (max RSS) is measured in a fresh child process per variant, which trains alone for the same steps.
+It prints a table with the median steps/s, the ratio fast/stock with its spread over rounds, and memory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import json
+import platform
+import pstats
+import statistics
+import subprocess
+import sys
+import time
+import warnings
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3 import DDPG
+from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
+
+from sb3_cheetah.algorithm import PaperDDPG
+
+SETTINGS = {"paper": 32, "zoo": 256}
+VARIANTS = ("stock", "stock+ftz", "fast")
+
+
+def make_model(variant: str, batch_size: int, learning_starts: int, seed: int = 0) -> DDPG:
+    """Stock or fast DDPG with identical hyperparameters (the paper's, at ``batch_size``)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = gym.make("HalfCheetah-v5")
+    noise = OrnsteinUhlenbeckActionNoise(np.zeros(6), 0.1 * np.ones(6), theta=1.0, dt=1.0)
+    common: dict[str, Any] = dict(
+        buffer_size=10_000, learning_starts=learning_starts, batch_size=batch_size, tau=0.005, gamma=0.99,
+        learning_rate=1e-3, action_noise=noise, seed=seed, device="cpu", policy_kwargs={"net_arch": [400, 300]},
+    )  # fmt: skip
+    if variant == "fast":
+        return PaperDDPG("MlpPolicy", env, fast=True, **common)
+    return DDPG("MlpPolicy", env, **common)
+
+
+def timed_learn(model: DDPG, steps: int, flush_denormal: bool) -> float:
+    """Steps per second of ``model.learn(steps)`` continuing the run."""
+    th.set_flush_denormal(flush_denormal)
+    start = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False)
+    rate = steps / (time.perf_counter() - start)
+    th.set_flush_denormal(flush_denormal)  # the fast path turns it on in learn(); restore for the next round
+    return rate
+
+
+def bench_setting(batch_size: int, rounds: int, steps: int, learning_starts: int) -> dict[str, list[float]]:
+    models = {
+        "stock": make_model("stock", batch_size, learning_starts),
+        "fast": make_model("fast", batch_size, learning_starts),
+    }
+    for variant, model in models.items():  # warm-up: fill the buffer, first updates, allocator warm
+        th.set_flush_denormal(variant == "fast")
+        model.learn(learning_starts + 200)
+    rates: dict[str, list[float]] = {v: [] for v in VARIANTS}
+    for _ in range(rounds):
+        rates["stock"].append(timed_learn(models["stock"], steps, flush_denormal=False))
+        rates["stock+ftz"].append(timed_learn(models["stock"], steps, flush_denormal=True))
+        rates["fast"].append(timed_learn(models["fast"], steps, flush_denormal=True))
+    th.set_flush_denormal(False)
+    return rates
+
+
+def child_memory(variant: str, batch_size: int, steps: int, learning_starts: int) -> dict[str, float]:
+    """Train ``variant`` alone in a fresh process; its peak RSS (MiB) and steps/s after learning starts."""
+    code = (
+        "import json, resource, time, torch as th\n"
+        "from sb3_cheetah.bench import make_model\n"
+        f"m = make_model({variant!r}, {batch_size}, {learning_starts})\n"
+        f"th.set_flush_denormal({variant != 'stock'})\n"
+        f"m.learn({learning_starts})\n"
+        f"t = time.perf_counter(); m.learn({steps}, reset_num_timesteps=False); dt = time.perf_counter() - t\n"
+        "print(json.dumps({'rss_mib': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "
+        f"'steps_per_s': {steps} / dt}}))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def spread(values: list[float]) -> str:
+    return f"{statistics.median(values):.0f} [{min(values):.0f}–{max(values):.0f}]"
+
+
+def machine() -> str:
+    cpu = platform.processor() or "unknown CPU"
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return f"{cpu}, {th.get_num_threads()} torch threads, torch {th.__version__}, Python {platform.python_version()}"
+
+
+def profile(batch_size: int, steps: int, learning_starts: int, top: int) -> None:
+    """cProfile of ``steps`` learning steps of each variant: where the time of an update goes."""
+    for variant in ("stock", "fast"):
+        model = make_model(variant, batch_size, learning_starts)
+        th.set_flush_denormal(variant == "fast")
+        model.learn(learning_starts + 100)
+        profiler = cProfile.Profile()
+        profiler.enable()
+        model.learn(steps, reset_num_timesteps=False)
+        profiler.disable()
+        text = io.StringIO()
+        pstats.Stats(profiler, stream=text).sort_stats("tottime").print_stats(top)
+        print(f"== {variant}, batch {batch_size}, {steps} learning steps ==")
+        print("\n".join(line for line in text.getvalue().splitlines() if line.strip())[:6000])
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sb3_cheetah.bench", description=__doc__.split("\n")[0])
+    parser.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS))
+    parser.add_argument("--rounds", type=int, default=5, help="alternating timed rounds per variant")
+    parser.add_argument("--steps", type=int, default=1000, help="environment steps per round")
+    parser.add_argument("--learning-starts", type=int, default=1000)
+    parser.add_argument("--no-memory", action="store_true", help="skip the child processes measuring memory")
+    parser.add_argument("--profile", action="store_true", help="print a cProfile of each variant instead")
+    parser.add_argument("--json", default=None, help="also write the raw numbers to this file")
+    args = parser.parse_args(argv)
+    for key in ("rounds", "steps", "learning_starts"):
+        if getattr(args, key) < 1:
+            print(f"error: {key}={getattr(args, key)} is invalid: an integer >= 1", file=sys.stderr)
+            return 2
+    if args.profile:
+        for name in args.settings:
+            profile(SETTINGS[name], args.steps, args.learning_starts, top=20)
+        return 0
+
+    print(f"Machine: {machine()}")
+    results: dict[str, Any] = {"machine": machine(), "settings": {}}
+    header = f"| setting | batch | {' | '.join(VARIANTS)} | fast/stock | fast/stock+ftz | peak RSS stock → fast |"
+    rows = [header, "|" + "---|" * (header.count("|") - 1)]
+    for name in args.settings:
+        batch = SETTINGS[name]
+        rates = bench_setting(batch, args.rounds, args.steps, args.learning_starts)
+        ratio = [f / s for f, s in zip(rates["fast"], rates["stock"], strict=True)]
+        ratio_ftz = [f / s for f, s in zip(rates["fast"], rates["stock+ftz"], strict=True)]
+        memory = (
+            {}
+            if args.no_memory
+            else {v: child_memory(v, batch, args.steps, args.learning_starts) for v in ("stock", "fast")}
+        )
+        mem = f"{memory['stock']['rss_mib']:.0f} → {memory['fast']['rss_mib']:.0f} MiB" if memory else "–"
+        rows.append(
+            f"| {name} | {batch} | " + " | ".join(spread(rates[v]) for v in VARIANTS)
+            + f" | {statistics.median(ratio):.2f}× [{min(ratio):.2f}–{max(ratio):.2f}]"
+            + f" | {statistics.median(ratio_ftz):.2f}× [{min(ratio_ftz):.2f}–{max(ratio_ftz):.2f}] | {mem} |"
+        )  # fmt: skip
+        results["settings"][name] = {"batch_size": batch, "steps_per_s": rates, "memory": memory}
+        print(rows[-1], flush=True)
+    print("\nsteps/s: median [min–max] over rounds; ratios per round, median [min–max]")
+    print("\n".join(rows))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(results, f, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
