@@ -121,6 +121,12 @@ class PaperDDPG(DDPG):
             self._setup_model()
 
     def _setup_model(self) -> None:
+        if self.fast:
+            # Denormal floats (tiny Adam moments, converged Polyak differences) made the elementwise ops of an
+            # update 4-6x slower here. Flush-to-zero is per thread and torch's worker threads inherit it only if
+            # it is on when they start, which is usually now, at the first parallel op (the networks' init).
+            # It is process-wide: it also speeds up other torch code in this process.
+            th.set_flush_denormal(True)
         super()._setup_model()
         self.critic_lr_schedule = FloatSchedule(self.critic_learning_rate)
         # Seed each noise once, at construction; a loaded model keeps its noise's generator state.
@@ -149,9 +155,7 @@ class PaperDDPG(DDPG):
         if self.num_threads is not None:
             th.set_num_threads(self.num_threads)
         if self._fast_update is not None:
-            # Denormal floats (tiny Adam moments, converged Polyak differences) made the elementwise ops of an
-            # update 4-6x slower here. Flushing them is process-wide: it also speeds up other torch code.
-            th.set_flush_denormal(True)
+            th.set_flush_denormal(True)  # for this thread, in case something turned it off since _setup_model
         return result
 
     def _excluded_save_params(self) -> list[str]:

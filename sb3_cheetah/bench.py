@@ -1,15 +1,18 @@
 """``python -m sb3_cheetah.bench``: environment steps per second of stock SB3 DDPG and ``PaperDDPG``'s fast path.
 
-For each setting (the paper's batch 32, the zoo's batch 256) it builds stock ``stable_baselines3.DDPG`` and
-``PaperDDPG`` with the same hyperparameters, noise and networks, fills the buffer past ``learning_starts``, then
-alternates short timed ``learn`` rounds in one process, so that machine drift hits every variant alike:
+For each setting (the paper's batch 32, the zoo's batch 256) it trains stock ``stable_baselines3.DDPG`` and
+``PaperDDPG`` with the same hyperparameters, noise and networks on HalfCheetah-v5. Each measurement is a fresh
+child process, as a user would run it, that fills the buffer to ``learning_starts``, then times ``--steps``
+learning steps and reports its steps/s and peak memory (max RSS). Rounds alternate the variants, so machine
+drift hits them alike:
 
-* ``stock``: SB3 as users run it (torch defaults; flush-denormal off during its rounds);
-* ``stock+ftz``: the same model with flush-denormal on, the one process-wide setting the fast path changes;
+* ``stock``: SB3 as users run it (torch's defaults);
+* ``stock+ftz``: the same with flush-denormal on from the start, the one process-wide setting the fast path
+  changes (so the gain it alone gives stock SB3 is visible);
 * ``fast``: ``PaperDDPG`` with ``fast=True``.
 
-Peak memory (max RSS) is measured in a fresh child process per variant, which trains alone for the same steps.
-It prints a table with the median steps/s, the ratio fast/stock with its spread over rounds, and memory.
+It prints a table: median steps/s [min–max] over rounds, the per-round ratio fast/stock (median [min–max]) and
+the peak RSS of each variant.
 """
 
 from __future__ import annotations
@@ -23,7 +26,6 @@ import pstats
 import statistics
 import subprocess
 import sys
-import time
 import warnings
 from typing import Any
 
@@ -54,47 +56,28 @@ def make_model(variant: str, batch_size: int, learning_starts: int, seed: int = 
     return DDPG("MlpPolicy", env, **common)
 
 
-def timed_learn(model: DDPG, steps: int, flush_denormal: bool) -> float:
-    """Steps per second of ``model.learn(steps)`` continuing the run."""
-    th.set_flush_denormal(flush_denormal)
-    start = time.perf_counter()
-    model.learn(steps, reset_num_timesteps=False)
-    rate = steps / (time.perf_counter() - start)
-    th.set_flush_denormal(flush_denormal)  # the fast path turns it on in learn(); restore for the next round
-    return rate
-
-
-def bench_setting(batch_size: int, rounds: int, steps: int, learning_starts: int) -> dict[str, list[float]]:
-    models = {
-        "stock": make_model("stock", batch_size, learning_starts),
-        "fast": make_model("fast", batch_size, learning_starts),
-    }
-    for variant, model in models.items():  # warm-up: fill the buffer, first updates, allocator warm
-        th.set_flush_denormal(variant == "fast")
-        model.learn(learning_starts + 200)
-    rates: dict[str, list[float]] = {v: [] for v in VARIANTS}
-    for _ in range(rounds):
-        rates["stock"].append(timed_learn(models["stock"], steps, flush_denormal=False))
-        rates["stock+ftz"].append(timed_learn(models["stock"], steps, flush_denormal=True))
-        rates["fast"].append(timed_learn(models["fast"], steps, flush_denormal=True))
-    th.set_flush_denormal(False)
-    return rates
-
-
-def child_memory(variant: str, batch_size: int, steps: int, learning_starts: int) -> dict[str, float]:
-    """Train ``variant`` alone in a fresh process; its peak RSS (MiB) and steps/s after learning starts."""
+def child_run(variant: str, batch_size: int, steps: int, learning_starts: int) -> dict[str, float]:
+    """Train ``variant`` alone in a fresh process; its steps/s after learning starts and its peak RSS (MiB)."""
     code = (
         "import json, resource, time, torch as th\n"
+        f"th.set_flush_denormal({variant == 'stock+ftz'})\n"  # before any op: torch's worker threads inherit it
         "from sb3_cheetah.bench import make_model\n"
-        f"m = make_model({variant!r}, {batch_size}, {learning_starts})\n"
-        f"th.set_flush_denormal({variant != 'stock'})\n"
-        f"m.learn({learning_starts})\n"
+        f"m = make_model({variant.replace('+ftz', '')!r}, {batch_size}, {learning_starts})\n"
+        f"m.learn({learning_starts + 100})\n"
         f"t = time.perf_counter(); m.learn({steps}, reset_num_timesteps=False); dt = time.perf_counter() - t\n"
-        "print(json.dumps({'rss_mib': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "
-        f"'steps_per_s': {steps} / dt}}))\n"
+        f"print(json.dumps({{'steps_per_s': {steps} / dt, "
+        "'rss_mib': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     return json.loads(out.strip().splitlines()[-1])
+
+
+def bench_setting(batch_size: int, rounds: int, steps: int, learning_starts: int) -> dict[str, list[dict[str, float]]]:
+    runs: dict[str, list[dict[str, float]]] = {v: [] for v in VARIANTS}
+    for _ in range(rounds):
+        for variant in VARIANTS:
+            runs[variant].append(child_run(variant, batch_size, steps, learning_starts))
+    return runs
 
 
 def spread(values: list[float]) -> str:
@@ -133,7 +116,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=5, help="alternating timed rounds per variant")
     parser.add_argument("--steps", type=int, default=1000, help="environment steps per round")
     parser.add_argument("--learning-starts", type=int, default=1000)
-    parser.add_argument("--no-memory", action="store_true", help="skip the child processes measuring memory")
     parser.add_argument("--profile", action="store_true", help="print a cProfile of each variant instead")
     parser.add_argument("--json", default=None, help="also write the raw numbers to this file")
     args = parser.parse_args(argv)
@@ -147,28 +129,25 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
     print(f"Machine: {machine()}")
-    results: dict[str, Any] = {"machine": machine(), "settings": {}}
-    header = f"| setting | batch | {' | '.join(VARIANTS)} | fast/stock | fast/stock+ftz | peak RSS stock → fast |"
+    results: dict[str, Any] = {"machine": machine(), "command": " ".join(sys.argv), "settings": {}}
+    header = "| setting | batch | " + " | ".join(VARIANTS) + " | fast/stock | fast/stock+ftz | peak RSS stock, fast |"
     rows = [header, "|" + "---|" * (header.count("|") - 1)]
     for name in args.settings:
         batch = SETTINGS[name]
-        rates = bench_setting(batch, args.rounds, args.steps, args.learning_starts)
+        runs = bench_setting(batch, args.rounds, args.steps, args.learning_starts)
+        rates = {v: [r["steps_per_s"] for r in runs[v]] for v in VARIANTS}
         ratio = [f / s for f, s in zip(rates["fast"], rates["stock"], strict=True)]
         ratio_ftz = [f / s for f, s in zip(rates["fast"], rates["stock+ftz"], strict=True)]
-        memory = (
-            {}
-            if args.no_memory
-            else {v: child_memory(v, batch, args.steps, args.learning_starts) for v in ("stock", "fast")}
-        )
-        mem = f"{memory['stock']['rss_mib']:.0f} → {memory['fast']['rss_mib']:.0f} MiB" if memory else "–"
+        rss = {v: max(r["rss_mib"] for r in runs[v]) for v in ("stock", "fast")}
         rows.append(
             f"| {name} | {batch} | " + " | ".join(spread(rates[v]) for v in VARIANTS)
             + f" | {statistics.median(ratio):.2f}× [{min(ratio):.2f}–{max(ratio):.2f}]"
-            + f" | {statistics.median(ratio_ftz):.2f}× [{min(ratio_ftz):.2f}–{max(ratio_ftz):.2f}] | {mem} |"
+            + f" | {statistics.median(ratio_ftz):.2f}× [{min(ratio_ftz):.2f}–{max(ratio_ftz):.2f}]"
+            + f" | {rss['stock']:.0f}, {rss['fast']:.0f} MiB |"
         )  # fmt: skip
-        results["settings"][name] = {"batch_size": batch, "steps_per_s": rates, "memory": memory}
+        results["settings"][name] = {"batch_size": batch, "runs": runs}
         print(rows[-1], flush=True)
-    print("\nsteps/s: median [min–max] over rounds; ratios per round, median [min–max]")
+    print("\nsteps/s: median [min–max] over rounds; ratio: per round, median [min–max]; RSS: max over rounds")
     print("\n".join(rows))
     if args.json:
         with open(args.json, "w") as f:

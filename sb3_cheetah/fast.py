@@ -147,6 +147,8 @@ class FastUpdate:
         policy.critic.optimizer = make_optimizer(
             policy.optimizer_class, self.critic_flat, model.critic_lr_schedule(1), kwargs
         )
+        self.actor_step = policy.actor.optimizer.step
+        self.critic_step = policy.critic.optimizer.step
         self.mu = MLP(policy.actor.mu)
         self.mu_target = MLP(policy.actor_target.mu)
         self.q = MLP(policy.critic.q_networks[0])
@@ -219,7 +221,7 @@ class FastUpdate:
         error = q - target_q
         critic_loss = error.square().mean()
         self.q.backward(error.mul(2.0 / batch_size), q_inputs)
-        model.critic.optimizer.step()
+        self.critic_step()
 
         # Actor, eq. (5): L = -mean(Q(s, μ(s))) with the critic just updated, as in SB3.
         actions, mu_inputs = self.mu.forward(obs)
@@ -228,7 +230,7 @@ class FastUpdate:
         d_actions = self.q.backward(d_q, q_pi_inputs, param_grads=False, input_columns=slice(self.obs_dim, None))
         assert d_actions is not None
         self.mu.backward(d_actions * (1.0 - actions.square()), mu_inputs)  # tanh' = 1 - tanh^2
-        model.actor.optimizer.step()
+        self.actor_step()
 
         # Targets, eq. (11): x' <- τ x + (1 - τ) x'.
         self.critic_target_flat.data.lerp_(self.critic_flat.data, model.tau)
