@@ -1,0 +1,194 @@
+"""``python -m sb3_cheetah.enjoy``: replay a trained agent, print its returns, optionally record a video.
+
+The zoo's flags: ``--algo ddpg --env HalfCheetah-v5 -f logs --exp-id N`` (0: the latest run), ``--load-best``,
+``--load-checkpoint STEPS``, ``-n`` steps, ``--seed``, ``--no-render``; actions are deterministic (DDPG's
+policy is; exploration noise is for training only). ``--record out.mp4`` (or ``.gif``) renders
+off-screen (``MUJOCO_GL=egl`` by default, or ``osmesa``) and draws each episode's return on the frames. With no
+run in the log folder it plays the model shipped in the package, when there is one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+import numpy as np
+import yaml
+
+from sb3_cheetah.config import ConfigError
+
+SHIPPED_DIR = Path(__file__).parent / "models"
+GL_HELP = (
+    "install Debian's libegl1 and libegl-mesa0 for MUJOCO_GL=egl, or libosmesa6 for MUJOCO_GL=osmesa "
+    "(allowed MUJOCO_GL values: egl, osmesa, glfw with a display)"
+)
+
+
+def fail(message: str) -> NoReturn:
+    print(f"error: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def find_run(log_folder: Path, algo: str, env_id: str, exp_id: int) -> Path | None:
+    """``logs/<algo>/<env>_<exp_id>``, or the latest such run for ``exp_id`` 0 (None when there is none)."""
+    runs = {}
+    for path in (log_folder / algo).glob(f"{env_id}_*"):
+        suffix = path.name[len(env_id) + 1 :]
+        if suffix.isdigit() and path.is_dir():
+            runs[int(suffix)] = path
+    if not runs:
+        return None
+    if exp_id == 0:
+        return runs[max(runs)]
+    if exp_id not in runs:
+        raise ConfigError(f"exp_id={exp_id} is invalid: runs in {log_folder / algo} are {sorted(runs)}")
+    return runs[exp_id]
+
+
+def model_path(run: Path, env_id: str, load_best: bool, checkpoint: int | None) -> Path:
+    if checkpoint is not None:
+        path = run / f"rl_model_{checkpoint}_steps.zip"
+    elif load_best:
+        path = run / "best_model.zip"
+    else:
+        path = run / f"{env_id}.zip"
+    if not path.is_file():
+        what = "load_checkpoint" if checkpoint is not None else "load_best" if load_best else "model"
+        raise ConfigError(f"{what}={str(path)!r} is invalid: no such file")
+    return path
+
+
+def env_kwargs_of(run: Path, env_id: str) -> dict[str, Any]:
+    config = run / env_id / "config.yml"
+    if config.is_file():
+        return dict(yaml.safe_load(config.read_text()).get("env_kwargs") or {})
+    return {}
+
+
+def annotate(frame: np.ndarray, text: str) -> np.ndarray:
+    """The frame with ``text`` drawn in its top-left corner."""
+    from PIL import Image, ImageDraw
+
+    image = Image.fromarray(frame)
+    draw = ImageDraw.Draw(image)
+    draw.rectangle((4, 4, 8 + 7 * len(text), 20), fill=(0, 0, 0))
+    draw.text((8, 6), text, fill=(255, 255, 255))
+    return np.asarray(image)
+
+
+def play(
+    model: Any, env: Any, n_steps: int, seed: int, record: bool
+) -> tuple[list[float], list[int], list[np.ndarray]]:
+    """Run ``n_steps`` (whole episodes: it finishes the one under way). Returns, lengths and frames."""
+    returns: list[float] = []
+    lengths: list[int] = []
+    frames: list[np.ndarray] = []
+    obs, _ = env.reset(seed=seed)
+    episode_return, episode_length, step = 0.0, 0, 0
+    while step < n_steps or episode_length > 0:
+        action, _ = model.predict(obs, deterministic=True)
+        obs, reward, terminated, truncated, _ = env.step(action)
+        episode_return += float(reward)
+        episode_length += 1
+        step += 1
+        if record:
+            frames.append(annotate(env.render(), f"episode {len(returns) + 1}  return {episode_return:8.1f}"))
+        if terminated or truncated:
+            returns.append(episode_return)
+            lengths.append(episode_length)
+            print(f"Episode {len(returns)}: return {episode_return:.1f}, length {episode_length}")
+            episode_return, episode_length = 0.0, 0
+            obs, _ = env.reset()
+    return returns, lengths, frames
+
+
+def write_video(frames: list[np.ndarray], path: Path, fps: int) -> None:
+    import imageio.v2 as imageio  # type: ignore[import-untyped,unused-ignore]
+
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    if path.suffix == ".gif":
+        imageio.mimsave(tmp, list(frames[::2]), duration=2000 / fps, loop=0)  # type: ignore[arg-type]
+    else:
+        with imageio.get_writer(tmp, fps=fps, codec="libx264", quality=7, macro_block_size=16) as writer:
+            for frame in frames:
+                writer.append_data(frame)  # type: ignore[attr-defined]
+    os.replace(tmp, path)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m sb3_cheetah.enjoy", description=__doc__.split("\n")[0])
+    p.add_argument("--algo", default="ddpg", choices=["ddpg"])
+    p.add_argument("--env", default="HalfCheetah-v5")
+    p.add_argument("-f", "--folder", default="logs", help="log folder")
+    p.add_argument("--exp-id", type=int, default=0, help="run number (0: the latest)")
+    p.add_argument("-i", "--model", default=None, help="a model .zip to play instead of a run's")
+    p.add_argument("--load-best", action="store_true", help="the run's best_model.zip")
+    p.add_argument("--load-checkpoint", type=int, default=None, help="the run's rl_model_<STEPS>_steps.zip")
+    p.add_argument("-n", "--n-timesteps", type=int, default=1000, help="steps to play (whole episodes)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-render", action="store_true", help="do not open a window")
+    p.add_argument("--record", default=None, help="write a video (.mp4 or .gif), rendered off-screen")
+    p.add_argument("--fps", type=int, default=30)
+    return p
+
+
+def resolve_model(args: argparse.Namespace) -> Path:
+    if args.model:
+        path = Path(args.model)
+        if not path.is_file():
+            raise ConfigError(f"model={args.model!r} is invalid: no such file")
+        return path
+    run = find_run(Path(args.folder), args.algo, args.env, args.exp_id)
+    if run is not None:
+        return model_path(run, args.env, args.load_best, args.load_checkpoint)
+    shipped = SHIPPED_DIR / f"{args.env}.zip"
+    if shipped.is_file():
+        print(f"No run in {args.folder}/{args.algo}: playing the shipped model {shipped}")
+        return shipped
+    raise ConfigError(f"folder={args.folder!r} is invalid: no {args.algo}/{args.env}_<n> run in it (train one first)")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.n_timesteps < 1:
+            raise ConfigError(f"n_timesteps={args.n_timesteps} is invalid: an integer >= 1")
+        if args.record and Path(args.record).suffix not in (".mp4", ".gif"):
+            raise ConfigError(f"record={args.record!r} is invalid: a .mp4 or .gif file name")
+        path = resolve_model(args)
+    except ConfigError as error:
+        fail(str(error))
+    if args.record:
+        os.environ.setdefault("MUJOCO_GL", "egl")
+    import gymnasium as gym
+
+    from sb3_cheetah.algorithm import PaperDDPG
+
+    human = not args.no_render and not args.record and bool(os.environ.get("DISPLAY"))
+    render_mode = "rgb_array" if args.record else "human" if human else None
+    run = path.parent
+    env = gym.make(args.env, render_mode=render_mode, **env_kwargs_of(run, args.env))
+    model = PaperDDPG.load(path, device="cpu")
+    if args.record:
+        try:
+            env.reset(seed=args.seed)
+            env.render()
+        except Exception as error:  # the GL backend is the usual culprit; say which packages fix it
+            backend = os.environ.get("MUJOCO_GL")
+            fail(f"MUJOCO_GL={backend!r}: off-screen rendering failed ({type(error).__name__}); {GL_HELP}")
+    print(f"Playing {path}")
+    returns, _, frames = play(model, env, args.n_timesteps, args.seed, bool(args.record))
+    env.close()
+    print(f"Mean return {np.mean(returns):.1f} ± {np.std(returns):.1f} over {len(returns)} episodes")
+    if args.record:
+        write_video(frames, Path(args.record), args.fps)
+        print(f"Video: {args.record} ({len(frames)} frames)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,293 @@
+"""``python -m sb3_cheetah.sweep``: rerun the paper's tables over seeds, on one machine or many, through Optuna.
+
+Each table of ``hyperparams/experiments.yml`` is one Optuna study whose grid, ``row × seed``, is an
+:class:`optuna.samplers.GridSampler` search space; each grid point is one trial, which trains through
+``python -m sb3_cheetah.train`` in a child process and records the final deterministic return (10 episodes),
+its learning curves and its run folder as trial attributes.
+
+Exactly-once: the process that creates a study enqueues every grid point once; workers only pop enqueued
+trials, which the storage hands out atomically. A worker that dies mid-trial stops its heartbeat; after the
+grace period another worker (or the next ``sweep`` command) marks that trial failed and Optuna's
+:class:`~optuna.storages.RetryHeartbeatStaleTrialCallback` enqueues it again, once. Points left failed by an
+interrupt (Ctrl-C) are re-enqueued when ``sweep`` starts again, so a finished row × seed is never rerun and an
+interrupted one is. Any machine that runs the same command with the same ``--storage`` (e.g. a PostgreSQL URL)
+joins the sweep.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import ctypes
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import optuna
+import yaml
+from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback, fail_stale_trials
+from optuna.trial import TrialState
+
+from sb3_cheetah.config import HYPERPARAMS_DIR, ConfigError
+
+EXPERIMENTS_FILE = HYPERPARAMS_DIR / "experiments.yml"
+STUDY_PREFIX = "sb3_cheetah-"
+CURVE_TAGS = ("rollout/episode_return", "train/actor_loss", "train/critic_loss", "eval/mean_reward")
+MAX_CURVE_POINTS = 200
+
+
+@dataclass(frozen=True)
+class Row:
+    """One row of a paper table: a label, the settings it changes, and the paper's reported reward."""
+
+    label: str
+    params: dict[str, Any]
+    paper: float | None
+
+
+@dataclass(frozen=True)
+class Table:
+    name: str
+    title: str
+    rows: tuple[Row, ...]
+
+    def row(self, label: str) -> Row:
+        return next(r for r in self.rows if r.label == label)
+
+
+def load_tables(path: Path = EXPERIMENTS_FILE) -> tuple[str, dict[str, Table]]:
+    """The base entry and the tables of an experiments file (plain YAML, no code)."""
+    data = yaml.safe_load(path.read_text())
+    tables = {}
+    for name, spec in data["tables"].items():
+        rows = tuple(Row(str(r["label"]), r.get("params", {}), r.get("paper")) for r in spec["rows"])
+        tables[name] = Table(name, spec["title"], rows)
+    return data["base"], tables
+
+
+def storage_for(url: str, heartbeat: int, grace: int) -> RDBStorage:
+    return RDBStorage(
+        url,
+        heartbeat_interval=heartbeat,
+        grace_period=grace,
+        failed_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=3),
+        engine_kwargs={"pool_pre_ping": True},
+    )
+
+
+def grid(table: Table, seeds: int) -> dict[str, list[Any]]:
+    return {"row": [r.label for r in table.rows], "seed": list(range(seeds))}
+
+
+def open_study(storage: RDBStorage, table: Table, seeds: int, rows: list[str] | None = None) -> optuna.Study:
+    """Create the table's study and enqueue every grid point once, or load it and enqueue what is missing.
+
+    Missing: a point with no trial at all (``--seeds`` grew, or ``rows`` named more rows), or whose trials all
+    failed (an interrupt). ``rows`` limits the enqueued rows (the grid itself is always the whole table, so later
+    sweeps of other rows share the study). Run by one process per ``sweep`` command, before its workers start.
+    """
+    space = grid(table, seeds)
+    sampler = optuna.samplers.GridSampler(space, seed=0)
+    name = STUDY_PREFIX + table.name
+    try:
+        study = optuna.create_study(study_name=name, storage=storage, sampler=sampler, direction="maximize")
+    except optuna.exceptions.DuplicatedStudyError:
+        study = optuna.load_study(study_name=name, storage=storage, sampler=sampler)
+    fail_stale_trials(study)
+    by_point: dict[tuple[str, int], set[TrialState]] = {}
+    for trial in study.get_trials(deepcopy=False):
+        params = trial.system_attrs.get("fixed_params", trial.params)
+        if "row" in params:
+            by_point.setdefault((params["row"], params["seed"]), set()).add(trial.state)
+    live = {TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING}
+    for row in rows or space["row"]:
+        for seed in space["seed"]:
+            if not by_point.get((row, seed), set()) & live:
+                study.enqueue_trial({"row": row, "seed": seed}, user_attrs={"enqueued": True})
+    return study
+
+
+def point_states(study: optuna.Study) -> dict[tuple[str, int], list[TrialState]]:
+    out: dict[tuple[str, int], list[TrialState]] = {}
+    for trial in study.get_trials(deepcopy=False):
+        params = trial.system_attrs.get("fixed_params", trial.params)
+        if "row" in params:
+            out.setdefault((params["row"], params["seed"]), []).append(trial.state)
+    return out
+
+
+def die_with_parent() -> None:
+    """In the training child: get SIGKILL when the worker dies, so no orphan keeps training (Linux)."""
+    with contextlib.suppress(OSError):
+        ctypes.CDLL("libc.so.6").prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+
+
+def read_curves(run: Path) -> dict[str, list[list[float]]]:
+    """Learning curves of a run from its TensorBoard events, thinned to at most ``MAX_CURVE_POINTS`` each."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    curves: dict[str, list[list[float]]] = {}
+    for folder in sorted(run.glob("DDPG_*")):
+        acc = EventAccumulator(str(folder), size_guidance={"scalars": 0})
+        acc.Reload()
+        for tag in CURVE_TAGS:
+            if tag in acc.Tags()["scalars"]:
+                points = [[float(e.step), float(e.value)] for e in acc.Scalars(tag)]
+                stride = max(1, len(points) // MAX_CURVE_POINTS)
+                curves.setdefault(tag, []).extend(points[::stride])
+    return curves
+
+
+class Objective:
+    """Train one row × seed through the training CLI and return its final mean return.
+
+    :param table: the table
+    :param seeds: seeds per row (the grid's seed axis)
+    :param base: the entry of ``ddpg.yml`` every row starts from
+    :param out: folder for run folders
+    :param extra: ``-params`` items applied to every row first (e.g. a smaller budget for a smoke sweep)
+    :param n_timesteps: overrides every row's total steps when > 0
+    :param eval_freq: evaluation frequency passed to the training CLI
+    """
+
+    def __init__(
+        self, table: Table, seeds: int, base: str, out: Path, extra: list[str], n_timesteps: int, eval_freq: int
+    ) -> None:
+        self.table, self.seeds, self.base, self.out = table, seeds, base, out
+        self.extra, self.n_timesteps, self.eval_freq = extra, n_timesteps, eval_freq
+
+    def command(self, row: Row, seed: int, folder: Path) -> list[str]:
+        params = [f"{k}:{yaml.safe_dump(v, default_flow_style=True).strip().removesuffix('...').strip()}"
+                  for k, v in row.params.items()]  # fmt: skip
+        if self.n_timesteps > 0:
+            params = [p for p in params if not p.startswith("n_timesteps:")]
+        cmd = [sys.executable, "-m", "sb3_cheetah.train", "--algo", "ddpg", "--env", "HalfCheetah-v5",
+               "--entry", self.base, "-f", str(folder), "--seed", str(seed), "--verbose", "0",
+               "--eval-freq", str(self.eval_freq), "--final-eval-episodes", "10"]  # fmt: skip
+        if self.n_timesteps > 0:
+            cmd += ["-n", str(self.n_timesteps)]
+        if self.extra or params:
+            cmd += ["-params", *self.extra, *params]
+        return cmd
+
+    def __call__(self, trial: optuna.Trial) -> float:
+        if not trial.user_attrs.get("enqueued"):
+            # Only enqueued points run: a grid point drawn by the sampler could duplicate a running one.
+            raise optuna.TrialPruned("not an enqueued grid point")
+        label = trial.suggest_categorical("row", [r.label for r in self.table.rows])
+        seed = trial.suggest_categorical("seed", list(range(self.seeds)))
+        row = self.table.row(str(label))
+        slug = "".join(c if c.isalnum() or c in "-." else "_" for c in row.label)
+        folder = self.out / self.table.name / slug / f"seed_{seed}" / f"trial_{trial.number}"
+        cmd = self.command(row, int(seed), folder)
+        trial.set_user_attr("command", " ".join(cmd))
+        trial.set_user_attr("host", socket.gethostname())
+        result = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=die_with_parent)
+        if result.returncode != 0:
+            raise RuntimeError(f"training failed ({result.returncode}): {result.stderr.strip()[-500:]}")
+        (run,) = folder.glob("ddpg/HalfCheetah-v5_*")
+        final = json.loads((run / "final_eval.json").read_text())
+        trial.set_user_attr("run", str(run))
+        trial.set_user_attr("returns", final["returns"])
+        trial.set_user_attr("steps_per_s", final["steps_per_s"])
+        trial.set_user_attr("curves", read_curves(run))
+        return float(final["mean_return"])
+
+
+def work(study: optuna.Study, objective: Objective, poll: float) -> None:
+    """Run enqueued points of ``study`` until every point has completed."""
+    while True:
+        fail_stale_trials(study)  # a dead worker's trial: failed, then re-enqueued by the retry callback
+        states = point_states(study)
+        if all(TrialState.COMPLETE in s for s in states.values()):
+            return
+        if not any(TrialState.WAITING in s for s in states.values()):
+            time.sleep(poll)  # the rest are running elsewhere: wait for them to finish or go stale
+            continue
+        study.optimize(objective, n_trials=1, catch=(RuntimeError,))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m sb3_cheetah.sweep", description=__doc__.split("\n")[0])
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--table", action="append", help="a table of experiments.yml (repeatable)")
+    which.add_argument("--tables", choices=["all"], help="every table")
+    p.add_argument("--seeds", type=int, default=3, help="seeds per row (0 .. N-1)")
+    p.add_argument("--rows", nargs="+", default=None, help="run only these rows (labels) of a single table")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes")
+    p.add_argument("--storage", default=None, help="Optuna storage URL (default: sqlite:///<out>/sweeps.db)")
+    p.add_argument("--out", default="sweeps", help="folder for run folders and the default SQLite file")
+    p.add_argument("--experiments", default=str(EXPERIMENTS_FILE), help="experiments YAML")
+    p.add_argument("-n", "--n-timesteps", type=int, default=-1, help="override every row's total steps")
+    p.add_argument("-params", "--hyperparams", nargs="+", default=[], help="key:value applied to every row first")
+    p.add_argument("--eval-freq", type=int, default=5000)
+    p.add_argument("--heartbeat", type=int, default=10, help="seconds between a running trial's heartbeats")
+    p.add_argument("--grace", type=int, default=60, help="seconds without heartbeat before a trial counts as dead")
+    p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)  # a child of --workers
+    return p
+
+
+def fail(message: str) -> int:
+    print(f"error: {message}", file=sys.stderr)
+    return 2
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    base, tables = load_tables(Path(args.experiments))
+    names = list(tables) if args.tables == "all" else args.table
+    for key in ("seeds", "workers", "heartbeat", "grace"):
+        if getattr(args, key) < 1:
+            return fail(f"{key}={getattr(args, key)} is invalid: an integer >= 1")
+    unknown = [n for n in names if n not in tables]
+    if unknown:
+        return fail(f"table={unknown[0]!r} is invalid: one of {', '.join(tables)}")
+    if args.rows is not None:
+        labels = [r.label for r in tables[names[0]].rows]
+        bad = [r for r in args.rows if r not in labels]
+        if len(names) != 1 or bad:
+            what = f"rows={bad[0]!r}" if bad else f"rows={args.rows!r}"
+            return fail(f"{what} is invalid: rows of one table, one of {', '.join(map(repr, labels))}")
+    try:
+        from sb3_cheetah import config as cfg
+
+        for item in args.hyperparams:
+            cfg.parse_override(item)
+    except ConfigError as error:
+        return fail(str(error))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    url = args.storage or f"sqlite:///{out / 'sweeps.db'}"
+    storage = storage_for(url, args.heartbeat, args.grace)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+
+    if not args.worker:
+        for name in names:  # create or repair once, before any worker starts
+            open_study(storage, tables[name], args.seeds, args.rows)
+    if args.workers > 1 and not args.worker:
+        child = [a for a in (argv if argv is not None else sys.argv[1:]) if a != "--worker"]
+        cmd = [sys.executable, "-m", "sb3_cheetah.sweep", *child, "--workers", "1", "--worker"]
+        procs = [subprocess.Popen(cmd) for _ in range(args.workers)]
+        return max(p.wait() for p in procs)
+    for name in names:
+        table = tables[name]
+        sampler = optuna.samplers.GridSampler(grid(table, args.seeds), seed=0)
+        study = optuna.load_study(study_name=STUDY_PREFIX + name, storage=storage, sampler=sampler)
+        objective = Objective(table, args.seeds, base, out / "runs", args.hyperparams, args.n_timesteps, args.eval_freq)
+        work(study, objective, poll=min(args.heartbeat, 5))
+        done = sum(TrialState.COMPLETE in s for s in point_states(study).values())
+        print(f"{name}: {done} of {len(table.rows) * args.seeds} row x seed runs complete ({url})")
+    return 0
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("PYTHONUNBUFFERED", "1")
+    raise SystemExit(main())

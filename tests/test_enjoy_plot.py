@@ -1,0 +1,104 @@
+"""Replay, video and plots on a freshly trained tiny run."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.evaluation import evaluate_policy
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from sb3_cheetah.algorithm import PaperDDPG
+from sb3_cheetah.enjoy import main as enjoy_main
+from sb3_cheetah.plot import main as plot_main
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory) -> Path:
+    tmp = tmp_path_factory.mktemp("enjoy")
+    cmd = [sys.executable, "-m", "sb3_cheetah.train", "--algo", "ddpg", "-f", str(tmp / "logs"), "-n", "2000",
+           "-params", "learning_starts:500", "--eval-freq", "1000", "--eval-episodes", "1", "--save-freq", "1000",
+           "--final-eval-episodes", "1", "--seed", "0", "--verbose", "0"]  # fmt: skip
+    subprocess.run(cmd, check=True, capture_output=True, cwd=tmp)
+    return tmp / "logs" / "ddpg" / "HalfCheetah-v5_1"
+
+
+def enjoy(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-m", "sb3_cheetah.enjoy", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env={**os.environ, **(env or {})})
+
+
+@pytest.mark.slow
+def test_enjoy_returns_equal_independent_evaluation(run: Path, capsys) -> None:
+    folder = str(run.parent.parent)
+    assert enjoy_main(["--algo", "ddpg", "--env", "HalfCheetah-v5", "-f", folder, "--exp-id", "1", "--no-render",
+                       "-n", "2000", "--seed", "3"]) == 0  # fmt: skip
+    printed = [float(x) for x in re.findall(r"Episode \d+: return (-?[\d.]+), length 1000", capsys.readouterr().out)]
+    model = PaperDDPG.load(run / "HalfCheetah-v5.zip", device="cpu")
+    env = make_vec_env("HalfCheetah-v5", n_envs=1, seed=3)
+    returns, _ = evaluate_policy(model, env, n_eval_episodes=2, deterministic=True, return_episode_rewards=True)
+    assert len(printed) == 2
+    np.testing.assert_allclose(printed, returns, rtol=1e-6, atol=0.05)  # printed with one decimal
+
+
+@pytest.mark.slow
+def test_enjoy_checkpoint_and_best(run: Path) -> None:
+    folder = str(run.parent.parent)
+    for extra in (["--load-best"], ["--load-checkpoint", "1000"]):
+        result = enjoy("-f", folder, "--no-render", "-n", "1000", *extra)
+        assert result.returncode == 0, result.stderr
+        assert "Mean return" in result.stdout
+    result = enjoy("-f", folder, "--no-render", "--load-checkpoint", "1234")
+    assert result.returncode == 2 and result.stderr.count("\n") == 1 and "rl_model_1234_steps.zip" in result.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("name", "frames"), [("cheetah.mp4", 1000), ("cheetah.gif", 500)])
+def test_record_video_decodes_to_frames(run: Path, tmp_path: Path, name: str, frames: int) -> None:
+    video = tmp_path / name
+    result = enjoy("-f", str(run.parent.parent), "-n", "1000", "--record", str(video), env={"MUJOCO_GL": "egl"})
+    assert result.returncode == 0, result.stderr
+    decoded = iio.imread(video, index=None) if name.endswith(".gif") else np.stack(list(iio.imiter(video)))
+    assert decoded.shape[0] == frames and decoded.shape[1:3] == (480, 480)
+    for frame in decoded[:: max(1, frames // 5)]:
+        assert frame[..., :3].std() > 10  # a rendered scene, not a blank frame
+    assert not list(tmp_path.glob(".*tmp*"))
+
+
+def test_bad_gl_backend_is_one_line_exit_2(run: Path, tmp_path: Path) -> None:
+    result = enjoy("-f", str(run.parent.parent), "-n", "10", "--record", str(tmp_path / "x.mp4"),
+                   env={"MUJOCO_GL": "nonsense"})  # fmt: skip
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "MUJOCO_GL='nonsense'" in lines[0] and "libegl1" in lines[0]
+    assert not (tmp_path / "x.mp4").exists()
+
+
+def test_enjoy_without_runs_is_one_line_exit_2(tmp_path: Path) -> None:
+    result = enjoy("-f", str(tmp_path / "empty"), "--no-render", "--env", "Pendulum-v1")
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        f"error: folder='{tmp_path / 'empty'}' is invalid: no ddpg/Pendulum-v1_<n> run in it (train one first)"
+    ]
+
+
+@pytest.mark.slow
+def test_plot_data_match_event_files(run: Path, tmp_path: Path) -> None:
+    assert plot_main([str(run.parent / "HalfCheetah-v5_*"), "-o", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "curves.json").read_text())
+    acc = EventAccumulator(str(next(run.glob("DDPG_*"))))
+    acc.Reload()
+    for panel, tag in (("reward", "rollout/episode_return"), ("critic_loss", "train/critic_loss")):
+        (curve,) = data[panel].values()
+        events = acc.Scalars(tag)
+        assert curve["steps"] == [float(e.step) for e in events]
+        np.testing.assert_allclose(curve["mean"], [e.value for e in events], rtol=1e-6)
+        assert (tmp_path / f"{panel}.png").stat().st_size > 1000

@@ -1,0 +1,141 @@
+"""Sweeps through Optuna: a real PostgreSQL server shared by two workers (one killed), SQLite resume, report."""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import optuna
+import pytest
+from optuna.trial import TrialState, create_trial
+from scipy import stats
+
+from sb3_cheetah.report import write_report
+from sb3_cheetah.sweep import STUDY_PREFIX, Row, Table, load_tables
+
+TINY = """
+base: HalfCheetah-v5
+tables:
+  tiny:
+    title: "Tiny: gamma"
+    rows:
+      - {label: "0.9", params: {gamma: 0.9}, paper: 1555}
+      - {label: "0.99", params: {gamma: 0.99}, paper: 3873}
+"""
+# A few hundred steps per run; the buffer keeps the default size, learning starts early.
+BUDGET = ["-n", "400", "-params", "learning_starts:100", "--eval-freq", "0"]
+
+
+def sweep_cmd(tmp: Path, storage: str, *extra: str) -> list[str]:
+    experiments = tmp / "experiments.yml"
+    experiments.write_text(TINY)
+    return [sys.executable, "-m", "sb3_cheetah.sweep", "--experiments", str(experiments), "--table", "tiny",
+            "--seeds", "2", "--storage", storage, "--out", str(tmp / "sweeps"), "--heartbeat", "1", "--grace", "3",
+            *BUDGET, *extra]  # fmt: skip
+
+
+def trials_of(storage: str) -> list[optuna.trial.FrozenTrial]:
+    return optuna.load_study(study_name=STUDY_PREFIX + "tiny", storage=storage).get_trials()
+
+
+def wait_for(predicate, timeout: float = 240.0) -> None:
+    deadline = time.time() + timeout
+    while not predicate():
+        assert time.time() < deadline, "timed out"
+        time.sleep(0.3)
+
+
+def completes_per_point(trials) -> dict[tuple[str, int], int]:
+    counts: dict[tuple[str, int], int] = {}
+    for t in trials:
+        if t.state == TrialState.COMPLETE:
+            key = (t.params["row"], t.params["seed"])
+            counts[key] = counts.get(key, 0) + 1
+    return counts
+
+
+@pytest.mark.slow
+def test_postgres_two_workers_one_killed(tmp_path: Path, postgres_url: str) -> None:
+    cmd = sweep_cmd(tmp_path, postgres_url)
+    first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # The first worker creates the study; the second joins once it exists, then the first dies mid-trial.
+    wait_for(lambda: any(t.state == TrialState.RUNNING for t in _safe_trials(postgres_url)))
+    second = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(1.5)
+    first.send_signal(signal.SIGKILL)
+    first.wait()
+    _, err = second.communicate(timeout=400)
+    assert second.returncode == 0, err
+    trials = trials_of(postgres_url)
+    assert completes_per_point(trials) == {("0.9", 0): 1, ("0.9", 1): 1, ("0.99", 0): 1, ("0.99", 1): 1}
+    failed = [t for t in trials if t.state == TrialState.FAIL]
+    assert len(failed) >= 1  # the killed worker's trial, failed by heartbeat and retried
+    assert not any(t.state == TrialState.RUNNING for t in trials)
+    for t in trials:
+        if t.state == TrialState.COMPLETE:
+            assert len(t.user_attrs["returns"]) == 10
+            assert t.value == pytest.approx(statistics.fmean(t.user_attrs["returns"]))
+            assert {"rollout/episode_return", "train/critic_loss"} <= set(t.user_attrs["curves"])
+    _, tables = load_tables(tmp_path / "experiments.yml")
+    md = write_report(postgres_url, tmp_path / "docs", tables, ["tiny"]).read_text()
+    assert "| 0.9 | 1,555 |" in md and "| 0.99 | 3,873 |" in md
+    assert (tmp_path / "docs" / "reproduction" / "tiny.png").stat().st_size > 1000
+
+
+def _safe_trials(storage: str) -> list[optuna.trial.FrozenTrial]:
+    try:
+        return trials_of(storage)
+    except KeyError:  # study not created yet
+        return []
+
+
+@pytest.mark.slow
+def test_sqlite_sweep_resumes_after_interrupt(tmp_path: Path) -> None:
+    storage = f"sqlite:///{tmp_path / 'sweeps.db'}"
+    cmd = sweep_cmd(tmp_path, storage)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_for(lambda: any(t.state == TrialState.COMPLETE for t in _safe_trials(storage)))
+    wait_for(lambda: any(t.state == TrialState.RUNNING for t in _safe_trials(storage)))
+    proc.send_signal(signal.SIGINT)  # Ctrl-C mid-trial
+    proc.communicate(timeout=60)
+    before = {t.number: t for t in trials_of(storage) if t.state == TrialState.COMPLETE}
+    assert 1 <= len(before) < 4
+
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=400)
+    assert result.returncode == 0, result.stderr
+    trials = trials_of(storage)
+    assert completes_per_point(trials) == {("0.9", 0): 1, ("0.9", 1): 1, ("0.99", 0): 1, ("0.99", 1): 1}
+    for number, trial in before.items():  # finished runs were kept, not rerun
+        assert trials[number].state == TrialState.COMPLETE and trials[number].value == trial.value
+    assert "tiny: 4 of 4" in result.stdout
+
+
+def test_report_numbers_equal_their_per_seed_values(tmp_path: Path) -> None:
+    storage = f"sqlite:///{tmp_path / 'r.db'}"
+    study = optuna.create_study(study_name=STUDY_PREFIX + "t", storage=storage, direction="maximize")
+    values = {"a": [100.0, 250.0, 175.0], "b": [-20.0, 40.0]}
+    dist = {"row": optuna.distributions.CategoricalDistribution(["a", "b"]),
+            "seed": optuna.distributions.CategoricalDistribution([0, 1, 2])}  # fmt: skip
+    for label, vals in values.items():
+        for seed, v in enumerate(vals):
+            curve = [[1000.0 * i, v * i / 3] for i in range(1, 4)]
+            study.add_trial(create_trial(params={"row": label, "seed": seed}, distributions=dist, value=v,
+                                         user_attrs={"curves": {"rollout/episode_return": curve}}))  # fmt: skip
+    table = Table("t", "Test table", (Row("a", {}, 3873.0), Row("b", {}, None), Row("c", {}, 5.0)))
+    md = write_report(storage, tmp_path, {"t": table}, ["t"]).read_text()
+    summary = json.loads((tmp_path / "reproduction" / "summary.json").read_text())["t"]
+    for row in summary[:2]:
+        vals = values[row["label"]]
+        mean = statistics.fmean(vals)
+        ci = stats.t.ppf(0.975, len(vals) - 1) * statistics.stdev(vals) / math.sqrt(len(vals))
+        assert row["values"] == vals and row["mean"] == pytest.approx(mean) and row["ci95"] == pytest.approx(ci)
+        assert f"| {row['label']} |" in md and f"{mean:,.0f} ± {ci:,.0f}" in md
+    assert "| a | 3,873 | 175 ± 186 | 100, 250, 175 | 3 |" in md
+    assert "| c | 5 | not run | – | 0 |" in md
+    assert (tmp_path / "reproduction" / "t.png").is_file()
