@@ -83,18 +83,17 @@ def annotate(frame: np.ndarray, text: str) -> np.ndarray:
 def play(
     model: Any, env: Any, n_steps: int, seed: int, record: bool
 ) -> tuple[list[float], list[int], list[np.ndarray]]:
-    """Run ``n_steps`` (whole episodes: it finishes the one under way). Returns, lengths and frames."""
+    """Run ``n_steps`` steps, as the zoo's enjoy does. Returns and lengths of the episodes that finished, frames."""
     returns: list[float] = []
     lengths: list[int] = []
     frames: list[np.ndarray] = []
     obs, _ = env.reset(seed=seed)
-    episode_return, episode_length, step = 0.0, 0, 0
-    while step < n_steps or episode_length > 0:
+    episode_return, episode_length = 0.0, 0
+    for _ in range(n_steps):
         action, _ = model.predict(obs, deterministic=True)
         obs, reward, terminated, truncated, _ = env.step(action)
         episode_return += float(reward)
         episode_length += 1
-        step += 1
         if record:
             frames.append(annotate(env.render(), f"episode {len(returns) + 1}  return {episode_return:8.1f}"))
         if terminated or truncated:
@@ -103,6 +102,8 @@ def play(
             print(f"Episode {len(returns)}: return {episode_return:.1f}, length {episode_length}")
             episode_return, episode_length = 0.0, 0
             obs, _ = env.reset()
+    if episode_length > 0:
+        print(f"Unfinished episode: return {episode_return:.1f} after {episode_length} steps")
     return returns, lengths, frames
 
 
@@ -128,11 +129,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-i", "--model", default=None, help="a model .zip to play instead of a run's")
     p.add_argument("--load-best", action="store_true", help="the run's best_model.zip")
     p.add_argument("--load-checkpoint", type=int, default=None, help="the run's rl_model_<STEPS>_steps.zip")
-    p.add_argument("-n", "--n-timesteps", type=int, default=1000, help="steps to play (whole episodes)")
+    p.add_argument("-n", "--n-timesteps", type=int, default=1000, help="steps to play (1000: one episode)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-render", action="store_true", help="do not open a window")
     p.add_argument("--record", default=None, help="write a video (.mp4 or .gif), rendered off-screen")
     p.add_argument("--fps", type=int, default=30)
+    p.add_argument("--camera", default="track", help="MuJoCo camera for --record ('' for the free camera)")
     return p
 
 
@@ -171,19 +173,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     human = not args.no_render and not args.record and bool(os.environ.get("DISPLAY"))
     render_mode = "rgb_array" if args.record else "human" if human else None
     run = path.parent
-    env = gym.make(args.env, render_mode=render_mode, **env_kwargs_of(run, args.env))
-    model = PaperDDPG.load(path, device="cpu")
-    if args.record:
-        try:
+    env_kwargs = env_kwargs_of(run, args.env)
+    if args.record and args.camera and "mujoco" in str(gym.spec(args.env).entry_point):
+        env_kwargs.setdefault("camera_name", args.camera)  # a tracking camera keeps the cheetah in the frame
+    try:
+        env = gym.make(args.env, render_mode=render_mode, **env_kwargs)
+        if args.record:
             env.reset(seed=args.seed)
             env.render()
-        except Exception as error:  # the GL backend is the usual culprit; say which packages fix it
-            backend = os.environ.get("MUJOCO_GL")
-            fail(f"MUJOCO_GL={backend!r}: off-screen rendering failed ({type(error).__name__}); {GL_HELP}")
+    except Exception as error:  # importing or starting the GL backend: say which packages fix it
+        if not args.record:
+            raise
+        backend = os.environ.get("MUJOCO_GL")
+        fail(f"MUJOCO_GL={backend!r}: off-screen rendering failed ({type(error).__name__}); {GL_HELP}")
+    model = PaperDDPG.load(path, device="cpu")
     print(f"Playing {path}")
     returns, _, frames = play(model, env, args.n_timesteps, args.seed, bool(args.record))
     env.close()
-    print(f"Mean return {np.mean(returns):.1f} ± {np.std(returns):.1f} over {len(returns)} episodes")
+    if returns:
+        print(f"Mean return {np.mean(returns):.1f} ± {np.std(returns):.1f} over {len(returns)} episodes")
     if args.record:
         write_video(frames, Path(args.record), args.fps)
         print(f"Video: {args.record} ({len(frames)} frames)")

@@ -61,13 +61,15 @@ def test_enjoy_checkpoint_and_best(run: Path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("name", "frames"), [("cheetah.mp4", 1000), ("cheetah.gif", 500)])
+@pytest.mark.parametrize(("name", "frames"), [("cheetah.mp4", 150), ("cheetah.gif", 75)])
 def test_record_video_decodes_to_frames(run: Path, tmp_path: Path, name: str, frames: int) -> None:
     video = tmp_path / name
-    result = enjoy("-f", str(run.parent.parent), "-n", "1000", "--record", str(video), env={"MUJOCO_GL": "egl"})
+    result = enjoy("-f", str(run.parent.parent), "-n", "150", "--record", str(video), env={"MUJOCO_GL": "egl"})
     assert result.returncode == 0, result.stderr
     decoded = iio.imread(video, index=None) if name.endswith(".gif") else np.stack(list(iio.imiter(video)))
-    assert decoded.shape[0] == frames and decoded.shape[1:3] == (480, 480)
+    # MP4 keeps every frame; Pillow's GIF writer merges identical consecutive frames, so a GIF may hold fewer
+    assert decoded.shape[1:3] == (480, 480)
+    assert decoded.shape[0] == frames if name.endswith(".mp4") else 0.95 * frames <= decoded.shape[0] <= frames
     for frame in decoded[:: max(1, frames // 5)]:
         assert frame[..., :3].std() > 10  # a rendered scene, not a blank frame
     assert not list(tmp_path.glob(".*tmp*"))
