@@ -126,3 +126,9 @@ tables:
     rows:
       - {label: "bootstrapped (ours)", params: {buffer: {timeout_as_terminal: false}}}
       - {label: "terminal (paper)", params: {buffer: {timeout_as_terminal: true}}, paper: 3873}
+
+  update_path:
+    title: "Ours: the fast update path vs SB3's own update (same algorithm, issue 4's learning check)"
+    rows:
+      - {label: "fast (default)", params: {fast: true}, paper: 3873}
+      - {label: "stock SB3 update", params: {fast: false}}

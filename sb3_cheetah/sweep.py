@@ -26,6 +26,7 @@ import socket
 import subprocess
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,6 +41,8 @@ from sb3_cheetah.config import HYPERPARAMS_DIR, ConfigError
 
 EXPERIMENTS_FILE = HYPERPARAMS_DIR / "experiments.yml"
 STUDY_PREFIX = "sb3_cheetah-"
+# Heartbeats, stale-trial retries and fail_stale_trials are marked experimental by Optuna; we rely on them on purpose.
+warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
 CURVE_TAGS = ("rollout/episode_return", "train/actor_loss", "train/critic_loss", "eval/mean_reward")
 MAX_CURVE_POINTS = 200
 
@@ -78,7 +81,7 @@ def storage_for(url: str, heartbeat: int, grace: int) -> RDBStorage:
         url,
         heartbeat_interval=heartbeat,
         grace_period=grace,
-        failed_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=3),
+        heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=3),
         engine_kwargs={"pool_pre_ping": True},
     )
 

@@ -28,8 +28,8 @@ tables:
       - {label: "0.9", params: {gamma: 0.9}, paper: 1555}
       - {label: "0.99", params: {gamma: 0.99}, paper: 3873}
 """
-# A few hundred steps per run; the buffer keeps the default size, learning starts early.
-BUDGET = ["-n", "400", "-params", "learning_starts:100", "--eval-freq", "0"]
+# One episode and a bit per run (so a log dump holds losses), learning from step 100.
+BUDGET = ["-n", "1100", "-params", "learning_starts:100", "--eval-freq", "0"]
 
 
 def sweep_cmd(tmp: Path, storage: str, *extra: str) -> list[str]:
