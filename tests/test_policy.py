@@ -65,3 +65,21 @@ def test_optimizer_by_name_with_separate_rates(cheetah, name: str, cls: type, tm
 def test_unknown_optimizer_rejected(cheetah) -> None:
     with pytest.raises(ValueError, match="optimizer='adamax'"):
         PaperDDPG(env=cheetah, optimizer="adamax")
+
+
+def test_sb3_api_set_env_and_parameters_roundtrip(cheetah) -> None:
+    model = PaperDDPG(env=cheetah, seed=0, device="cpu")
+    other = PaperDDPG(env=cheetah, seed=1, device="cpu")
+    other.set_parameters(model.get_parameters())
+    for a, b in zip(model.policy.parameters(), other.policy.parameters(), strict=True):
+        assert th.equal(a, b)
+    # the fast path's flat buffers follow set_parameters (parameters are views into them)
+    assert th.equal(other._fast_update.actor_flat.data, model._fast_update.actor_flat.data)  # type: ignore[union-attr]
+    import gymnasium as gym
+
+    other.set_env(gym.make("HalfCheetah-v5"))
+    other.learning_starts = 0
+    other.learn(20)
+    assert other.num_timesteps == 20
+    action, _ = other.predict(cheetah.observation_space.sample(), deterministic=True)
+    assert action.shape == (6,) and abs(action).max() <= 1
