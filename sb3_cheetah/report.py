@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 import optuna
+import yaml
 from optuna.trial import TrialState
 from scipy import stats
 
@@ -185,6 +186,32 @@ def write_report(storage: str, out: Path, tables: dict[str, Table], names: list[
     return md
 
 
+def ship_best(storage: str, table: Table, label: str, models_dir: Path) -> Path:
+    """Copy the best seed's final model of a row into the package, weights only, with its config and provenance.
+
+    The optimizers' moments are dropped (halves the file; training from it restarts Adam's statistics).
+    """
+    from sb3_cheetah.algorithm import PaperDDPG
+
+    study = optuna.load_study(study_name=STUDY_PREFIX + table.name, storage=storage)
+    trials = [t for t in study.get_trials(states=(TrialState.COMPLETE,)) if t.params["row"] == label]
+    best = max(trials, key=lambda t: float(t.value or -math.inf))
+    run = Path(best.user_attrs["run"])
+    env_id = run.name.rsplit("_", 1)[0]
+    model = PaperDDPG.load(run / f"{env_id}.zip", device="cpu")
+    model.actor.optimizer.state.clear()
+    model.critic.optimizer.state.clear()
+    models_dir.mkdir(parents=True, exist_ok=True)
+    target = models_dir / f"{env_id}.zip"
+    model.save(target)
+    config = yaml.safe_load((run / env_id / "config.yml").read_text())
+    provenance = {"table": table.name, "row": label, "seed": best.params["seed"], "final_mean_return": best.value,
+                  "final_returns": best.user_attrs["returns"], "command": best.user_attrs["command"],
+                  "seeds_of_this_row": {int(t.params["seed"]): t.value for t in trials}}  # fmt: skip
+    (models_dir / f"{env_id}.yml").write_text(yaml.safe_dump({"provenance": provenance, "config": config}))
+    return target
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sb3_cheetah.report", description=__doc__.split("\n")[0])
     parser.add_argument("--storage", default="sqlite:///sweeps/sweeps.db")
@@ -192,6 +219,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--experiments", default=str(EXPERIMENTS_FILE))
     parser.add_argument("--table", action="append", help="tables to include (default: all)")
     parser.add_argument("--notes", default=None, help="a Markdown file inserted after the header")
+    parser.add_argument("--ship", nargs=2, metavar=("TABLE", "ROW"), default=None,
+                        help="also copy the best seed's model of TABLE/ROW into sb3_cheetah/models/")  # fmt: skip
     args = parser.parse_args(argv)
     _, tables = load_tables(Path(args.experiments))
     names = args.table or list(tables)
@@ -201,6 +230,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     notes = Path(args.notes).read_text() if args.notes else ""
     print(write_report(args.storage, Path(args.out), tables, names, notes))
+    if args.ship:
+        table, row = args.ship
+        if table not in tables or row not in [r.label for r in tables[table].rows]:
+            print(f"error: ship={args.ship!r} is invalid: a table and one of its row labels", file=sys.stderr)
+            return 2
+        print(ship_best(args.storage, tables[table], row, Path(__file__).parent / "models"))
     return 0
 
 

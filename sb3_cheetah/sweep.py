@@ -206,13 +206,16 @@ class Objective:
 
 
 def work(study: optuna.Study, objective: Objective, poll: float) -> None:
-    """Run enqueued points of ``study`` until every point has completed."""
+    """Run enqueued points of ``study`` until every point has completed, or none is left to run."""
     while True:
         fail_stale_trials(study)  # a dead worker's trial: failed, then re-enqueued by the retry callback
         states = point_states(study)
-        if all(TrialState.COMPLETE in s for s in states.values()):
+        pending = [s for s in states.values() if TrialState.COMPLETE not in s]
+        if not pending:
             return
-        if not any(TrialState.WAITING in s for s in states.values()):
+        if not any(TrialState.WAITING in s for s in pending):
+            if not any(TrialState.RUNNING in s for s in pending):
+                return  # what is left failed (its error is in the trial); the next sweep command retries it
             time.sleep(poll)  # the rest are running elsewhere: wait for them to finish or go stale
             continue
         study.optimize(objective, n_trials=1, catch=(RuntimeError,))
@@ -280,15 +283,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         cmd = [sys.executable, "-m", "sb3_cheetah.sweep", *child, "--workers", "1", "--worker"]
         procs = [subprocess.Popen(cmd) for _ in range(args.workers)]
         return max(p.wait() for p in procs)
+    status = 0
     for name in names:
         table = tables[name]
         sampler = optuna.samplers.GridSampler(grid(table, args.seeds), seed=0)
         study = optuna.load_study(study_name=STUDY_PREFIX + name, storage=storage, sampler=sampler)
         objective = Objective(table, args.seeds, base, out / "runs", args.hyperparams, args.n_timesteps, args.eval_freq)
         work(study, objective, poll=min(args.heartbeat, 5))
-        done = sum(TrialState.COMPLETE in s for s in point_states(study).values())
-        print(f"{name}: {done} of {len(table.rows) * args.seeds} row x seed runs complete ({url})")
-    return 0
+        states = point_states(study)
+        done = sum(TrialState.COMPLETE in s for s in states.values())
+        print(f"{name}: {done} of {len(states)} row x seed runs complete ({url})")
+        if done < len(states):
+            status = 1
+    return status
 
 
 if __name__ == "__main__":

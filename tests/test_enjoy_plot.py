@@ -104,3 +104,11 @@ def test_plot_data_match_event_files(run: Path, tmp_path: Path) -> None:
         assert curve["steps"] == [float(e.step) for e in events]
         np.testing.assert_allclose(curve["mean"], [e.value for e in events], rtol=1e-6)
         assert (tmp_path / f"{panel}.png").stat().st_size > 1000
+
+
+def test_shipped_model_plays_a_trained_cheetah(tmp_path: Path) -> None:
+    result = enjoy("-f", str(tmp_path / "no_runs"), "--no-render", "-n", "1000")
+    assert result.returncode == 0, result.stderr
+    assert "playing the shipped model" in result.stdout
+    (episode_return,) = [float(x) for x in re.findall(r"Episode 1: return (-?[\d.]+)", result.stdout)]
+    assert episode_return > 2000  # a trained agent (an untrained one scores about -300)
