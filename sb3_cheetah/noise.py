@@ -16,6 +16,17 @@ Increments = Literal["gaussian", "uniform"]
 INCREMENTS: tuple[str, ...] = ("gaussian", "uniform")
 
 
+def mean_and_sigma(
+    mean: float | np.ndarray, sigma: float | np.ndarray, shape: tuple[int, ...] | None
+) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
+    """μ and σ (checked ≥ 0) as float arrays of ``shape``, by default the shape they broadcast to."""
+    if np.any(np.asarray(sigma) < 0):
+        raise ValueError(f"sigma={sigma}: must be >= 0")
+    shape = shape or np.broadcast(np.asarray(mean), np.asarray(sigma)).shape
+    mean_array, sigma_array = (np.broadcast_to(np.asarray(x, dtype=np.float64), shape).copy() for x in (mean, sigma))
+    return mean_array, sigma_array, shape
+
+
 class SeededNoise(ActionNoise):
     """Base class: a noise of ``shape`` with its own random generator.
 
@@ -76,12 +87,9 @@ class OrnsteinUhlenbeckNoise(SeededNoise):
             raise ValueError(f"dt={dt}: must be > 0")
         if theta < 0:
             raise ValueError(f"theta={theta}: must be >= 0")
-        if np.any(np.asarray(sigma) < 0):
-            raise ValueError(f"sigma={sigma}: must be >= 0")
-        shape = shape or np.broadcast(np.asarray(mean), np.asarray(sigma)).shape
+        mean_array, sigma_array, shape = mean_and_sigma(mean, sigma, shape)
         super().__init__(shape, seed)
-        self.mean = np.broadcast_to(np.asarray(mean, dtype=np.float64), shape).copy()
-        self.sigma = np.broadcast_to(np.asarray(sigma, dtype=np.float64), shape).copy()
+        self.mean, self.sigma = mean_array, sigma_array
         self.theta = float(theta)
         self.dt = float(dt)
         self.increments: Increments = increments
@@ -128,12 +136,9 @@ class GaussianNoise(SeededNoise):
         shape: tuple[int, ...] | None = None,
         seed: int | None = None,
     ) -> None:
-        if np.any(np.asarray(sigma) < 0):
-            raise ValueError(f"sigma={sigma}: must be >= 0")
-        shape = shape or np.broadcast(np.asarray(mean), np.asarray(sigma)).shape
+        mean_array, sigma_array, shape = mean_and_sigma(mean, sigma, shape)
         super().__init__(shape, seed)
-        self.mean = np.broadcast_to(np.asarray(mean, dtype=np.float64), shape).copy()
-        self.sigma = np.broadcast_to(np.asarray(sigma, dtype=np.float64), shape).copy()
+        self.mean, self.sigma = mean_array, sigma_array
 
     def __call__(self) -> np.ndarray:
         return self._rng.normal(self.mean, self.sigma)
