@@ -37,14 +37,13 @@ def _fail(key: str, value: Any, allowed: str) -> ConfigError:
     return ConfigError(f"{key}={value!r} is invalid: {allowed}")
 
 
-def integer(low: int | None = None, high: int | None = None) -> Check:
+def integer(low: int) -> Check:
     def check(key: str, value: Any) -> int:
         ok = isinstance(value, int) and not isinstance(value, bool)
         if isinstance(value, float) and value.is_integer():  # YAML 1e4 is a float
             value, ok = int(value), True
-        if not ok or (low is not None and value < low) or (high is not None and value > high):
-            bounds = f">= {low}" if high is None else f"in [{low}, {high}]"
-            raise _fail(key, value, f"an integer {bounds}")
+        if not ok or value < low:
+            raise _fail(key, value, f"an integer >= {low}")
         return int(value)
 
     return check
@@ -131,28 +130,23 @@ def net_arch(key: str, value: Any) -> list[int] | dict[str, list[int]]:
     return sizes(key, value)
 
 
-def mapping(schema: dict[str, Check], required: tuple[str, ...] = ()) -> Callable[[str, Any], dict[str, Any]]:
+def mapping(schema: dict[str, Check]) -> Callable[[str, Any], dict[str, Any]]:
     def check(key: str, value: Any) -> dict[str, Any]:
         if not isinstance(value, dict):
             raise _fail(key, value, f"a mapping with keys {', '.join(schema)}")
-        return validate_mapping(value, schema, key, required)
+        return validate_mapping(value, schema, key)
 
     return check
 
 
-def validate_mapping(
-    values: dict[str, Any], schema: dict[str, Check], prefix: str = "", required: tuple[str, ...] = ()
-) -> dict[str, Any]:
-    """Check each key of ``values`` against ``schema``; unknown and missing keys are errors."""
+def validate_mapping(values: dict[str, Any], schema: dict[str, Check], prefix: str = "") -> dict[str, Any]:
+    """Check each key of ``values`` against ``schema``; an unknown key is an error."""
     out: dict[str, Any] = {}
     for key, value in values.items():
         name = f"{prefix}.{key}" if prefix else str(key)
         if key not in schema:
             raise ConfigError(f"{name}={value!r} is not a known setting: allowed keys are {', '.join(schema)}")
         out[key] = schema[key](name, value)
-    for key in required:
-        if key not in values:
-            raise ConfigError(f"{prefix + '.' if prefix else ''}{key} is missing: it is required")
     return out
 
 

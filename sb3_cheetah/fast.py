@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import torch as th
+from stable_baselines3.common.torch_layers import FlattenExtractor
 from torch import nn
 
 if TYPE_CHECKING:
@@ -167,10 +168,7 @@ class FastUpdate:
         """Whether the model's networks are plain MLPs on flat observations (else SB3's update is used)."""
         policy = model.policy
         nets = (policy.actor.mu, policy.critic.q_networks[0])
-        flat_obs = (
-            isinstance(policy.actor.features_extractor, nn.Flatten)
-            or type(policy.actor.features_extractor).__name__ == "FlattenExtractor"
-        )
+        flat_obs = isinstance(policy.actor.features_extractor, FlattenExtractor)
         return len(policy.critic.q_networks) == 1 and flat_obs and all(is_plain_mlp(n) for n in nets)
 
     def act(self, observation: np.ndarray) -> np.ndarray:
