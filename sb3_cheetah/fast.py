@@ -44,24 +44,42 @@ class Batch(NamedTuple):
     not_done: th.Tensor
 
 
-def flatten_parameters_(module: nn.Module, with_grad: bool) -> nn.Parameter:
-    """Move ``module``'s parameters into one flat tensor and make each parameter a view of it.
+def flatten_modules_(modules: list[nn.Module], with_grad: bool) -> tuple[th.Tensor, list[nn.Parameter]]:
+    """Move the parameters of ``modules`` into one storage; return it and one flat parameter per module.
 
-    In-place writes to the module's parameters (``load_state_dict``, SB3's ``set_parameters``) land in the flat
-    tensor and the other way round. With ``with_grad``, gradients are views of one flat gradient too.
+    Each module's parameters become views of its flat parameter, which is a slice of the storage, so in-place
+    writes to the module's parameters (``load_state_dict``, SB3's ``set_parameters``) land in the storage and the
+    other way round. Linear weights are stored transposed, (in, out) row-major: the forward pass ``x @ W^T`` and
+    the weight gradient ``x^T @ dz`` are then products of contiguous matrices, the faster case for MKL here. With
+    ``with_grad``, each parameter's gradient is the matching view of one flat gradient storage.
     """
-    params = list(module.parameters())
-    flat = nn.Parameter(th.cat([p.detach().reshape(-1) for p in params]))
-    flat_grad = th.zeros_like(flat) if with_grad else None
-    flat.grad = flat_grad
+    params = [list(m.parameters()) for m in modules]
+    total = sum(p.numel() for ps in params for p in ps)
+    first = params[0][0]
+    storage = th.empty(total, dtype=first.dtype, device=first.device)
+    grad_storage = th.zeros_like(storage) if with_grad else None
+    flats: list[nn.Parameter] = []
     offset = 0
-    for p in params:
-        n = p.numel()
-        p.data = flat.data[offset : offset + n].view_as(p)
-        if flat_grad is not None:
-            p.grad = flat_grad[offset : offset + n].view_as(p)
-        offset += n
-    return flat
+    for ps in params:
+        size = sum(p.numel() for p in ps)
+        flat = nn.Parameter(storage[offset : offset + size])  # shares the storage
+        flat.grad = None if grad_storage is None else grad_storage[offset : offset + size]
+        flats.append(flat)
+        for p in ps:
+            n = p.numel()
+            views = [storage[offset : offset + n]] + (
+                [] if grad_storage is None else [grad_storage[offset : offset + n]]
+            )
+            if p.dim() == 2:  # a Linear weight (out, in), stored as (in, out)
+                views = [v.view(p.shape[1], p.shape[0]).t() for v in views]
+            else:
+                views = [v.view_as(p) for v in views]
+            views[0].copy_(p.detach())
+            p.data = views[0]
+            if grad_storage is not None:
+                p.grad = views[1]
+            offset += n
+    return storage, flats
 
 
 def is_plain_mlp(module: nn.Module) -> bool:
@@ -76,44 +94,47 @@ def is_plain_mlp(module: nn.Module) -> bool:
 class MLP:
     """Hand-written forward and backward of a plain ReLU MLP, on the module's own (flattened) parameters.
 
-    :param module: an ``nn.Sequential`` accepted by :func:`is_plain_mlp`
+    :param module: an ``nn.Sequential`` accepted by :func:`is_plain_mlp`, flattened by :func:`flatten_modules_`
     """
 
     def __init__(self, module: nn.Module) -> None:
         linears = [m for m in module.modules() if isinstance(m, nn.Linear)]
-        self.weights = [m.weight.data for m in linears]
+        # W^T, (in, out) and contiguous as flatten_modules_ stores it; the same for the weight gradients.
+        self.weights_t = [m.weight.data.t() for m in linears]
         self.biases = [m.bias.data for m in linears]
-        self.weight_grads = [m.weight.grad for m in linears]
+        self.weight_grads_t = [None if m.weight.grad is None else m.weight.grad.t() for m in linears]
         self.bias_grads = [m.bias.grad for m in linears]
+        if not all(w.is_contiguous() for w in self.weights_t):
+            raise ValueError("MLP needs weights stored transposed: flatten the module with flatten_modules_ first")
         self.tanh = isinstance(list(module)[-1], nn.Tanh)  # type: ignore[call-overload]
 
     def forward(self, x: th.Tensor) -> tuple[th.Tensor, list[th.Tensor]]:
         """Output and the input of each linear layer (what the backward pass needs)."""
         inputs = [x]
-        for w, b in zip(self.weights[:-1], self.biases[:-1], strict=True):
-            x = th.addmm(b, x, w.t()).relu_()
+        for w_t, b in zip(self.weights_t[:-1], self.biases[:-1], strict=True):
+            x = th.addmm(b, x, w_t).relu_()
             inputs.append(x)
-        out = th.addmm(self.biases[-1], x, self.weights[-1].t())
+        out = th.addmm(self.biases[-1], x, self.weights_t[-1])
         return (out.tanh_() if self.tanh else out), inputs
 
     def backward(
-        self, d_out: th.Tensor, inputs: list[th.Tensor], param_grads: bool = True, input_columns: slice | None = None
+        self, d_out: th.Tensor, inputs: list[th.Tensor], param_grads: bool = True, input_rows: slice | None = None
     ) -> th.Tensor | None:
         """Back-propagate ``d_out`` (gradient w.r.t. the last linear layer's output, before any tanh).
 
         With ``param_grads`` the weight and bias gradients are written (not added) into the flat gradient.
-        With ``input_columns``, returns the gradient w.r.t. those columns of the network's input (else None: the
-        last, input-side product is skipped).
+        With ``input_rows`` (features of the network's input, i.e. rows of W^T), returns the gradient w.r.t.
+        those inputs (else None: the last, input-side product is skipped).
         """
         dz = d_out
-        for i in range(len(self.weights) - 1, -1, -1):
+        for i in range(len(self.weights_t) - 1, -1, -1):
             if param_grads:
-                th.mm(dz.t(), inputs[i], out=self.weight_grads[i])
+                th.mm(inputs[i].t(), dz, out=self.weight_grads_t[i])
                 th.sum(dz, 0, out=self.bias_grads[i])
             if i == 0:
-                return None if input_columns is None else dz.mm(self.weights[0][:, input_columns])
+                return None if input_rows is None else dz.mm(self.weights_t[0][input_rows].t())
             # ReLU backward as autograd does it (one fused kernel; gradient 0 where the output is 0).
-            dz = th.ops.aten.threshold_backward(dz.mm(self.weights[i]), inputs[i], 0.0)
+            dz = th.ops.aten.threshold_backward(dz.mm(self.weights_t[i].t()), inputs[i], 0.0)
         raise AssertionError("unreachable: an MLP has at least one layer")
 
 
@@ -127,11 +148,69 @@ def make_optimizer(
     return optimizer_class([param], lr=lr, **kwargs)  # type: ignore[call-arg]
 
 
+class OptimizerStep:
+    """``optimizer.step()`` for an optimizer over one flat parameter, without the Python around the kernel.
+
+    For a plain fused :class:`torch.optim.Adam` (the default) it calls the fused kernel directly with the
+    optimizer's own state and hyperparameters (what ``Adam.step`` does, less ~0.15 ms of hooks, grouping and
+    checks per call here); the state stays in the optimizer, so SB3 saves and loads it as usual. The first
+    step, and any other optimizer or setting, goes through ``optimizer.step()``.
+
+    :param optimizer: the optimizer, with one param group holding one parameter
+    """
+
+    def __init__(self, optimizer: th.optim.Optimizer) -> None:
+        self.optimizer = optimizer
+        self.group = optimizer.param_groups[0]
+        self.param = self.group["params"][0]
+        self.data, self.grad = self.param.data, self.param.grad
+        g = self.group
+        self.direct = (
+            type(optimizer) is th.optim.Adam
+            and len(optimizer.param_groups) == 1
+            and len(g["params"]) == 1
+            and bool(g.get("fused"))
+            and not (g.get("capturable") or g.get("differentiable") or g.get("decoupled_weight_decay"))
+            and not isinstance(g["lr"], th.Tensor)
+            and getattr(optimizer, "grad_scale", None) is None
+            and getattr(optimizer, "found_inf", None) is None
+        )
+
+    def __call__(self) -> None:
+        state = self.optimizer.state.get(self.param)
+        if not self.direct or not state:
+            self.optimizer.step()  # also creates the state on the first step
+            return
+        g = self.group
+        step = state["step"]
+        step.add_(1)
+        beta1, beta2 = g["betas"]
+        th._fused_adam_(
+            [self.data],
+            [self.grad],
+            [state["exp_avg"]],
+            [state["exp_avg_sq"]],
+            [state["max_exp_avg_sq"]] if g["amsgrad"] else [],
+            [step],
+            amsgrad=g["amsgrad"],
+            lr=g["lr"],
+            beta1=beta1,
+            beta2=beta2,
+            weight_decay=g["weight_decay"],
+            eps=g["eps"],
+            maximize=g["maximize"],
+            grad_scale=None,
+            found_inf=None,
+        )
+
+
 class FastUpdate:
     """Fast update, sampling and action selection for a :class:`~sb3_cheetah.algorithm.PaperDDPG`.
 
     Built from the model after its policy exists; it replaces the actor's and critic's optimizers by the same
     optimizer class and settings over the flat parameters (so their state is saved and loaded by SB3 as usual).
+    Critic and actor share one storage, their targets another with the same layout, so the soft update of both
+    targets is one ``lerp_``.
 
     :param model: the algorithm whose networks it updates
     """
@@ -139,29 +218,29 @@ class FastUpdate:
     def __init__(self, model: PaperDDPG) -> None:
         self.model = model
         policy = model.policy
-        self.actor_flat = flatten_parameters_(policy.actor, with_grad=True)
-        self.critic_flat = flatten_parameters_(policy.critic, with_grad=True)
-        self.actor_target_flat = flatten_parameters_(policy.actor_target, with_grad=False)
-        self.critic_target_flat = flatten_parameters_(policy.critic_target, with_grad=False)
+        self.online, (self.critic_flat, self.actor_flat) = flatten_modules_([policy.critic, policy.actor], True)
+        self.target, (self.critic_target_flat, self.actor_target_flat) = flatten_modules_(
+            [policy.critic_target, policy.actor_target], False
+        )
         kwargs = policy.optimizer_kwargs
         policy.actor.optimizer = make_optimizer(policy.optimizer_class, self.actor_flat, model.lr_schedule(1), kwargs)
         policy.critic.optimizer = make_optimizer(
             policy.optimizer_class, self.critic_flat, model.critic_lr_schedule(1), kwargs
         )
-        self.actor_step = policy.actor.optimizer.step
-        self.critic_step = policy.critic.optimizer.step
+        self.actor_step = OptimizerStep(policy.actor.optimizer)
+        self.critic_step = OptimizerStep(policy.critic.optimizer)
         self.mu = MLP(policy.actor.mu)
         self.mu_target = MLP(policy.actor_target.mu)
         self.q = MLP(policy.critic.q_networks[0])
         self.q_target = MLP(policy.critic_target.q_networks[0])
-        self.obs_dim = policy.actor.features_dim
+        self.action_rows = slice(policy.actor.features_dim, None)  # the critic's input is [s, a]
         self.device = model.device
+        self.on_cpu = self.device.type == "cpu"
         seed = model.seed if model.seed is not None else int(np.random.SeedSequence().generate_state(1)[0])
         self.generator = th.Generator(device="cpu").manual_seed(int(seed))
-        self._stat_sums = th.zeros(3, device=self.device)  # actor loss, critic loss, mean Q
-        self._stat_count = 0
         self._views: tuple[th.Tensor, ...] = ()
         self._views_of: object = None
+        self._stats_size = -1  # batch size the per-step accumulators below are allocated for
 
     @staticmethod
     def supports(model: PaperDDPG) -> bool:
@@ -203,44 +282,53 @@ class FastUpdate:
         obs, actions, rewards, next_obs, dones, timeouts = self._buffer_views()
         filled = (buffer.buffer_size if buffer.full else buffer.pos) * buffer.n_envs
         idx = th.randint(filled, (batch_size,), generator=self.generator)
-        not_done = 1.0 - dones[idx] * (1.0 - timeouts[idx])
-        to = self.device
-        return Batch(obs[idx].to(to), actions[idx].to(to), rewards[idx].to(to), next_obs[idx].to(to), not_done.to(to))
+        done = dones[idx]
+        not_done = th.addcmul(1.0 - done, done, timeouts[idx])  # 1 - d (1 - timeout)
+        batch = Batch(obs[idx], actions[idx], rewards[idx], next_obs[idx], not_done)
+        return batch if self.on_cpu else Batch(*(t.to(self.device) for t in batch))
+
+    def _allocate_stats(self, batch_size: int) -> None:
+        # Per-sample running sums, reduced only when logged: three fused ops per step instead of five reductions.
+        self._sum_q_pi, self._sum_sq_error, self._sum_q = th.zeros(3, batch_size, 1, device=self.device)
+        self._stat_count = 0
+        self._minus_mean_grad = th.full((batch_size, 1), -1.0 / batch_size, device=self.device)
+        self._stats_size = batch_size
 
     def step(self, batch: Batch) -> None:
         """One gradient step of critic then actor, then the soft target update (eqs. 4, 5, 11)."""
         model = self.model
         obs, batch_size = batch.observations, batch.observations.shape[0]
+        if batch_size != self._stats_size:
+            self._allocate_stats(batch_size)
         # Critic, eq. (4): L = mean((Q(s, a) - y)^2), y = r + γ (1 - d) Q'(s', μ'(s')).
         next_actions = self.mu_target.forward(batch.next_observations)[0]
         next_q = self.q_target.forward(th.cat([batch.next_observations, next_actions], 1))[0]
-        target_q = batch.rewards + model.gamma * batch.not_done * next_q
+        target_q = th.addcmul(batch.rewards, batch.not_done, next_q, value=model.gamma)
         q, q_inputs = self.q.forward(th.cat([obs, batch.actions], 1))
-        error = q - target_q
-        critic_loss = error.square().mean()
+        error = q.sub(target_q)
         self.q.backward(error.mul(2.0 / batch_size), q_inputs)
         self.critic_step()
 
         # Actor, eq. (5): L = -mean(Q(s, μ(s))) with the critic just updated, as in SB3.
         actions, mu_inputs = self.mu.forward(obs)
         q_pi, q_pi_inputs = self.q.forward(th.cat([obs, actions], 1))
-        d_q = th.full_like(q_pi, -1.0 / batch_size)
-        d_actions = self.q.backward(d_q, q_pi_inputs, param_grads=False, input_columns=slice(self.obs_dim, None))
+        d_actions = self.q.backward(self._minus_mean_grad, q_pi_inputs, param_grads=False, input_rows=self.action_rows)
         assert d_actions is not None
-        self.mu.backward(d_actions * (1.0 - actions.square()), mu_inputs)  # tanh' = 1 - tanh^2
+        self.mu.backward(th.ops.aten.tanh_backward(d_actions, actions), mu_inputs)  # tanh' = 1 - tanh^2
         self.actor_step()
 
-        # Targets, eq. (11): x' <- τ x + (1 - τ) x'.
-        self.critic_target_flat.data.lerp_(self.critic_flat.data, model.tau)
-        self.actor_target_flat.data.lerp_(self.actor_flat.data, model.tau)
-        self._stat_sums += th.stack([-q_pi.mean(), critic_loss, q.mean()])
+        # Targets, eq. (11): x' <- τ x + (1 - τ) x', critic and actor in one op.
+        self.target.lerp_(self.online, model.tau)
+        self._sum_q_pi.add_(q_pi)
+        self._sum_sq_error.addcmul_(error, error)
+        self._sum_q.add_(q)
         self._stat_count += 1
 
     def pop_means(self) -> dict[str, float]:
         """Means of the losses and Q since the last call (one device sync), then reset."""
-        if self._stat_count == 0:
+        if self._stats_size < 0 or self._stat_count == 0:
             return {}
-        actor_loss, critic_loss, q_mean = (self._stat_sums / self._stat_count).tolist()
-        self._stat_sums.zero_()
-        self._stat_count = 0
-        return {"actor_loss": actor_loss, "critic_loss": critic_loss, "q_mean": q_mean}
+        sums = th.stack([self._sum_q_pi, self._sum_sq_error, self._sum_q]).sum((1, 2))
+        q_pi, sq_error, q = (sums / (self._stat_count * self._stats_size)).tolist()
+        self._allocate_stats(self._stats_size)
+        return {"actor_loss": -q_pi, "critic_loss": sq_error, "q_mean": q}

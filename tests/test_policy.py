@@ -74,7 +74,7 @@ def test_sb3_api_set_env_and_parameters_roundtrip(cheetah) -> None:
     for a, b in zip(model.policy.parameters(), other.policy.parameters(), strict=True):
         assert th.equal(a, b)
     # the fast path's flat buffers follow set_parameters (parameters are views into them)
-    assert th.equal(other._fast_update.actor_flat.data, model._fast_update.actor_flat.data)  # type: ignore[union-attr]
+    assert th.equal(other._fast_update.online, model._fast_update.online)  # type: ignore[union-attr]
     import gymnasium as gym
 
     other.set_env(gym.make("HalfCheetah-v5"))
