@@ -82,6 +82,15 @@ def flatten_modules_(modules: list[nn.Module], with_grad: bool) -> tuple[th.Tens
     return storage, flats
 
 
+# oneDNN's linear with the bias and ReLU in the matmul's epilogue (the op torch.compile uses on CPU). From batch
+# 128 up it beat MKL's addmm + relu_ here (400->300 at batch 256: ~240 vs ~280 us); at batch 32 it is ~2x slower.
+# The choice depends only on the batch size, so a seeded run computes the same floats every time.
+LINEAR_RELU = (
+    getattr(getattr(th.ops, "mkldnn", None), "_linear_pointwise", None) if th.backends.mkldnn.is_available() else None
+)
+ONEDNN_MIN_BATCH = 128
+
+
 def is_plain_mlp(module: nn.Module) -> bool:
     """Whether ``module`` is Linear (ReLU Linear)* [Tanh], the only shape :class:`MLP` computes by hand."""
     layers = list(module)  # type: ignore[call-overload]
@@ -111,8 +120,9 @@ class MLP:
     def forward(self, x: th.Tensor) -> tuple[th.Tensor, list[th.Tensor]]:
         """Output and the input of each linear layer (what the backward pass needs)."""
         inputs = [x]
+        fused = LINEAR_RELU is not None and x.device.type == "cpu" and x.shape[0] >= ONEDNN_MIN_BATCH
         for w_t, b in zip(self.weights_t[:-1], self.biases[:-1], strict=True):
-            x = th.addmm(b, x, w_t).relu_()
+            x = LINEAR_RELU(x, w_t.t(), b, "relu", [], "") if fused else th.addmm(b, x, w_t).relu_()  # type: ignore[misc]
             inputs.append(x)
         out = th.addmm(self.biases[-1], x, self.weights_t[-1])
         return (out.tanh_() if self.tanh else out), inputs
