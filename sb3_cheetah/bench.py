@@ -2,9 +2,10 @@
 
 For each setting (the paper's batch 32, the zoo's batch 256) it trains stock ``stable_baselines3.DDPG`` and
 ``PaperDDPG`` with the same hyperparameters, noise and networks on HalfCheetah-v5. Each measurement is a fresh
-child process, as a user would run it, that fills the buffer to ``learning_starts``, then times ``--steps``
-learning steps and reports its steps/s and peak memory (max RSS). Rounds alternate the variants, so machine
-drift hits them alike:
+child process, as a user would run it, that fills the buffer to ``learning_starts``, runs ``--warmup`` learning
+steps untimed (stock SB3 slows down over its first few thousand updates as Adam's moments decay into denormal
+floats; the window should be what a training run sees), then times ``--steps`` learning steps and reports its
+steps/s and peak memory (max RSS). Rounds alternate the variants, so machine drift hits them alike:
 
 * ``stock``: SB3 as users run it (torch's defaults);
 * ``stock+ftz``: the same with flush-denormal on from the start, the one process-wide setting the fast path
@@ -56,14 +57,14 @@ def make_model(variant: str, batch_size: int, learning_starts: int, seed: int = 
     return DDPG("MlpPolicy", env, **common)
 
 
-def child_run(variant: str, batch_size: int, steps: int, learning_starts: int) -> dict[str, float]:
-    """Train ``variant`` alone in a fresh process; its steps/s after learning starts and its peak RSS (MiB)."""
+def child_run(variant: str, batch_size: int, steps: int, learning_starts: int, warmup: int) -> dict[str, float]:
+    """Train ``variant`` alone in a fresh process; its steps/s after ``warmup`` learning steps and peak RSS (MiB)."""
     code = (
         "import json, resource, time, torch as th\n"
         f"th.set_flush_denormal({variant == 'stock+ftz'})\n"  # before any op: torch's worker threads inherit it
         "from sb3_cheetah.bench import make_model\n"
         f"m = make_model({variant.replace('+ftz', '')!r}, {batch_size}, {learning_starts})\n"
-        f"m.learn({learning_starts + 100})\n"
+        f"m.learn({learning_starts + warmup})\n"
         f"t = time.perf_counter(); m.learn({steps}, reset_num_timesteps=False); dt = time.perf_counter() - t\n"
         f"print(json.dumps({{'steps_per_s': {steps} / dt, "
         "'rss_mib': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))\n"
@@ -72,11 +73,13 @@ def child_run(variant: str, batch_size: int, steps: int, learning_starts: int) -
     return json.loads(out.strip().splitlines()[-1])
 
 
-def bench_setting(batch_size: int, rounds: int, steps: int, learning_starts: int) -> dict[str, list[dict[str, float]]]:
+def bench_setting(
+    batch_size: int, rounds: int, steps: int, learning_starts: int, warmup: int
+) -> dict[str, list[dict[str, float]]]:
     runs: dict[str, list[dict[str, float]]] = {v: [] for v in VARIANTS}
     for _ in range(rounds):
         for variant in VARIANTS:
-            runs[variant].append(child_run(variant, batch_size, steps, learning_starts))
+            runs[variant].append(child_run(variant, batch_size, steps, learning_starts, warmup))
     return runs
 
 
@@ -99,7 +102,7 @@ def profile(batch_size: int, steps: int, learning_starts: int, top: int) -> None
     for variant in ("stock", "fast"):
         model = make_model(variant, batch_size, learning_starts)
         th.set_flush_denormal(variant == "fast")
-        model.learn(learning_starts + 100)
+        model.learn(learning_starts + 1000)
         profiler = cProfile.Profile()
         profiler.enable()
         model.learn(steps, reset_num_timesteps=False)
@@ -114,12 +117,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sb3_cheetah.bench", description=__doc__.split("\n")[0])
     parser.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS))
     parser.add_argument("--rounds", type=int, default=5, help="alternating timed rounds per variant")
-    parser.add_argument("--steps", type=int, default=1000, help="environment steps per round")
+    parser.add_argument("--steps", type=int, default=2000, help="timed environment steps per round")
     parser.add_argument("--learning-starts", type=int, default=1000)
+    parser.add_argument(
+        "--warmup", type=int, default=1000, help="learning steps before timing (stock slows as denormals build up)"
+    )
     parser.add_argument("--profile", action="store_true", help="print a cProfile of each variant instead")
     parser.add_argument("--json", default=None, help="also write the raw numbers to this file")
     args = parser.parse_args(argv)
-    for key in ("rounds", "steps", "learning_starts"):
+    for key in ("rounds", "steps", "learning_starts", "warmup"):
         if getattr(args, key) < 1:
             print(f"error: {key}={getattr(args, key)} is invalid: an integer >= 1", file=sys.stderr)
             return 2
@@ -134,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = [header, "|" + "---|" * (header.count("|") - 1)]
     for name in args.settings:
         batch = SETTINGS[name]
-        runs = bench_setting(batch, args.rounds, args.steps, args.learning_starts)
+        runs = bench_setting(batch, args.rounds, args.steps, args.learning_starts, args.warmup)
         rates = {v: [r["steps_per_s"] for r in runs[v]] for v in VARIANTS}
         ratio = [f / s for f, s in zip(rates["fast"], rates["stock"], strict=True)]
         ratio_ftz = [f / s for f, s in zip(rates["fast"], rates["stock+ftz"], strict=True)]

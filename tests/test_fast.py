@@ -21,8 +21,9 @@ def random_batch(rng: th.Generator, size: int = 32) -> ReplayBufferSamples:
     return ReplayBufferSamples(obs, actions, next_obs, dones, rewards)
 
 
-@pytest.mark.parametrize("optimizer", ["adam", "rmsprop", "sgd"])
-def test_fast_update_equals_stock_update(cheetah, optimizer: str) -> None:
+# batch 256 also covers the oneDNN linear+ReLU forward the fast path uses from batch 128 up
+@pytest.mark.parametrize(("optimizer", "batch_size"), [("adam", 32), ("rmsprop", 32), ("sgd", 32), ("adam", 256)])
+def test_fast_update_equals_stock_update(cheetah, optimizer: str, batch_size: int) -> None:
     fast = PaperDDPG(env=cheetah, seed=0, device="cpu", optimizer=optimizer, critic_learning_rate=2e-3)
     stock = DDPG(
         "MlpPolicy",
@@ -41,12 +42,12 @@ def test_fast_update_equals_stock_update(cheetah, optimizer: str) -> None:
 
     rng = th.Generator().manual_seed(1)
     for _ in range(3):  # several steps, so optimizer moments matter
-        samples = random_batch(rng)
+        samples = random_batch(rng, batch_size)
         fast._fast_update.step(  # type: ignore[union-attr]
             Batch(samples.observations, samples.actions, samples.rewards, samples.next_observations, 1 - samples.dones)
         )
         stock.replay_buffer.sample = lambda *args, s=samples, **kwargs: s  # the same minibatch for SB3
-        stock.train(gradient_steps=1, batch_size=32)
+        stock.train(gradient_steps=1, batch_size=batch_size)
 
     for net in ("actor", "critic", "actor_target", "critic_target"):
         ours, theirs = getattr(fast.policy, net).state_dict(), getattr(stock.policy, net).state_dict()
