@@ -14,7 +14,7 @@ from stable_baselines3.common.type_aliases import GymEnv, Schedule
 from stable_baselines3.common.utils import FloatSchedule, update_learning_rate
 
 from sb3_cheetah.buffers import FIFOReplayBuffer
-from sb3_cheetah.fast import FastUpdate
+from sb3_cheetah.fast import FastUpdate, flush_denormals
 from sb3_cheetah.noise import AdaptiveGaussianNoise, SeededNoise
 from sb3_cheetah.policies import OPTIMIZERS, PaperPolicy
 
@@ -122,11 +122,9 @@ class PaperDDPG(DDPG):
 
     def _setup_model(self) -> None:
         if self.fast:
-            # Denormal floats (tiny Adam moments, converged Polyak differences) made the elementwise ops of an
-            # update 4-6x slower here. Flush-to-zero is per thread and torch's worker threads inherit it only if
-            # it is on when they start, which is usually now, at the first parallel op (the networks' init).
-            # It is process-wide: it also speeds up other torch code in this process.
-            th.set_flush_denormal(True)
+            # Denormal floats made the elementwise ops of an update 4-6x slower here (see flush_denormals). It is
+            # process-wide: it also speeds up other torch code in this process.
+            flush_denormals()
         super()._setup_model()
         self.critic_lr_schedule = FloatSchedule(self.critic_learning_rate)
         # Seed each noise once, at construction; a loaded model keeps its noise's generator state.
@@ -155,7 +153,7 @@ class PaperDDPG(DDPG):
         if self.num_threads is not None:
             th.set_num_threads(self.num_threads)
         if self._fast_update is not None:
-            th.set_flush_denormal(True)  # for this thread, in case something turned it off since _setup_model
+            flush_denormals()  # again: the thread count may have changed, or something turned it off since
         return result
 
     def _excluded_save_params(self) -> list[str]:

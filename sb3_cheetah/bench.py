@@ -57,16 +57,32 @@ def make_model(variant: str, batch_size: int, learning_starts: int, seed: int = 
     return DDPG("MlpPolicy", env, **common)
 
 
-def child_run(variant: str, batch_size: int, steps: int, learning_starts: int, warmup: int) -> dict[str, float]:
-    """Train ``variant`` alone in a fresh process; its steps/s after ``warmup`` learning steps and peak RSS (MiB)."""
+def child_run(
+    variant: str,
+    batch_size: int,
+    steps: int,
+    learning_starts: int,
+    warmup: int,
+    chunks: int = 1,
+    threads: int | None = None,
+) -> dict[str, Any]:
+    """Train ``variant`` alone in a fresh process: steps/s over ``chunks`` consecutive timed windows of ``steps``
+    learning steps after ``warmup`` untimed ones, their overall rate, and the peak RSS (MiB).
+    ``threads``: torch intra-op threads (None: torch's default)."""
     code = (
         "import json, resource, time, torch as th\n"
         f"th.set_flush_denormal({variant == 'stock+ftz'})\n"  # before any op: torch's worker threads inherit it
-        "from sb3_cheetah.bench import make_model\n"
+        + ("" if threads is None else f"th.set_num_threads({threads})\n")
+        + "from sb3_cheetah.bench import make_model\n"
         f"m = make_model({variant.replace('+ftz', '')!r}, {batch_size}, {learning_starts})\n"
         f"m.learn({learning_starts + warmup})\n"
-        f"t = time.perf_counter(); m.learn({steps}, reset_num_timesteps=False); dt = time.perf_counter() - t\n"
-        f"print(json.dumps({{'steps_per_s': {steps} / dt, "
+        "times = []\n"
+        f"for _ in range({chunks}):\n"
+        "    t = time.perf_counter()\n"
+        f"    m.learn({steps}, reset_num_timesteps=False)\n"
+        "    times.append(time.perf_counter() - t)\n"
+        f"print(json.dumps({{'steps_per_s': {steps} * len(times) / sum(times), "
+        f"'chunks': [{steps} / t for t in times], "
         "'rss_mib': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
@@ -74,12 +90,12 @@ def child_run(variant: str, batch_size: int, steps: int, learning_starts: int, w
 
 
 def bench_setting(
-    batch_size: int, rounds: int, steps: int, learning_starts: int, warmup: int
-) -> dict[str, list[dict[str, float]]]:
-    runs: dict[str, list[dict[str, float]]] = {v: [] for v in VARIANTS}
+    batch_size: int, rounds: int, steps: int, learning_starts: int, warmup: int, threads: int | None
+) -> dict[str, list[dict[str, Any]]]:
+    runs: dict[str, list[dict[str, Any]]] = {v: [] for v in VARIANTS}
     for _ in range(rounds):
         for variant in VARIANTS:
-            runs[variant].append(child_run(variant, batch_size, steps, learning_starts, warmup))
+            runs[variant].append(child_run(variant, batch_size, steps, learning_starts, warmup, threads=threads))
     return runs
 
 
@@ -122,25 +138,40 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--warmup", type=int, default=1000, help="learning steps before timing (stock slows as denormals build up)"
     )
+    parser.add_argument("--threads", type=int, default=None, help="torch threads per run (default: torch's own)")
     parser.add_argument("--profile", action="store_true", help="print a cProfile of each variant instead")
+    parser.add_argument(
+        "--drift", type=int, default=0, metavar="K", help="instead: steps/s of K consecutive windows in one process"
+    )
     parser.add_argument("--json", default=None, help="also write the raw numbers to this file")
     args = parser.parse_args(argv)
-    for key in ("rounds", "steps", "learning_starts", "warmup"):
-        if getattr(args, key) < 1:
-            print(f"error: {key}={getattr(args, key)} is invalid: an integer >= 1", file=sys.stderr)
+    for key, low in (("rounds", 1), ("steps", 1), ("learning_starts", 1), ("warmup", 0), ("drift", 0), ("threads", 1)):
+        if getattr(args, key) is not None and getattr(args, key) < low:
+            print(f"error: {key}={getattr(args, key)} is invalid: an integer >= {low}", file=sys.stderr)
             return 2
     if args.profile:
         for name in args.settings:
             profile(SETTINGS[name], args.steps, args.learning_starts, top=20)
         return 0
 
-    print(f"Machine: {machine()}")
+    print(f"Machine: {machine()}" + ("" if args.threads is None else f"; runs use {args.threads} torch thread(s)"))
+    if args.drift:
+        for name in args.settings:
+            for variant in ("stock", "fast"):
+                run = child_run(
+                    variant, SETTINGS[name], args.steps, args.learning_starts, args.warmup, args.drift, args.threads
+                )
+                print(
+                    f"{name} {variant}: steps/s per window of {args.steps}: "
+                    + ", ".join(f"{r:.0f}" for r in run["chunks"])
+                )
+        return 0
     results: dict[str, Any] = {"machine": machine(), "command": " ".join(sys.argv), "settings": {}}
     header = "| setting | batch | " + " | ".join(VARIANTS) + " | fast/stock | fast/stock+ftz | peak RSS stock, fast |"
     rows = [header, "|" + "---|" * (header.count("|") - 1)]
     for name in args.settings:
         batch = SETTINGS[name]
-        runs = bench_setting(batch, args.rounds, args.steps, args.learning_starts, args.warmup)
+        runs = bench_setting(batch, args.rounds, args.steps, args.learning_starts, args.warmup, args.threads)
         rates = {v: [r["steps_per_s"] for r in runs[v]] for v in VARIANTS}
         ratio = [f / s for f, s in zip(rates["fast"], rates["stock"], strict=True)]
         ratio_ftz = [f / s for f, s in zip(rates["fast"], rates["stock+ftz"], strict=True)]

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 import torch as th
@@ -66,3 +69,23 @@ def test_fast_sampler_uses_filled_slots_and_done_semantics(cheetah) -> None:
     filled = model.replay_buffer.observations[: model.replay_buffer.pos, 0]
     assert set(map(tuple, batch.observations.numpy())) <= set(map(tuple, filled))
     assert th.all(batch.not_done == 1.0)  # no termination within 60 steps
+
+
+def test_flush_denormals_reaches_torch_worker_threads() -> None:
+    # A fresh process: parallel work first (the workers start without flush-to-zero), then the main thread alone,
+    # then flush_denormals. A denormal times 1.0 stays denormal unless the thread computing it flushes them.
+    code = """
+import torch as th
+from sb3_cheetah.fast import flush_denormals
+th.set_num_threads(2)
+x = th.full((1 << 20,), 1e-40)
+assert (x * 1.0).count_nonzero() == x.numel()  # denormals survive without flush-to-zero (and starts the workers)
+th.set_flush_denormal(True)
+main_only = int((x * 1.0).count_nonzero())
+covered = flush_denormals()
+print(main_only, int((x * 1.0).count_nonzero()), covered)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    main_only, after, covered = int(out[0]), int(out[1]), out[2] == "True"
+    assert 0 < main_only < 1 << 20  # the main thread's half flushed, the worker's half not: the bug this fixes
+    assert covered and after == 0
