@@ -164,6 +164,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(
                     f"{name} {variant}: steps/s per window of {args.steps}: "
                     + ", ".join(f"{r:.0f}" for r in run["chunks"])
+                    + f"; all {args.steps * args.drift}: {run['steps_per_s']:.0f}",
+                    flush=True,
                 )
         return 0
     results: dict[str, Any] = {"machine": machine(), "command": " ".join(sys.argv), "settings": {}}
