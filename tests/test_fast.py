@@ -24,10 +24,28 @@ def random_batch(rng: th.Generator, size: int = 32) -> ReplayBufferSamples:
     return ReplayBufferSamples(obs, actions, next_obs, dones, rewards)
 
 
-# batch 256 also covers the oneDNN linear+ReLU forward the fast path uses from batch 128 up
-@pytest.mark.parametrize(("optimizer", "batch_size"), [("adam", 32), ("rmsprop", 32), ("sgd", 32), ("adam", 256)])
-def test_fast_update_equals_stock_update(cheetah, optimizer: str, batch_size: int) -> None:
-    fast = PaperDDPG(env=cheetah, seed=0, device="cpu", optimizer=optimizer, critic_learning_rate=2e-3)
+# batch 256 also covers the oneDNN linear+ReLU forward the fast path uses from batch 128 up; the Adam options go
+# through the direct fused-Adam call (amsgrad, weight decay) or back to optimizer.step() (foreach)
+@pytest.mark.parametrize(
+    ("optimizer", "batch_size", "optimizer_kwargs"),
+    [
+        ("adam", 32, {}),
+        ("rmsprop", 32, {}),
+        ("sgd", 32, {}),
+        ("adam", 256, {}),
+        ("adam", 32, {"amsgrad": True, "weight_decay": 1e-2}),
+        ("adam", 32, {"foreach": True}),
+    ],
+)
+def test_fast_update_equals_stock_update(cheetah, optimizer: str, batch_size: int, optimizer_kwargs: dict) -> None:
+    fast = PaperDDPG(
+        env=cheetah,
+        seed=0,
+        device="cpu",
+        optimizer=optimizer,
+        critic_learning_rate=2e-3,
+        policy_kwargs={"optimizer_kwargs": optimizer_kwargs},
+    )
     stock = DDPG(
         "MlpPolicy",
         cheetah,
@@ -36,7 +54,11 @@ def test_fast_update_equals_stock_update(cheetah, optimizer: str, batch_size: in
         tau=0.005,
         gamma=0.99,
         device="cpu",
-        policy_kwargs={"net_arch": [400, 300], "optimizer_class": type(fast.actor.optimizer)},
+        policy_kwargs={
+            "net_arch": [400, 300],
+            "optimizer_class": type(fast.actor.optimizer),
+            "optimizer_kwargs": optimizer_kwargs,
+        },
     )
     stock.policy.load_state_dict(fast.policy.state_dict())
     stock.set_logger(configure(None, [""]))
@@ -52,6 +74,8 @@ def test_fast_update_equals_stock_update(cheetah, optimizer: str, batch_size: in
         stock.replay_buffer.sample = lambda *args, s=samples, **kwargs: s  # the same minibatch for SB3
         stock.train(gradient_steps=1, batch_size=batch_size)
 
+    direct = optimizer == "adam" and "foreach" not in optimizer_kwargs
+    assert fast._fast_update.critic_step.direct is direct  # type: ignore[union-attr]
     for net in ("actor", "critic", "actor_target", "critic_target"):
         ours, theirs = getattr(fast.policy, net).state_dict(), getattr(stock.policy, net).state_dict()
         for key in ours:
