@@ -197,7 +197,7 @@ class OptimizerStep:
     """``optimizer.step()`` for an optimizer over one flat parameter, without the Python around the kernel.
 
     For a plain fused :class:`torch.optim.Adam` (the default) it calls the fused kernel directly with the
-    optimizer's own state and hyperparameters (what ``Adam.step`` does, less ~0.15 ms of hooks, grouping and
+    optimizer's own state and hyperparameters (what ``Adam.step`` does, less ~0.1 ms of hooks, grouping and
     checks per call here); the state stays in the optimizer, so SB3 saves and loads it as usual. The first
     step, and any other optimizer or setting, goes through ``optimizer.step()``.
 
@@ -206,10 +206,9 @@ class OptimizerStep:
 
     def __init__(self, optimizer: th.optim.Optimizer) -> None:
         self.optimizer = optimizer
-        self.group = optimizer.param_groups[0]
-        self.param = self.group["params"][0]
+        g = optimizer.param_groups[0]
+        self.param = g["params"][0]
         self.data, self.grad = self.param.data, self.param.grad
-        g = self.group
         self.direct = (
             type(optimizer) is th.optim.Adam
             and len(optimizer.param_groups) == 1
@@ -226,7 +225,7 @@ class OptimizerStep:
         if not self.direct or not state:
             self.optimizer.step()  # also creates the state on the first step
             return
-        g = self.group
+        g = self.optimizer.param_groups[0]  # not cached: load_state_dict replaces the group dicts
         step = state["step"]
         step.add_(1)
         beta1, beta2 = g["betas"]
@@ -264,9 +263,7 @@ class FastUpdate:
         self.model = model
         policy = model.policy
         self.online, (self.critic_flat, self.actor_flat) = flatten_modules_([policy.critic, policy.actor], True)
-        self.target, (self.critic_target_flat, self.actor_target_flat) = flatten_modules_(
-            [policy.critic_target, policy.actor_target], False
-        )
+        self.target, _ = flatten_modules_([policy.critic_target, policy.actor_target], False)
         kwargs = policy.optimizer_kwargs
         policy.actor.optimizer = make_optimizer(policy.optimizer_class, self.actor_flat, model.lr_schedule(1), kwargs)
         policy.critic.optimizer = make_optimizer(
@@ -351,7 +348,8 @@ class FastUpdate:
 
     def _allocate_stats(self, batch_size: int) -> None:
         # Per-sample running sums, reduced only when logged: three fused ops per step instead of five reductions.
-        self._sum_q_pi, self._sum_sq_error, self._sum_q = th.zeros(3, batch_size, 1, device=self.device)
+        self._stat_sums = th.zeros(3, batch_size, 1, device=self.device)
+        self._q_pi_sum, self._sq_error_sum, self._q_sum = self._stat_sums  # views: Q(s, μ(s)), TD error², Q(s, a)
         self._stat_count = 0
         self._minus_mean_grad = th.full((batch_size, 1), -1.0 / batch_size, device=self.device)
         self._stats_size = batch_size
@@ -381,16 +379,15 @@ class FastUpdate:
 
         # Targets, eq. (11): x' <- τ x + (1 - τ) x', critic and actor in one op.
         self.target.lerp_(self.online, model.tau)
-        self._sum_q_pi.add_(q_pi)
-        self._sum_sq_error.addcmul_(error, error)
-        self._sum_q.add_(q)
+        self._q_pi_sum.add_(q_pi)
+        self._sq_error_sum.addcmul_(error, error)
+        self._q_sum.add_(q)
         self._stat_count += 1
 
     def pop_means(self) -> dict[str, float]:
         """Means of the losses and Q since the last call (one device sync), then reset."""
         if self._stats_size < 0 or self._stat_count == 0:
             return {}
-        sums = th.stack([self._sum_q_pi, self._sum_sq_error, self._sum_q]).sum((1, 2))
-        q_pi, sq_error, q = (sums / (self._stat_count * self._stats_size)).tolist()
+        q_pi, sq_error, q = (self._stat_sums.sum((1, 2)) / (self._stat_count * self._stats_size)).tolist()
         self._allocate_stats(self._stats_size)
         return {"actor_loss": -q_pi, "critic_loss": sq_error, "q_mean": q}
