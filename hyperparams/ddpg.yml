@@ -37,6 +37,7 @@ paper: &paper
     net_arch: [400, 300]        # the paper's figure 2 does not give sizes; 400-300 is DDPG's original choice
 
 HalfCheetah-v5: *paper
+HalfCheetah-v5-paper: *paper
 HalfCheetah-v4: *paper
 
 # Our variant: the textbook OU process (Gaussian increments), everything else the paper's.

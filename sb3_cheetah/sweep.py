@@ -149,6 +149,38 @@ def read_curves(run: Path) -> dict[str, list[list[float]]]:
     return curves
 
 
+def override(key: str, value: Any) -> str:
+    """One ``-params`` item for a setting (the value as inline YAML)."""
+    return f"{key}:{yaml.safe_dump(value, default_flow_style=True).strip().removesuffix('...').strip()}"
+
+
+def train_command(
+    entry: str, params: dict[str, Any], seed: int, folder: Path, extra: list[str], n_timesteps: int, eval_freq: int
+) -> list[str]:
+    """The ``python -m sb3_cheetah.train`` command of one run: ``entry`` changed by ``params`` (after ``extra``)."""
+    items = [override(k, v) for k, v in params.items() if not (n_timesteps > 0 and k == "n_timesteps")]
+    cmd = [sys.executable, "-m", "sb3_cheetah.train", "--algo", "ddpg", "--env", "HalfCheetah-v5",
+           "--entry", entry, "-f", str(folder), "--seed", str(seed), "--verbose", "0",
+           "--eval-freq", str(eval_freq), "--final-eval-episodes", "10"]  # fmt: skip
+    if n_timesteps > 0:
+        cmd += ["-n", str(n_timesteps)]
+    if extra or items:
+        cmd += ["-params", *extra, *items]
+    return cmd
+
+
+def train_run(cmd: list[str], folder: Path) -> tuple[Path, dict[str, Any]]:
+    """Run one training command in a child process; its run folder and ``final_eval.json``.
+
+    :raises RuntimeError: when training fails (the trial is then marked failed, with the error's tail)
+    """
+    result = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=die_with_parent)
+    if result.returncode != 0:
+        raise RuntimeError(f"training failed ({result.returncode}): {result.stderr.strip()[-500:]}")
+    (run,) = folder.glob("ddpg/HalfCheetah-v5_*")
+    return run, json.loads((run / "final_eval.json").read_text())
+
+
 class Objective:
     """Train one row × seed through the training CLI and return its final mean return.
 
@@ -168,18 +200,7 @@ class Objective:
         self.extra, self.n_timesteps, self.eval_freq = extra, n_timesteps, eval_freq
 
     def command(self, row: Row, seed: int, folder: Path) -> list[str]:
-        params = [f"{k}:{yaml.safe_dump(v, default_flow_style=True).strip().removesuffix('...').strip()}"
-                  for k, v in row.params.items()]  # fmt: skip
-        if self.n_timesteps > 0:
-            params = [p for p in params if not p.startswith("n_timesteps:")]
-        cmd = [sys.executable, "-m", "sb3_cheetah.train", "--algo", "ddpg", "--env", "HalfCheetah-v5",
-               "--entry", self.base, "-f", str(folder), "--seed", str(seed), "--verbose", "0",
-               "--eval-freq", str(self.eval_freq), "--final-eval-episodes", "10"]  # fmt: skip
-        if self.n_timesteps > 0:
-            cmd += ["-n", str(self.n_timesteps)]
-        if self.extra or params:
-            cmd += ["-params", *self.extra, *params]
-        return cmd
+        return train_command(self.base, row.params, seed, folder, self.extra, self.n_timesteps, self.eval_freq)
 
     def __call__(self, trial: optuna.Trial) -> float:
         if not trial.user_attrs.get("enqueued"):
@@ -193,11 +214,7 @@ class Objective:
         cmd = self.command(row, int(seed), folder)
         trial.set_user_attr("command", " ".join(cmd))
         trial.set_user_attr("host", socket.gethostname())
-        result = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=die_with_parent)
-        if result.returncode != 0:
-            raise RuntimeError(f"training failed ({result.returncode}): {result.stderr.strip()[-500:]}")
-        (run,) = folder.glob("ddpg/HalfCheetah-v5_*")
-        final = json.loads((run / "final_eval.json").read_text())
+        run, final = train_run(cmd, folder)
         trial.set_user_attr("run", str(run))
         trial.set_user_attr("returns", final["returns"])
         trial.set_user_attr("steps_per_s", final["steps_per_s"])

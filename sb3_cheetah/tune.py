@@ -1,0 +1,262 @@
+"""``python -m sb3_cheetah.tune``: search DDPG's settings for HalfCheetah-v5 within 50,000 steps, over seeds.
+
+**Search.** One Optuna study (multivariate TPE) over the settings in :func:`sample`: buffer size, batch size and
+gradient steps per environment step, actor and critic learning rates, τ, γ, initial random steps, the paper's
+three noises and their scale, network sizes and the init scheme. The algorithm stays DDPG: one critic, a
+deterministic actor, target networks, a FIFO buffer. A trial trains its setting on every tuning seed
+(``--seeds``: seeds reserved for tuning, never used to report a result) through ``python -m sb3_cheetah.train``
+and its value is the mean over those seeds of the final deterministic return (10 episodes each). After each seed
+the trial reports the running mean; Optuna's :class:`~optuna.pruners.MedianPruner` stops a trial whose first
+seed is below the median of earlier trials there, so compute goes to promising settings.
+
+**Confirm.** ``--confirm K`` reruns the K best settings of the search on further tuning seeds (a second study),
+so that the setting chosen rests on more seeds than one lucky pair. ``--best`` prints the setting with the
+highest mean over all its tuning seeds as a ``ddpg.yml`` entry.
+
+Storage, workers, heartbeats and resuming work as in :mod:`sb3_cheetah.sweep` (SQLite by default, the same
+command with a PostgreSQL ``--storage`` on other machines joins the search; a dead worker's trial is retried).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import socket
+import statistics
+import subprocess
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import optuna
+import yaml
+from optuna.storages import fail_stale_trials
+from optuna.trial import TrialState
+
+from sb3_cheetah import config as cfg
+from sb3_cheetah.sweep import fail, read_curves, storage_for, train_command, train_run
+
+SEARCH_STUDY = "sb3_cheetah-tune"
+CONFIRM_STUDY = "sb3_cheetah-tune-confirm"
+BASE_ENTRY = "HalfCheetah-v5-paper"
+NETS = {"256-256": [256, 256], "400-300": [400, 300]}
+# Batch size × gradient steps per environment step, from cheapest to dearest (at most 256 samples per step).
+UPDATES = {"32x1": (32, 1), "64x1": (64, 1), "128x1": (128, 1), "256x1": (256, 1), "64x2": (64, 2), "128x2": (128, 2)}
+NOISES = ("ornstein-uhlenbeck", "gaussian", "adaptive-gaussian")
+
+
+def noise(kind: str, scale: float) -> dict[str, Any]:
+    """The paper's three noises at one scale: OU θ = 1, dt = 1 with uniform increments (section 4.0.1, Table 8),
+    Gaussian σ (Table 6), adaptive Gaussian from σ_max = scale to 0 over 50,000 steps (eq. 9, Table 7)."""
+    if kind == "ornstein-uhlenbeck":
+        return {"type": kind, "theta": 1.0, "sigma": scale, "mu": 0.0, "dt": 1.0, "increments": "uniform"}
+    if kind == "gaussian":
+        return {"type": kind, "sigma": scale, "mu": 0.0}
+    return {"type": kind, "sigma_max": scale, "sigma_min": 0.0, "decay_period": 50_000, "mu": 0.0}
+
+
+def sample(trial: optuna.Trial) -> dict[str, Any]:
+    """The search space: a trial's setting as ``-params`` overrides of the paper's entry."""
+    batch, steps = UPDATES[str(trial.suggest_categorical("update", list(UPDATES)))]
+    kind = str(trial.suggest_categorical("noise", list(NOISES)))
+    scale = trial.suggest_float("noise_scale", 0.05, 0.4, log=True)
+    return {
+        "buffer": {"size": trial.suggest_categorical("buffer_size", [10_000, 25_000, 50_000])},
+        "learning_starts": trial.suggest_categorical("learning_starts", [1_000, 2_500, 5_000, 10_000]),
+        "batch_size": batch,
+        "gradient_steps": steps,
+        "optimizer": {
+            "actor_lr": trial.suggest_float("actor_lr", 1e-4, 3e-3, log=True),
+            "critic_lr": trial.suggest_float("critic_lr", 1e-4, 3e-3, log=True),
+        },
+        "tau": trial.suggest_float("tau", 1e-3, 5e-2, log=True),
+        "gamma": trial.suggest_categorical("gamma", [0.95, 0.98, 0.99, 0.995]),
+        "noise": noise(kind, scale),
+        "policy_kwargs": {"net_arch": NETS[str(trial.suggest_categorical("net_arch", list(NETS)))]},
+        "init": {"type": trial.suggest_categorical("init", ["paper", "torch"])},
+    }
+
+
+# Known settings tried first: the paper's best configuration and common DDPG choices for MuJoCo.
+STARTING_POINTS: list[dict[str, Any]] = [
+    {"update": "32x1", "noise": "ornstein-uhlenbeck", "noise_scale": 0.1, "buffer_size": 10_000,
+     "learning_starts": 10_000, "actor_lr": 1e-3, "critic_lr": 1e-3, "tau": 0.005, "gamma": 0.99,
+     "net_arch": "400-300", "init": "paper"},  # the paper's best configuration
+    {"update": "256x1", "noise": "gaussian", "noise_scale": 0.1, "buffer_size": 50_000, "learning_starts": 5_000,
+     "actor_lr": 1e-3, "critic_lr": 1e-3, "tau": 0.005, "gamma": 0.99, "net_arch": "400-300", "init": "torch"},
+    {"update": "128x2", "noise": "gaussian", "noise_scale": 0.1, "buffer_size": 50_000, "learning_starts": 2_500,
+     "actor_lr": 1e-3, "critic_lr": 1e-3, "tau": 0.005, "gamma": 0.99, "net_arch": "400-300", "init": "paper"},
+    {"update": "256x1", "noise": "gaussian", "noise_scale": 0.1, "buffer_size": 50_000, "learning_starts": 5_000,
+     "actor_lr": 3e-4, "critic_lr": 3e-4, "tau": 0.005, "gamma": 0.99, "net_arch": "256-256", "init": "torch"},
+]  # fmt: skip
+
+
+class Objective:
+    """Train one setting on each tuning seed in turn; the value is the mean final return over the seeds.
+
+    :param seeds: the tuning seeds
+    :param out: folder for run folders
+    :param extra: ``-params`` items applied first (e.g. ``num_threads:1``)
+    :param n_timesteps: total steps of each run (50,000: the paper's budget)
+    :param eval_freq: steps between periodic evaluations
+    :param prune: report after each seed and let the study's pruner stop the trial
+    """
+
+    def __init__(
+        self, seeds: list[int], out: Path, extra: list[str], n_timesteps: int, eval_freq: int, prune: bool
+    ) -> None:
+        self.seeds, self.out, self.extra = seeds, out, extra
+        self.n_timesteps, self.eval_freq, self.prune = n_timesteps, eval_freq, prune
+
+    def __call__(self, trial: optuna.Trial) -> float:
+        if not self.prune and not trial.user_attrs.get("enqueued"):
+            # Confirming: only the enqueued best settings run, never a fresh sample.
+            raise optuna.TrialPruned("not an enqueued setting")
+        params = sample(trial)
+        trial.set_user_attr("host", socket.gethostname())
+        trial.set_user_attr("seeds", self.seeds)
+        values: list[float] = []
+        for i, seed in enumerate(self.seeds):
+            folder = self.out / f"trial_{trial.number}" / f"seed_{seed}"
+            cmd = train_command(BASE_ENTRY, params, seed, folder, self.extra, self.n_timesteps, self.eval_freq)
+            trial.set_user_attr(f"command_{seed}", " ".join(cmd))
+            run, final = train_run(cmd, folder)
+            values.append(float(final["mean_return"]))
+            trial.set_user_attr("returns", values)  # final return per seed, in seed order
+            trial.set_user_attr(f"run_{seed}", str(run))
+            trial.set_user_attr(f"steps_per_s_{seed}", round(final["steps_per_s"], 1))
+            trial.set_user_attr(f"curves_{seed}", read_curves(run))
+            if self.prune and i < len(self.seeds) - 1:
+                trial.report(statistics.fmean(values), i)
+                if trial.should_prune():
+                    raise optuna.TrialPruned(f"mean {statistics.fmean(values):.0f} after {i + 1} seed(s)")
+        return statistics.fmean(values)
+
+
+def open_search(storage: optuna.storages.BaseStorage, seed: int) -> optuna.Study:
+    """Create the search study (enqueueing the starting points once) or load it."""
+    sampler = optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True, n_startup_trials=10)
+    pruner = optuna.pruners.MedianPruner(n_startup_trials=6)
+    try:
+        study = optuna.create_study(
+            study_name=SEARCH_STUDY, storage=storage, sampler=sampler, pruner=pruner, direction="maximize"
+        )
+    except optuna.exceptions.DuplicatedStudyError:
+        return optuna.load_study(study_name=SEARCH_STUDY, storage=storage, sampler=sampler, pruner=pruner)
+    for point in STARTING_POINTS:
+        study.enqueue_trial(point)
+    return study
+
+
+def open_confirm(storage: optuna.storages.BaseStorage, search: optuna.Study, top: int) -> optuna.Study:
+    """The confirm study, with the ``top`` best completed search settings enqueued (each once)."""
+    try:
+        study = optuna.create_study(study_name=CONFIRM_STUDY, storage=storage, direction="maximize")
+    except optuna.exceptions.DuplicatedStudyError:
+        study = optuna.load_study(study_name=CONFIRM_STUDY, storage=storage)
+    fail_stale_trials(study)
+    live = {TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING}
+    have = {t.user_attrs.get("search_trial") for t in study.get_trials(deepcopy=False) if t.state in live}
+    best = sorted(search.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)), key=lambda t: -(t.value or 0))
+    for trial in best[:top]:
+        if trial.number not in have:
+            study.enqueue_trial(trial.params, user_attrs={"search_trial": trial.number, "enqueued": True})
+    return study
+
+
+def counted(study: optuna.Study) -> int:
+    """Trials that count towards ``--trials``: finished or running (a failed one is retried, not counted)."""
+    states = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING)
+    return len(study.get_trials(deepcopy=False, states=states))
+
+
+def best_setting(storage: optuna.storages.BaseStorage) -> tuple[dict[str, Any], list[float], int]:
+    """The tuned setting: the highest mean final return over all its tuning seeds (search and confirm)."""
+    search = optuna.load_study(study_name=SEARCH_STUDY, storage=storage)
+    per_trial = {
+        t.number: (t.params, list(t.user_attrs["returns"]))
+        for t in search.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    }
+    try:
+        confirm = optuna.load_study(study_name=CONFIRM_STUDY, storage=storage)
+        for t in confirm.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
+            per_trial[t.user_attrs["search_trial"]][1].extend(t.user_attrs["returns"])
+    except KeyError:
+        pass
+    number = max(per_trial, key=lambda n: (len(per_trial[n][1]), statistics.fmean(per_trial[n][1])))
+    params, returns = per_trial[number]
+    return params, returns, number
+
+
+def entry_of(params: dict[str, Any]) -> dict[str, Any]:
+    """A ``ddpg.yml`` entry for a trial's parameters: the paper's entry changed by the sampled overrides."""
+    paper = cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), BASE_ENTRY, cfg.DEFAULT_FILE)
+    return cfg.merge(paper, sample(optuna.trial.FixedTrial(params)))  # type: ignore[arg-type]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m sb3_cheetah.tune", description=__doc__.split("\n")[0])
+    p.add_argument("--trials", type=int, default=40, help="search trials in all (finished or running)")
+    p.add_argument("--seeds", type=int, nargs="+", default=[1000, 1001], help="tuning seeds (never reported on)")
+    p.add_argument("--confirm", type=int, default=0, help="rerun the K best settings on --seeds instead of searching")
+    p.add_argument("--best", action="store_true", help="print the tuned setting as a ddpg.yml entry and exit")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes")
+    p.add_argument("--storage", default=None, help="Optuna storage URL (default: sqlite:///<out>/sweeps.db)")
+    p.add_argument("--out", default="sweeps", help="folder for run folders and the default SQLite file")
+    p.add_argument("-n", "--n-timesteps", type=int, default=50_000, help="steps of each training run")
+    p.add_argument("-params", "--hyperparams", nargs="+", default=[], help="key:value applied to every run first")
+    p.add_argument("--eval-freq", type=int, default=5000)
+    p.add_argument("--sampler-seed", type=int, default=0)
+    p.add_argument("--heartbeat", type=int, default=10, help="seconds between a running trial's heartbeats")
+    p.add_argument("--grace", type=int, default=60, help="seconds without heartbeat before a trial counts as dead")
+    p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)  # a child of --workers
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    for key in ("trials", "workers", "heartbeat", "grace", "n_timesteps"):
+        if getattr(args, key) < 1:
+            return fail(f"{key}={getattr(args, key)} is invalid: an integer >= 1")
+    try:
+        for item in args.hyperparams:
+            cfg.parse_override(item)
+    except cfg.ConfigError as error:
+        return fail(str(error))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    url = args.storage or f"sqlite:///{out / 'sweeps.db'}"
+    storage = storage_for(url, args.heartbeat, args.grace)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    if args.best:
+        params, returns, number = best_setting(storage)
+        print(f"# search trial {number}: final returns {[round(r) for r in returns]} on the tuning seeds")
+        print(yaml.safe_dump(entry_of(params), sort_keys=False, default_flow_style=None), end="")
+        return 0
+
+    search = open_search(storage, args.sampler_seed)
+    study = open_confirm(storage, search, args.confirm) if args.confirm else search
+    if args.workers > 1 and not args.worker:
+        child = [a for a in (argv if argv is not None else sys.argv[1:]) if a != "--worker"]
+        cmd = [sys.executable, "-m", "sb3_cheetah.tune", *child, "--workers", "1", "--worker"]
+        procs = [subprocess.Popen(cmd) for _ in range(args.workers)]
+        return max(p.wait() for p in procs)
+    folder = out / "tune" / ("confirm" if args.confirm else "search")
+    objective = Objective(args.seeds, folder, args.hyperparams, args.n_timesteps, args.eval_freq, not args.confirm)
+    while True:
+        fail_stale_trials(study)  # a dead worker's trial: failed, then enqueued again by the retry callback
+        waiting = study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
+        if args.confirm and not waiting:
+            break
+        if not args.confirm and counted(study) >= args.trials:
+            break
+        study.optimize(objective, n_trials=1, catch=(RuntimeError,))
+    done = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
+    print(f"{study.study_name}: {done} trials complete ({url})")
+    return 0
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("PYTHONUNBUFFERED", "1")
+    raise SystemExit(main())
