@@ -1,15 +1,14 @@
-"""Training callbacks: per-episode TensorBoard scalars and hparams, atomic checkpoints, clean interrupts."""
+"""Training callbacks: per-episode TensorBoard scalars and hparams, clean interrupts."""
 
 from __future__ import annotations
 
-import os
 import signal
-from pathlib import Path
 from types import FrameType
 from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import HParam, TensorBoardOutputFormat
+from tensorboard.compat.proto.event_pb2 import Event, SessionLog
 
 FINAL_METRIC = "eval/final_mean_reward"
 
@@ -29,13 +28,20 @@ class EpisodeLogCallback(BaseCallback):
     SB3's logger keeps only the last value of a key per dump, so per-episode values go to the writer directly.
 
     :param hparams: flat mapping of the hyperparameters to show in TensorBoard's HPARAMS tab
+    :param resumed_at: the checkpoint step a resumed run continues from: a TensorBoard session restart there
+        makes readers drop the older events from that step on (those made after the checkpoint, before the stop)
     """
 
-    def __init__(self, hparams: dict[str, Any] | None = None) -> None:
+    def __init__(self, hparams: dict[str, Any] | None = None, resumed_at: int | None = None) -> None:
         super().__init__()
         self.hparams = hparams or {}
+        self.resumed_at = resumed_at
 
     def _on_training_start(self) -> None:
+        writer = tensorboard_writer(self)
+        if self.resumed_at is not None and writer is not None:
+            restart = Event(step=self.resumed_at, session_log=SessionLog(status=SessionLog.START))
+            writer._get_file_writer().add_event(restart)
         if self.hparams and self.model.num_timesteps == 0:
             self.logger.record(
                 "hparams", HParam(self.hparams, {FINAL_METRIC: 0.0}), exclude=("stdout", "log", "json", "csv")
@@ -48,13 +54,6 @@ class EpisodeLogCallback(BaseCallback):
                 if "episode" in info:
                     writer.add_scalar("rollout/episode_return", info["episode"]["r"], self.num_timesteps)
         return True
-
-
-def atomic_save(save: Any, path: Path) -> None:
-    """Write with ``save(tmp)`` then rename over ``path``: a kill mid-write leaves the previous file whole."""
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    save(tmp)
-    os.replace(tmp, path)
 
 
 class InterruptFlag:
@@ -80,45 +79,3 @@ class InterruptFlag:
     def exit_code(self) -> int:
         """Shell convention: 128 + signal number (130 for Ctrl-C, 143 for SIGTERM)."""
         return 128 + (self.signum or 0)
-
-
-class CheckpointCallback(BaseCallback):
-    """Every ``save_freq`` steps, and when interrupted, save what a resume needs, each file atomically.
-
-    ``rl_model_<steps>_steps.zip`` (the zoo's name: model, optimizer state, noise and its generator, step counter)
-    and, with ``save_replay_buffer``, ``replay_buffer.pkl`` (the name the zoo's ``-i`` and our ``--resume`` load).
-    On an interrupt it saves, then stops training.
-
-    :param save_freq: steps between checkpoints (≤ 0: only on interrupt)
-    :param save_path: the run folder
-    :param interrupt: the flag set by the signal handler
-    :param save_replay_buffer: also save the replay buffer
-    """
-
-    def __init__(
-        self, save_freq: int, save_path: str | Path, interrupt: InterruptFlag, save_replay_buffer: bool = True
-    ) -> None:
-        super().__init__()
-        self.save_freq = save_freq
-        self.save_path = Path(save_path)
-        self.interrupt = interrupt
-        self.save_replay_buffer = save_replay_buffer
-        self.last_checkpoint: Path | None = None
-
-    def _on_step(self) -> bool:
-        if self.save_freq > 0 and self.n_calls % self.save_freq == 0:
-            self.save()
-        if self.interrupt.signum is not None:
-            self.save()
-            return False
-        return True
-
-    def save(self) -> Path:
-        path = self.save_path / f"rl_model_{self.num_timesteps}_steps.zip"
-        if self.save_replay_buffer:
-            atomic_save(self.model.save_replay_buffer, self.save_path / "replay_buffer.pkl")  # type: ignore[attr-defined]
-        atomic_save(self.model.save, path)
-        self.last_checkpoint = path
-        if self.verbose:
-            print(f"Saved checkpoint {path}")
-        return path

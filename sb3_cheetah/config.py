@@ -9,6 +9,8 @@ one line naming the key, the value and what is allowed.
 from __future__ import annotations
 
 import copy
+import inspect
+import itertools
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -197,8 +199,29 @@ OPTIMIZER_SCHEMA: dict[str, Check] = {
     "type": choice(*OPTIMIZERS),
     "actor_lr": learning_rate,
     "critic_lr": learning_rate,
-    "kwargs": mapping({"weight_decay": number(0, math.inf), "momentum": number(0, 1), "eps": number(0, 1)}),
+    "kwargs": lambda key, value: optimizer_kwargs(key, value),
 }
+# Keywords of the torch optimizers that are not hyperparameters (set by us, or implementation switches).
+NOT_HYPERPARAMETERS = ("params", "lr", "foreach", "maximize", "capturable", "differentiable", "fused")
+
+
+def optimizer_kwargs(key: str, value: Any) -> dict[str, Any]:
+    """Extra optimizer keywords: a mapping of numbers, booleans or pairs (checked per optimizer in resolve)."""
+    if not isinstance(value, dict):
+        raise _fail(key, value, "a mapping of optimizer keywords, e.g. {weight_decay: 0.0001}")
+    for k, v in value.items():
+        pair = isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) for x in v)
+        if not (isinstance(v, (bool, int, float)) or pair):
+            raise _fail(f"{key}.{k}", v, "a number, true/false or a pair of numbers")
+    return dict(value)
+
+
+def optimizer_keywords(name: str) -> list[str]:
+    """The hyperparameter keywords the torch optimizer registered as ``name`` takes (from its signature)."""
+    params = inspect.signature(OPTIMIZERS[name]).parameters
+    return [p for p in params if p not in NOT_HYPERPARAMETERS]
+
+
 INIT_SCHEMA: dict[str, Check] = {
     "type": choice(*INIT_SCHEMES),
     "final_layer_bound": number(0, math.inf, low_open=True),
@@ -355,12 +378,44 @@ def zoo_noise(noise_type: str | None, noise_std: float | None) -> dict[str, Any]
 
 
 def _check_relations(config: dict[str, Any]) -> None:
+    optimizer = config["optimizer"]
+    allowed = optimizer_keywords(optimizer["type"])
+    for k, v in optimizer.get("kwargs", {}).items():
+        if k not in allowed:
+            raise ConfigError(f"optimizer.kwargs.{k}={v!r} is invalid: {optimizer['type']} takes {', '.join(allowed)}")
     size, batch = config["buffer"]["size"], config["batch_size"]
     if batch > size:
         raise ConfigError(f"batch_size={batch} is invalid: must be <= buffer size ({size})")
     if config["learning_starts"] > config["n_timesteps"]:
         raise ConfigError(
             f"learning_starts={config['learning_starts']} is invalid: must be <= n_timesteps ({config['n_timesteps']})"
+        )
+
+
+def check_against_env(config: dict[str, Any], obs_dim: int, n_actions: int, available: int | None) -> None:
+    """Checks that need the environment's sizes: noise vectors per action dimension, memory of buffer + networks.
+
+    :param available: bytes of memory available (None: not known, not checked)
+    """
+    noise = config["noise"] or {}
+    for key in ("mu", "sigma", "initial"):
+        value = noise.get(key)
+        if isinstance(value, list) and len(value) != n_actions:
+            raise _fail(f"noise.{key}", value, f"a number or a list of {n_actions} numbers (one per action dimension)")
+    arch = config["policy_kwargs"]["net_arch"]
+    pi, qf = (arch["pi"], arch["qf"]) if isinstance(arch, dict) else (arch, arch)
+
+    def weights(sizes: list[int]) -> int:
+        return sum((a + 1) * b for a, b in itertools.pairwise(sizes))
+
+    # Online and target weights, gradients and two optimizer moments: five float32 copies of each network.
+    networks = 5 * 4 * (weights([obs_dim, *pi, n_actions]) + weights([obs_dim + n_actions, *qf, 1]))
+    buffer = 4 * (2 * obs_dim + n_actions + 3) * config["buffer"]["size"]
+    if available is not None and networks + buffer > available:
+        raise ConfigError(
+            f"buffer.size={config['buffer']['size']} with policy_kwargs.net_arch={arch} is invalid: needs "
+            f"{(networks + buffer) / 2**30:.2f} GiB (buffer {buffer / 2**30:.2f}, networks {networks / 2**30:.2f}) "
+            f"but {available / 2**30:.2f} GiB of memory is available"
         )
 
 

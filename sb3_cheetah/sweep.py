@@ -25,13 +25,16 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 import warnings
-from collections.abc import Sequence
+import zipfile
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import optuna
 import yaml
 from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback, fail_stale_trials
@@ -169,16 +172,41 @@ def train_command(
     return cmd
 
 
-def train_run(cmd: list[str], folder: Path) -> tuple[Path, dict[str, Any]]:
+def train_run(
+    cmd: list[str], folder: Path, on_eval: Callable[[int, float], bool] | None = None, poll: float = 5.0
+) -> tuple[Path, dict[str, Any]]:
     """Run one training command in a child process; its run folder and ``final_eval.json``.
 
+    :param on_eval: called with (step, mean return) of each new periodic evaluation while the child trains (read
+        from its ``evaluations.npz``); returning True stops the child and raises :class:`optuna.TrialPruned`
     :raises RuntimeError: when training fails (the trial is then marked failed, with the error's tail)
     """
-    result = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=die_with_parent)
-    if result.returncode != 0:
-        raise RuntimeError(f"training failed ({result.returncode}): {result.stderr.strip()[-500:]}")
+    with tempfile.TemporaryFile("w+") as err:
+        child = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, text=True, preexec_fn=die_with_parent)
+        seen = 0
+        while child.poll() is None:
+            time.sleep(poll)
+            if on_eval is None:
+                continue
+            for step, value in periodic_evaluations(folder)[seen:]:
+                seen += 1
+                if on_eval(step, value):
+                    child.kill()
+                    child.wait()
+                    raise optuna.TrialPruned(f"stopped at step {step} (evaluation {value:.0f})")
+        if child.returncode != 0:
+            err.seek(0)
+            raise RuntimeError(f"training failed ({child.returncode}): {err.read().strip()[-500:]}")
     (run,) = folder.glob("ddpg/HalfCheetah-v5_*")
     return run, json.loads((run / "final_eval.json").read_text())
+
+
+def periodic_evaluations(folder: Path) -> list[tuple[int, float]]:
+    """(step, mean return) of the periodic evaluations a training run under ``folder`` has written so far."""
+    for npz in folder.glob("ddpg/HalfCheetah-v5_*/evaluations.npz"):
+        with contextlib.suppress(OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile), np.load(npz) as data:
+            return [(int(t), float(np.mean(r))) for t, r in zip(data["timesteps"], data["results"], strict=True)]
+    return []
 
 
 class Objective:

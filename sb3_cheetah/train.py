@@ -13,8 +13,10 @@ import argparse
 import contextlib
 import json
 import os
+import shutil
 import sys
 import time
+import warnings
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -28,15 +30,12 @@ from stable_baselines3.common.callbacks import EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.utils import set_random_seed
 
+from sb3_cheetah import checkpoints
 from sb3_cheetah import config as cfg
 from sb3_cheetah.algorithm import PaperDDPG
-from sb3_cheetah.callbacks import (
-    FINAL_METRIC,
-    CheckpointCallback,
-    EpisodeLogCallback,
-    InterruptFlag,
-    tensorboard_writer,
-)
+from sb3_cheetah.buffers import available_memory_bytes
+from sb3_cheetah.callbacks import FINAL_METRIC, EpisodeLogCallback, InterruptFlag, tensorboard_writer
+from sb3_cheetah.checkpoints import PairedCheckpointCallback
 
 ALGOS: dict[str, type[PaperDDPG]] = {"ddpg": PaperDDPG}
 """Registry of ``--algo`` names; the zoo's ``ddpg`` becomes :class:`PaperDDPG` while a run is set up."""
@@ -92,7 +91,8 @@ class PaperExperimentManager(ExperimentManager):
             self.params_path = f"{self.save_path}/{self.env_name}"
         if self.tensorboard_log is None:  # TensorBoard by default: inside the run folder
             self.tensorboard_log = self.save_path
-        self.checkpoint: CheckpointCallback | None = None
+        self.checkpoint: PairedCheckpointCallback | None = None
+        self.resumed_at: int | None = None
 
     # -- hyperparameters: already validated; only turn them into objects
     def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -109,16 +109,14 @@ class PaperExperimentManager(ExperimentManager):
         return cfg.model_kwargs(hyperparams, self.n_actions)
 
     def create_callbacks(self) -> None:
+        # The zoo's checkpoints skip the buffer and are not atomic: ours replace them (and also serve interrupts).
+        save_freq, self.save_freq = self.save_freq, 0
         super().create_callbacks()
-        # The zoo's CheckpointCallback writes in place and skips the buffer: ours is atomic and resumable.
-        self.callbacks = [c for c in self.callbacks if type(c).__name__ != "CheckpointCallback"]
-        self.checkpoint = CheckpointCallback(
-            max(self.save_freq // self.n_envs, 0) if self.save_freq > 0 else -1,
-            self.save_path,
-            self.interrupt,
-            save_replay_buffer=True,
-        )
-        self.callbacks += [EpisodeLogCallback(flat_hparams(self.resolved)), self.checkpoint]
+        self.save_freq = save_freq
+        # Steps between checkpoints, in callback calls (one per vectorised step), as SB3 advises: at least 1.
+        calls = max(save_freq // self.n_envs, 1) if save_freq > 0 else -1
+        self.checkpoint = PairedCheckpointCallback(calls, self.save_path, self.interrupt)
+        self.callbacks += [EpisodeLogCallback(flat_hparams(self.resolved), self.resumed_at), self.checkpoint]
 
     def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
         # Plain YAML (the zoo dumps OrderedDicts, which yaml.safe_load cannot read back).
@@ -132,16 +130,29 @@ class PaperExperimentManager(ExperimentManager):
         if self.resume_dir is None:
             with zoo_uses_our_algos():
                 return super().setup_experiment()  # type: ignore[return-value]
+        run = self.resume_dir
+
+        def load(model_zip: Path, buffer_pkl: Path) -> PaperDDPG:
+            model = PaperDDPG.load(model_zip, device=self.device, tensorboard_log=self.tensorboard_log)
+            model.load_replay_buffer(buffer_pkl)
+            return model
+
+        # Read a checkpoint back before anything in the run folder is touched.
+        try:
+            model, self.resumed_at = checkpoints.load_intact(run, load)
+        except FileNotFoundError as error:
+            raise UsageError(str(error)) from None
         hyperparams, _, _, _ = self._preprocess_hyperparams(dict(self.resolved))
+        evaluations = checkpoints.continue_history(run, self.resumed_at, self.n_envs)
+        self.monitor_kwargs = {**self.monitor_kwargs, "override_existing": False}  # one monitor log for the run
         self.create_callbacks()
+        checkpoints.restore_callbacks(self.callbacks, self.resumed_at, self.n_envs, evaluations)
         env = self.create_envs(self.n_envs)
         self._hyperparams = self._preprocess_action_noise(hyperparams, {}, env)
-        checkpoint = latest_checkpoint(self.resume_dir)
-        model = PaperDDPG.load(checkpoint, env=env, device=self.device, tensorboard_log=self.tensorboard_log)
-        buffer = self.resume_dir / "replay_buffer.pkl"
-        if buffer.exists():
-            model.load_replay_buffer(buffer)
-        print(f"Resuming {checkpoint} at step {model.num_timesteps} of {self.n_timesteps}")
+        model.set_env(env)
+        print(
+            f"Resuming {checkpoints.model_path(run, self.resumed_at)} at step {self.resumed_at} of {self.n_timesteps}"
+        )
         return model, self.resolved
 
     def learn(self, model: PaperDDPG) -> None:  # type: ignore[override]
@@ -170,11 +181,15 @@ def flat_hparams(config: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def latest_checkpoint(run_dir: Path) -> Path:
-    checkpoints = sorted(run_dir.glob("rl_model_*_steps.zip"), key=lambda p: int(p.stem.split("_")[2]))
-    if not checkpoints:
-        raise UsageError(f"resume={str(run_dir)!r} is invalid: no rl_model_<steps>_steps.zip checkpoint in it")
-    return checkpoints[-1]
+def saved_args(run: Path) -> dict[str, Any]:
+    """The command-line arguments a run was started with (its ``<env>/args.yml``)."""
+    found = sorted(run.glob("*/args.yml"))
+    if not found:
+        raise UsageError(f"resume={str(run)!r} is invalid: not a run folder (no <env>/args.yml in it)")
+    data = yaml.safe_load(found[0].read_text())
+    if not isinstance(data, dict):
+        raise UsageError(f"resume={str(run)!r} is invalid: {found[0]} is not a mapping of arguments")
+    return data
 
 
 # ---------------------------------------------------------------- command line
@@ -236,10 +251,8 @@ def check_args(args: argparse.Namespace) -> None:
         raise UsageError(f"trained_agent={args.trained_agent!r} is invalid: must be an existing .zip file")
     if args.device not in ("auto", "cpu", "cuda", "mps") and not args.device.startswith("cuda:"):
         raise UsageError(f"device={args.device!r} is invalid: auto, cpu, cuda, cuda:N or mps")
-    if args.resume is not None:
-        if not Path(args.resume).is_dir():
-            raise UsageError(f"resume={args.resume!r} is invalid: not a run folder")
-        latest_checkpoint(Path(args.resume))
+    if args.resume is not None and not checkpoints.checkpoint_steps(Path(args.resume)):
+        raise UsageError(f"resume={args.resume!r} is invalid: no rl_model_<steps>_steps.zip checkpoint in it")
 
 
 def resolve_config(args: argparse.Namespace) -> dict[str, Any]:
@@ -251,7 +264,15 @@ def resolve_config(args: argparse.Namespace) -> dict[str, Any]:
         return cfg.resolve(saved, overrides, n_timesteps)
     path = Path(args.conf_file) if args.conf_file else cfg.DEFAULT_FILE
     entry = cfg.select_entry(cfg.load_file(path), args.entry or args.env, path)
-    return cfg.resolve(entry, overrides, n_timesteps)
+    config = cfg.resolve(entry, overrides, n_timesteps)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = gym.make(args.env, **(config.get("env_kwargs") or {}))
+    obs_dim = int(np.prod(env.observation_space.shape or (1,)))
+    n_actions = int(np.prod(env.action_space.shape or (1,)))
+    env.close()
+    cfg.check_against_env(config, obs_dim, n_actions, available_memory_bytes())
+    return config
 
 
 def summarize(model: PaperDDPG, manager: PaperExperimentManager, episodes: int, seconds: float, steps: int) -> None:
@@ -291,6 +312,10 @@ def summarize(model: PaperDDPG, manager: PaperExperimentManager, episodes: int, 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        if args.resume is not None:  # the run continues exactly as it was started
+            if not Path(args.resume).is_dir():
+                raise UsageError(f"resume={args.resume!r} is invalid: not a run folder")
+            vars(args).update({k: v for k, v in saved_args(Path(args.resume)).items() if k != "resume"})
         check_args(args)
         resolved = resolve_config(args)
     except (UsageError, cfg.ConfigError) as error:
@@ -316,8 +341,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     return run(manager, args)
 
 
+def setup(manager: PaperExperimentManager) -> tuple[PaperDDPG, dict[str, Any]] | None:
+    """Build env and model; a failure before the first step is one line, exit 2, and no new run folder."""
+    try:
+        return manager.setup_experiment()
+    except UsageError as error:
+        fail(str(error))
+    except Exception as error:  # anything the checks could not foresee (the env's own constructor, torch, ...)
+        if manager.resume_dir is None:
+            shutil.rmtree(manager.save_path, ignore_errors=True)
+        reason = (str(error).splitlines() or [""])[0][:200]
+        fail(f"the run could not be built: {type(error).__name__}: {reason}")
+
+
 def run(manager: PaperExperimentManager, args: argparse.Namespace) -> int:
-    results = manager.setup_experiment()
+    results = setup(manager)
     if results is None:
         with zoo_uses_our_algos():
             manager.hyperparameters_optimization()
@@ -336,8 +374,7 @@ def run(manager: PaperExperimentManager, args: argparse.Namespace) -> int:
         assert manager.checkpoint is not None
         print(
             f"Interrupted at step {model.num_timesteps}: checkpoint {manager.checkpoint.last_checkpoint}. "
-            f"Resume with: python -m sb3_cheetah.train --algo {args.algo} --env {args.env} "
-            f"--resume {manager.save_path}",
+            f"Resume with: python -m sb3_cheetah.train --resume {manager.save_path}",
             file=sys.stderr,
         )
         return interrupt.exit_code

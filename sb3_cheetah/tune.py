@@ -5,9 +5,10 @@ gradient steps per environment step, actor and critic learning rates, τ, γ, in
 three noises and their scale, network sizes and the init scheme. The algorithm stays DDPG: one critic, a
 deterministic actor, target networks, a FIFO buffer. A trial trains its setting on every tuning seed
 (``--seeds``: seeds reserved for tuning, never used to report a result) through ``python -m sb3_cheetah.train``
-and its value is the mean over those seeds of the final deterministic return (10 episodes each). After each seed
-the trial reports the running mean; Optuna's :class:`~optuna.pruners.MedianPruner` stops a trial whose first
-seed is below the median of earlier trials there, so compute goes to promising settings.
+and its value is the mean over those seeds of the final deterministic return (10 episodes each). While a run
+trains, its periodic evaluations are reported to the trial; Optuna's :class:`~optuna.pruners.MedianPruner` stops
+a trial that is below the median of earlier trials at the same step (from 25,000 steps on), so compute goes to
+promising settings.
 
 **Confirm.** ``--confirm K`` reruns the K best settings of the search on further tuning seeds (a second study),
 so that the setting chosen rests on more seeds than one lucky pair. ``--best`` prints the setting with the
@@ -25,7 +26,7 @@ import socket
 import statistics
 import subprocess
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -121,23 +122,33 @@ class Objective:
             folder = self.out / f"trial_{trial.number}" / f"seed_{seed}"
             cmd = train_command(BASE_ENTRY, params, seed, folder, self.extra, self.n_timesteps, self.eval_freq)
             trial.set_user_attr(f"command_{seed}", " ".join(cmd))
-            run, final = train_run(cmd, folder)
+            run, final = train_run(cmd, folder, on_eval=self.pruning(trial, i) if self.prune else None)
             values.append(float(final["mean_return"]))
             trial.set_user_attr("returns", values)  # final return per seed, in seed order
             trial.set_user_attr(f"run_{seed}", str(run))
             trial.set_user_attr(f"steps_per_s_{seed}", round(final["steps_per_s"], 1))
             trial.set_user_attr(f"curves_{seed}", read_curves(run))
-            if self.prune and i < len(self.seeds) - 1:
-                trial.report(statistics.fmean(values), i)
-                if trial.should_prune():
-                    raise optuna.TrialPruned(f"mean {statistics.fmean(values):.0f} after {i + 1} seed(s)")
         return statistics.fmean(values)
+
+    def pruning(self, trial: optuna.Trial, index: int) -> Callable[[int, float], bool]:
+        """Report the periodic evaluations of the ``index``-th seed's run; True when the pruner stops the trial.
+
+        Steps are counted over the trial's seeds in turn (seed ``index`` starts at ``index × n_timesteps``), so the
+        pruner compares each trial with the others at the same point of the same seed.
+        """
+
+        def on_eval(step: int, value: float) -> bool:
+            trial.report(value, index * self.n_timesteps + step)
+            return trial.should_prune()
+
+        return on_eval
 
 
 def open_search(storage: optuna.storages.BaseStorage, seed: int) -> optuna.Study:
     """Create the search study (enqueueing the starting points once) or load it."""
     sampler = optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True, n_startup_trials=10)
-    pruner = optuna.pruners.MedianPruner(n_startup_trials=6)
+    # Periodic evaluations (5 episodes every 5,000 steps) are noisy: no pruning before 25,000 steps of a run.
+    pruner = optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=25_000)
     try:
         study = optuna.create_study(
             study_name=SEARCH_STUDY, storage=storage, sampler=sampler, pruner=pruner, direction="maximize"
