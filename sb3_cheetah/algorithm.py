@@ -7,15 +7,17 @@ from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
+from gymnasium import spaces
 from stable_baselines3 import DDPG
 from stable_baselines3.common.noise import ActionNoise, VectorizedActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, Schedule
 from stable_baselines3.common.utils import FloatSchedule, update_learning_rate
+from stable_baselines3.td3.policies import CnnPolicy, MultiInputPolicy
 
 from sb3_cheetah.buffers import FIFOReplayBuffer
 from sb3_cheetah.fast import FastUpdate, flush_denormals
-from sb3_cheetah.noise import AdaptiveGaussianNoise, SeededNoise
+from sb3_cheetah.noise import AdaptiveGaussianNoise, OrnsteinUhlenbeckNoise, SeededNoise
 from sb3_cheetah.policies import OPTIMIZERS, PaperPolicy
 
 SelfPaperDDPG = TypeVar("SelfPaperDDPG", bound="PaperDDPG")
@@ -58,7 +60,14 @@ class PaperDDPG(DDPG):
     :param args: see :class:`~stable_baselines3.DDPG`
     """
 
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": PaperPolicy}
+    # Images and dict observations (HER included) use SB3's networks and its update.
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": PaperPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
+    # TD3's options: DDPG is TD3 with these fixed (one critic update per actor update, no target smoothing).
+    TD3_ONLY: ClassVar[tuple[str, ...]] = ("policy_delay", "target_policy_noise", "target_noise_clip")
 
     def __init__(
         self,
@@ -103,7 +112,7 @@ class PaperDDPG(DDPG):
             train_freq=train_freq,
             gradient_steps=gradient_steps,
             action_noise=action_noise,
-            replay_buffer_class=replay_buffer_class or FIFOReplayBuffer,
+            replay_buffer_class=replay_buffer_class,
             replay_buffer_kwargs=replay_buffer_kwargs,
             optimize_memory_usage=optimize_memory_usage,
             tensorboard_log=tensorboard_log,
@@ -125,8 +134,20 @@ class PaperDDPG(DDPG):
             # Denormal floats made the elementwise ops of an update 4-6x slower here (see flush_denormals). It is
             # process-wide: it also speeds up other torch code in this process.
             flush_denormals()
+        if self.replay_buffer_class is None and not isinstance(self.observation_space, spaces.Dict):
+            self.replay_buffer_class = FIFOReplayBuffer  # dict observations keep SB3's DictReplayBuffer
         super()._setup_model()
         self.critic_lr_schedule = FloatSchedule(self.critic_learning_rate)
+        for noise in member_noises(self.action_noise):
+            if isinstance(noise, SeededNoise):
+                noise.fit_to(self.action_space.shape or ())  # type: ignore[union-attr]
+            if isinstance(noise, OrnsteinUhlenbeckNoise) and np.any(np.abs(noise.stationary_mean) > 1):
+                warnings.warn(
+                    f"{noise!r}: its stationary mean {np.max(noise.stationary_mean):.3g} (uniform increments: "
+                    "mu + sigma/(2 theta dt)) is outside the action range [-1, 1], so actions saturate",
+                    stacklevel=2,
+                )
+                break
         # Seed each noise once, at construction; a loaded model keeps its noise's generator state.
         if self.seed is not None and not getattr(self, "_noise_seeded", False):
             self.seed_noise(self.seed)
@@ -156,6 +177,14 @@ class PaperDDPG(DDPG):
             flush_denormals()  # again: the thread count may have changed, or something turned it off since
         return result
 
+    @classmethod
+    def load(cls: type[SelfPaperDDPG], path: Any, *args: Any, **kwargs: Any) -> SelfPaperDDPG:  # type: ignore[override]
+        """SB3's ``load``; TD3's options are refused as in the constructor (DDPG fixes them)."""
+        for key in cls.TD3_ONLY:
+            if key in kwargs:
+                raise ValueError(f"{key}={kwargs[key]!r}: PaperDDPG is DDPG (no {key}); use SB3's TD3 for it")
+        return super().load(path, *args, **kwargs)
+
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_fast_update", "critic_lr_schedule"]
 
@@ -174,6 +203,7 @@ class PaperDDPG(DDPG):
         if self._fast_update is None or self.num_timesteps < learning_starts:
             return super()._sample_action(learning_starts, action_noise, n_envs)
         scaled_action = self._fast_update.act(self._last_obs)  # type: ignore[arg-type]
+        scaled_action = scaled_action.reshape(n_envs, *self.action_space.shape)  # type: ignore[misc]
         if action_noise is not None:
             scaled_action = np.clip(scaled_action + action_noise(), -1, 1)
         return self.policy.unscale_action(scaled_action), scaled_action

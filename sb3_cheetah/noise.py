@@ -48,6 +48,21 @@ class SeededNoise(ActionNoise):
         """Scale of the noise now, for logging (``noise/sigma``)."""
         raise NotImplementedError
 
+    def fit_to(self, shape: tuple[int, ...]) -> None:
+        """Take the action's ``shape`` when none was given (scalar μ and σ: one independent draw per dimension).
+
+        :raises ValueError: when the noise has another shape than the action
+        """
+        if self.shape == shape:
+            return
+        if self.shape != ():
+            raise ValueError(f"noise shape {self.shape} does not match the action space's shape {shape}")
+        for name in ("mean", "sigma", "initial_noise", "noise_prev"):
+            value = getattr(self, name, None)
+            if isinstance(value, np.ndarray):
+                setattr(self, name, np.broadcast_to(value, shape).copy())
+        self.shape = shape
+
 
 class OrnsteinUhlenbeckNoise(SeededNoise):
     r"""Discretised Ornstein-Uhlenbeck process, eq. (8): :math:`x \leftarrow x + \theta(\mu - x)dt + \sigma\Delta W`.
@@ -110,6 +125,14 @@ class OrnsteinUhlenbeckNoise(SeededNoise):
         self.noise_prev = self.initial_noise.copy()
 
     @property
+    def stationary_mean(self) -> np.ndarray:
+        """Long-run mean of the process: μ, plus σ/(2θ·dt) under uniform increments (inf without mean reversion)."""
+        if self.increments == "gaussian":
+            return self.mean.copy()
+        with np.errstate(divide="ignore"):
+            return self.mean + self.sigma * 0.5 / (self.theta * self.dt)
+
+    @property
     def current_sigma(self) -> float:
         return float(np.mean(self.sigma))
 
@@ -164,7 +187,7 @@ class AdaptiveGaussianNoise(SeededNoise):
     :param sigma_min: σ from t = d on (0 ≤ σ_min ≤ σ_max)
     :param decay_period: d > 0, in environment steps
     :param mean: μ of the noise
-    :param shape: shape of a draw
+    :param shape: shape of a draw (default: μ's shape; ``PaperDDPG`` gives a scalar-μ noise the action's shape)
     :param seed: seed of the noise's own generator
     """
 
@@ -174,7 +197,7 @@ class AdaptiveGaussianNoise(SeededNoise):
         sigma_min: float = 0.0,
         decay_period: int = 50_000,
         mean: float | np.ndarray = 0.0,
-        shape: tuple[int, ...] = (1,),
+        shape: tuple[int, ...] | None = None,
         seed: int | None = None,
     ) -> None:
         if sigma_min < 0:
@@ -183,6 +206,7 @@ class AdaptiveGaussianNoise(SeededNoise):
             raise ValueError(f"sigma_min={sigma_min} > sigma_max={sigma_max}: sigma_min must be <= sigma_max")
         if decay_period <= 0:
             raise ValueError(f"decay_period={decay_period}: must be > 0")
+        shape = shape if shape is not None else np.shape(mean)
         super().__init__(shape, seed)
         self.sigma_max = float(sigma_max)
         self.sigma_min = float(sigma_min)

@@ -1,0 +1,122 @@
+"""Everything SB3's DDPG accepts works with ``PaperDDPG`` (modelled on SB3's tests: spaces, save/load, dict, HER).
+
+Where the fast update does not apply (images, dict observations, HER) ``PaperDDPG`` runs SB3's own update.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium import spaces
+from stable_baselines3 import HerReplayBuffer
+from stable_baselines3.common.envs import BitFlippingEnv, FakeImageEnv, SimpleMultiObsEnv
+
+from sb3_cheetah import GaussianNoise, OrnsteinUhlenbeckNoise, PaperDDPG
+
+
+class BoxActionEnv(gym.Env):
+    """A 4-D observation and an action of any Box shape and dtype; reward: minus the squared action."""
+
+    def __init__(self, shape: tuple[int, ...], dtype: type = np.float32) -> None:
+        self.observation_space = spaces.Box(-1, 1, (4,), np.float32)
+        self.action_space = spaces.Box(-1, 1, shape, dtype)
+        self.steps = 0
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self.steps = 0
+        return self.observation_space.sample(), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        assert action.shape == self.action_space.shape, action.shape
+        self.steps += 1
+        return self.observation_space.sample(), -float(np.sum(np.square(action))), False, self.steps >= 20, {}
+
+
+def short(model: PaperDDPG, steps: int = 120) -> PaperDDPG:
+    return model.learn(steps)
+
+
+@pytest.mark.parametrize("shape", [(2,), (2, 2), (3, 1, 2)])
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_any_box_action_shape_and_dtype(shape: tuple[int, ...], dtype: type, tmp_path: Path) -> None:
+    env = BoxActionEnv(shape, dtype)
+    noise = GaussianNoise(sigma=0.1, shape=shape)
+    model = short(PaperDDPG("MlpPolicy", env, learning_starts=50, batch_size=8, action_noise=noise, seed=0))
+    obs, _ = env.reset(seed=0)
+    action, _ = model.predict(obs, deterministic=True)
+    assert action.shape == shape
+    batch, _ = model.predict(np.stack([obs, obs]), deterministic=True)
+    assert batch.shape == (2, *shape)
+    model.save(tmp_path / "m")
+    loaded = PaperDDPG.load(tmp_path / "m", env=env)
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], action)
+
+
+def test_noise_shape_is_taken_from_the_action_space() -> None:
+    env = BoxActionEnv((3,))
+    model = PaperDDPG("MlpPolicy", env, action_noise=GaussianNoise(sigma=0.5), seed=0)
+    draws = np.stack([model.action_noise() for _ in range(200)])
+    assert draws.shape == (200, 3)
+    # One value per joint, independent: the columns differ.
+    assert not np.allclose(draws[:, 0], draws[:, 1])
+
+
+def test_wrong_noise_shape_is_refused() -> None:
+    with pytest.raises(ValueError, match="action"):
+        PaperDDPG("MlpPolicy", BoxActionEnv((3,)), action_noise=GaussianNoise(sigma=0.5, shape=(2,)))
+
+
+def test_uniform_ou_with_a_mean_outside_the_action_range_warns_once() -> None:
+    noise = OrnsteinUhlenbeckNoise(sigma=0.1, theta=0.15, dt=0.01, increments="uniform")
+    with pytest.warns(UserWarning, match="stationary mean") as record:
+        PaperDDPG("MlpPolicy", BoxActionEnv((2,)), action_noise=noise)
+    assert len([w for w in record if "stationary mean" in str(w.message)]) == 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the paper's setting: mean σ/2 = 0.05, no warning
+        paper = OrnsteinUhlenbeckNoise(sigma=0.1, theta=1.0, dt=1.0, increments="uniform")
+        PaperDDPG("MlpPolicy", BoxActionEnv((2,)), action_noise=paper)
+
+
+def test_dict_observations_multi_input_policy(tmp_path: Path) -> None:
+    env = SimpleMultiObsEnv(random_start=True, discrete_actions=False)
+    model = short(PaperDDPG("MultiInputPolicy", env, learning_starts=50, batch_size=8, buffer_size=500, seed=0))
+    assert model._fast_update is None  # SB3's update
+    model.save(tmp_path / "m")
+    obs, _ = env.reset(seed=1)
+    loaded = PaperDDPG.load(tmp_path / "m", env=env)
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+
+
+def test_her_replay_buffer() -> None:
+    env = BitFlippingEnv(n_bits=4, continuous=True, max_steps=4)
+    model = PaperDDPG(
+        "MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs={"n_sampled_goal": 2, "goal_selection_strategy": "future"},
+        learning_starts=40, batch_size=8, buffer_size=500, seed=0,
+    )  # fmt: skip
+    short(model, 100)
+    assert isinstance(model.replay_buffer, HerReplayBuffer) and model.replay_buffer.size() > 0
+
+
+def test_cnn_policy() -> None:
+    env = FakeImageEnv(screen_height=36, screen_width=36, n_channels=1, discrete=False)
+    model = PaperDDPG("CnnPolicy", env, learning_starts=30, batch_size=4, buffer_size=200, seed=0)
+    short(model, 60)
+    assert model._fast_update is None
+    obs, _ = env.reset(seed=0)
+    assert model.predict(obs, deterministic=True)[0].shape == env.action_space.shape
+
+
+@pytest.mark.parametrize("key", ["policy_delay", "target_policy_noise", "target_noise_clip"])
+def test_td3_options_are_refused_on_load_as_in_the_constructor(key: str, tmp_path: Path) -> None:
+    env = BoxActionEnv((2,))
+    with pytest.raises(TypeError):
+        PaperDDPG("MlpPolicy", env, **{key: 2})
+    PaperDDPG("MlpPolicy", env).save(tmp_path / "m")
+    with pytest.raises(ValueError, match=key):
+        PaperDDPG.load(tmp_path / "m", env=env, **{key: 2})
