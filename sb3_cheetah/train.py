@@ -122,7 +122,8 @@ class PaperExperimentManager(ExperimentManager):
         # Plain YAML (the zoo dumps OrderedDicts, which yaml.safe_load cannot read back).
         params = Path(self.params_path)
         (params / "config.yml").write_text(yaml.safe_dump(dict(saved_hyperparams), sort_keys=True))
-        args = {k: v for k, v in sorted(vars(self.args).items())}
+        # The zoo's enjoy reads env_kwargs from args.yml.
+        args = {"env_kwargs": saved_hyperparams.get("env_kwargs") or None, **dict(sorted(vars(self.args).items()))}
         (params / "args.yml").write_text(yaml.safe_dump(args, sort_keys=True))
         (params / "command.txt").write_text(" ".join(getattr(sys, "orig_argv", sys.argv)))
 

@@ -112,3 +112,26 @@ def test_shipped_model_plays_a_trained_cheetah(tmp_path: Path) -> None:
     assert "playing the shipped model" in result.stdout
     (episode_return,) = [float(x) for x in re.findall(r"Episode 1: return (-?[\d.]+)", result.stdout)]
     assert episode_return > 2000  # a trained agent (an untrained one scores about -300)
+
+
+@pytest.mark.slow
+def test_the_zoos_enjoy_replays_our_run(run: Path) -> None:
+    cmd = [sys.executable, "-m", "rl_zoo3.enjoy", "--algo", "ddpg", "--env", "HalfCheetah-v5", "-f",
+           str(run.parent.parent), "--gym-packages", "sb3_cheetah.zoo", "--no-render", "-n", "1000",
+           "--seed", "3"]  # fmt: skip
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    (zoo_return,) = (float(x) for x in re.findall(r"Episode Reward: (-?[\d.]+)", result.stdout))
+    # Independently: the same model, one deterministic episode from the env seeded as the zoo seeds it.
+    model = PaperDDPG.load(run / "HalfCheetah-v5.zip", device="cpu")
+    env = make_vec_env("HalfCheetah-v5", n_envs=1, seed=3)
+    returns, _ = evaluate_policy(model, env, n_eval_episodes=1, deterministic=True, return_episode_rewards=True)
+    assert zoo_return == pytest.approx(returns[0], abs=0.006)  # printed with 2 decimals
+
+
+@pytest.mark.slow
+def test_the_zoos_plot_train_reads_our_run(run: Path, tmp_path: Path) -> None:
+    cmd = [sys.executable, "-m", "rl_zoo3.plots.plot_train", "--algo", "ddpg", "--env", "HalfCheetah-v5", "-f",
+           str(run.parent.parent), "-x", "steps", "-y", "reward"]  # fmt: skip
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env={**os.environ, "MPLBACKEND": "Agg"})
+    assert result.returncode == 0, result.stderr[-2000:]
