@@ -25,6 +25,16 @@ from sb3_cheetah.policies import INIT_SCHEMES, OPTIMIZERS
 
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 DEFAULT_FILE = HYPERPARAMS_DIR / "ddpg.yml"
+REFERENCE_FILE = HYPERPARAMS_DIR / "holdout.yml"
+
+
+def reference_returns(entry: str) -> dict[str, Any] | None:
+    """The documented holdout returns of an entry of ``ddpg.yml`` (``holdout.yml``: seeds, returns, steps)."""
+    if not REFERENCE_FILE.is_file():
+        return None
+    data = yaml.safe_load(REFERENCE_FILE.read_text()) or {}
+    found = data.get(entry)
+    return found if isinstance(found, dict) and found.get("returns") else None
 
 
 class ConfigError(ValueError):

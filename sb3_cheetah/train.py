@@ -304,9 +304,44 @@ def summarize(model: PaperDDPG, manager: PaperExperimentManager, episodes: int, 
                 writer.flush()
     tb = manager.tensorboard_log
     print(
-        f"Final return {mean:.1f} ± {std:.1f} over {episodes} episodes | {model.num_timesteps} steps in "
-        f"{seconds:.0f} s ({summary['steps_per_s']:.0f} steps/s)\n"
+        f"Final return {mean:.1f} ± {std:.1f} over {episodes} episodes{best_periodic(manager)} | "
+        f"{model.num_timesteps} steps in {seconds:.0f} s ({summary['steps_per_s']:.0f} steps/s)\n"
+        f"{where_it_stands(manager, mean)}"
         f"Model: {manager.save_path}/{manager.env_name}.zip\nTensorBoard: tensorboard --logdir {tb}"
+    )
+
+
+def best_periodic(manager: PaperExperimentManager) -> str:
+    """ ", best periodic evaluation X at step N" from the evaluation callback's history (empty without one)."""
+    for cb in manager.callbacks:
+        if isinstance(cb, EvalCallback) and cb.evaluations_results:
+            means = [float(np.mean(r)) for r in cb.evaluations_results]
+            best = int(np.argmax(means))
+            return f"; best periodic evaluation {means[best]:.1f} at step {cb.evaluations_timesteps[best]}"
+    return ""
+
+
+def where_it_stands(manager: PaperExperimentManager, final: float) -> str:
+    """How the final return compares with the documented seeds of the same entry (a line, or empty).
+
+    Only for a run of a documented entry as documented: the packaged file, no ``-params`` other than
+    ``num_threads``, the same total steps.
+    """
+    reference = cfg.reference_returns(manager.entry)
+    args = manager.args
+    changed = [h for h in args.hyperparams if not h.startswith("num_threads:")] or args.conf_file
+    if reference is None or changed or reference["n_timesteps"] != manager.n_timesteps:
+        return ""
+    returns = sorted(reference["returns"])
+    if final < returns[0]:
+        verdict = "below all of them"
+    elif final > returns[-1]:
+        verdict = "above all of them"
+    else:
+        verdict = f"above {sum(r < final for r in returns)} of them"
+    return (
+        f"The {len(returns)} documented seeds of {manager.entry} ({reference['n_timesteps']:,} steps) ended at "
+        f"{returns[0]:,.0f} to {returns[-1]:,.0f} (mean {np.mean(returns):,.0f}): this run is {verdict}.\n"
     )
 
 

@@ -182,7 +182,7 @@ def counted(study: optuna.Study) -> int:
     return len(study.get_trials(deepcopy=False, states=states))
 
 
-def best_setting(storage: optuna.storages.BaseStorage) -> tuple[dict[str, Any], list[float], int]:
+def best_setting(storage: str | optuna.storages.BaseStorage) -> tuple[dict[str, Any], list[float], int]:
     """The tuned setting: the highest mean final return over all its tuning seeds (search and confirm)."""
     search = optuna.load_study(study_name=SEARCH_STUDY, storage=storage)
     per_trial = {

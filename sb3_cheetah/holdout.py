@@ -1,0 +1,345 @@
+"""``python -m sb3_cheetah.holdout``: an entry on fresh seeds, and ``docs/tuning.md`` from the search and those runs.
+
+``run``: train an entry of ``ddpg.yml`` on seeds never used in tuning (one run folder per seed under
+``<out>/holdout/<label>/seed_<s>``; a finished seed is kept, an unfinished one is rerun), several at a time.
+
+``report``: the search study (every trial, the importance of each setting by Optuna's PED-ANOVA evaluator) and the
+holdout runs of the tuned and the paper entries (per-seed final returns, mean ± 95% t-interval, learning curves
+of the periodic evaluations) as ``docs/tuning.md`` with figures, and ``hyperparams/holdout.yml``: the documented
+seeds of each entry, which the training CLI compares a finished run with.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import statistics
+import subprocess
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import optuna
+import yaml
+from optuna.trial import TrialState
+from scipy import stats
+
+from sb3_cheetah import config as cfg
+from sb3_cheetah.sweep import fail, train_command, train_run
+from sb3_cheetah.tune import CONFIRM_STUDY, NETS, SEARCH_STUDY, UPDATES, best_setting, entry_of
+
+ENTRIES = {"tuned": "HalfCheetah-v5", "paper": "HalfCheetah-v5-paper"}
+
+
+def seed_folder(out: Path, label: str, seed: int) -> Path:
+    return out / "holdout" / label / f"seed_{seed}"
+
+
+def final_of(folder: Path) -> dict[str, Any] | None:
+    found = sorted(folder.glob("ddpg/HalfCheetah-v5_*/final_eval.json"))
+    return json.loads(found[0].read_text()) if found else None
+
+
+def run_holdout(label: str, seeds: list[int], workers: int, out: Path, extra: list[str]) -> int:
+    """Train ``ENTRIES[label]`` on each seed (skipping finished ones); the number of seeds that failed."""
+
+    def one(seed: int) -> bool:
+        folder = seed_folder(out, label, seed)
+        if final_of(folder) is not None:
+            return True
+        shutil.rmtree(folder, ignore_errors=True)  # an interrupted run starts again from scratch
+        try:
+            _, final = train_run(train_command(ENTRIES[label], {}, seed, folder, extra, -1, 5000), folder)
+        except RuntimeError as error:
+            print(f"{label} seed {seed}: {error}")
+            return False
+        print(f"{label} seed {seed}: final return {final['mean_return']:.1f} ({final['wall_time_s']:.0f} s)")
+        return True
+
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        return sum(not ok for ok in pool.map(one, seeds))
+
+
+def holdout_results(out: Path, label: str) -> dict[int, dict[str, Any]]:
+    """Finished holdout runs of a label: seed → ``final_eval.json`` plus the periodic evaluations."""
+    results = {}
+    for folder in sorted((out / "holdout" / label).glob("seed_*")):
+        final = final_of(folder)
+        if final is None:
+            continue
+        (npz,) = folder.glob("ddpg/HalfCheetah-v5_*/evaluations.npz")
+        with np.load(npz) as data:
+            final["curve"] = [data["timesteps"].tolist(), data["results"].mean(axis=1).tolist()]
+        results[int(folder.name.removeprefix("seed_"))] = final
+    return results
+
+
+def t_interval(values: list[float]) -> float:
+    """Half-width of the 95% Student-t interval of the mean (nan below two values)."""
+    if len(values) < 2:
+        return math.nan
+    return float(stats.t.ppf(0.975, len(values) - 1) * statistics.stdev(values) / math.sqrt(len(values)))
+
+
+def plot_trials(search: optuna.Study, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    for state, color, label in ((TrialState.COMPLETE, "tab:blue", "complete (mean over tuning seeds)"),
+                                (TrialState.PRUNED, "tab:gray", "pruned (last periodic evaluation)")):  # fmt: skip
+        trials = search.get_trials(deepcopy=False, states=(state,))
+        shown = [t for t in trials if t.value is not None or t.intermediate_values]
+        values = [float(t.value if t.value is not None else t.intermediate_values[max(t.intermediate_values)])
+                  for t in shown]  # fmt: skip
+        numbers = [t.number for t in shown]
+        ax.scatter(numbers, values, c=color, label=label, s=22)
+    ax.axhline(3873, color="tab:red", lw=1, ls="--", label="paper, 1 run (v2): 3,873")
+    ax.set(xlabel="trial", ylabel="final return (50,000 steps)", title="Search trials")
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_importance(importance: dict[str, float], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(importance)[::-1]
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    ax.barh(names, [importance[n] for n in names], color="tab:blue")
+    ax.set(xlabel="importance (PED-ANOVA)", title="Which settings mattered")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_holdout(results: dict[str, dict[int, dict[str, Any]]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for (label, runs), color in zip(results.items(), ("tab:blue", "tab:orange"), strict=False):
+        if not runs:
+            continue
+        steps = np.array(next(iter(runs.values()))["curve"][0])
+        curves = np.array([r["curve"][1] for r in runs.values() if len(r["curve"][1]) == len(steps)])
+        ax.plot(steps, curves.mean(axis=0), color=color, label=f"{label} ({ENTRIES[label]}), {len(curves)} seeds")
+        ax.fill_between(steps, curves.min(axis=0), curves.max(axis=0), color=color, alpha=0.2)
+    ax.set(xlabel="environment steps", ylabel="evaluation return (5 episodes)",
+           title="Holdout seeds: periodic evaluations, mean and min–max band")  # fmt: skip
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def describe(params: dict[str, Any]) -> str:
+    """A trial's setting in a few words."""
+    batch, steps = UPDATES[params["update"]]
+    return (f"{params['net_arch']}, batch {batch} × {steps} step(s), buffer {params['buffer_size']:,}, "
+            f"random {params['learning_starts']:,}, lr {params['actor_lr']:.1e}/{params['critic_lr']:.1e}, "
+            f"τ {params['tau']:.4f}, γ {params['gamma']}, {params['noise']} {params['noise_scale']:.3f}, "
+            f"init {params['init']}")  # fmt: skip
+
+
+def trial_rows(search: optuna.Study, confirm: dict[int, list[float]]) -> list[str]:
+    rows = ["| trial | state | setting | final return per tuning seed | value |", "|---|---|---|---|---|"]
+    for t in search.get_trials(deepcopy=False):
+        if t.state not in (TrialState.COMPLETE, TrialState.PRUNED) or "update" not in t.params:
+            continue
+        returns = [*t.user_attrs.get("returns", []), *confirm.get(t.number, [])]
+        value = f"{t.value:,.0f}" if t.value is not None else "pruned"
+        rows.append(f"| {t.number} | {t.state.name.lower()} | {describe(t.params)} | "
+                    f"{', '.join(f'{r:,.0f}' for r in returns) or '–'} | {value} |")  # fmt: skip
+    return rows
+
+
+def write_report(storage: str, out: Path, docs: Path, commit: str) -> Path:
+    search = optuna.load_study(study_name=SEARCH_STUDY, storage=storage)
+    confirm: dict[int, list[float]] = {}
+    try:
+        for t in optuna.load_study(study_name=CONFIRM_STUDY, storage=storage).get_trials(
+            deepcopy=False, states=(TrialState.COMPLETE,)
+        ):
+            confirm.setdefault(t.user_attrs["search_trial"], []).extend(t.user_attrs["returns"])
+    except KeyError:
+        pass
+    figures = docs / "tuning"
+    figures.mkdir(parents=True, exist_ok=True)
+    plot_trials(search, figures / "trials.png")
+    complete = search.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    importance = optuna.importance.get_param_importances(
+        search, evaluator=optuna.importance.PedAnovaImportanceEvaluator()
+    )
+    plot_importance(importance, figures / "importance.png")
+    results = {label: holdout_results(out, label) for label in ENTRIES}
+    plot_holdout(results, figures / "holdout.png")
+    params, returns, number = best_setting(storage)
+
+    holdout: dict[str, Any] = {}
+    lines = ["| seed | " + " | ".join(f"{k} ({v})" for k, v in ENTRIES.items()) + " |", "|---|---|---|"]
+    seeds = sorted(set().union(*(r.keys() for r in results.values())))
+    for seed in seeds:
+        cells = [f"{results[k][seed]['mean_return']:,.0f}" if seed in results[k] else "–" for k in ENTRIES]
+        lines.append(f"| {seed} | " + " | ".join(cells) + " |")
+    summary = []
+    for label, runs in results.items():
+        values = [runs[s]["mean_return"] for s in sorted(runs)]
+        if not values:
+            summary.append("–")
+            continue
+        minutes = statistics.fmean(r["wall_time_s"] for r in runs.values()) / 60
+        summary.append(f"**{statistics.fmean(values):,.0f} ± {t_interval(values):,.0f}** (worst {min(values):,.0f}, "
+                       f"{minutes:.1f} min/run)")  # fmt: skip
+        rounded = [round(v, 1) for v in values]
+        holdout[ENTRIES[label]] = {"n_timesteps": 50_000, "seeds": sorted(runs), "returns": rounded, "commit": commit}
+    lines.append("| mean ± 95% CI | " + " | ".join(summary) + " |")
+    finished = list(out.glob("tune/*/trial_*/seed_*/ddpg/*/final_eval.json"))
+    run_s = sum(json.loads(p.read_text())["wall_time_s"] for p in finished)
+    entry = yaml.safe_dump(entry_of(params), sort_keys=False, default_flow_style=None).strip()
+    space = "\n".join(
+        [
+            "| setting | values searched |",
+            "|---|---|",
+            f"| network sizes | {', '.join(NETS)} |",
+            f"| batch size × gradient steps per env step | {', '.join(UPDATES)} |",
+            "| buffer size | 10,000, 25,000, 50,000 |",
+            "| initial random steps | 1,000, 2,500, 5,000, 10,000 |",
+            "| actor / critic learning rate | 1e-4 … 3e-3 (log), each |",
+            "| τ (the paper's ρ) | 1e-3 … 5e-2 (log) |",
+            "| γ | 0.95, 0.98, 0.99, 0.995 |",
+            "| noise | the paper's OU (θ 1, dt 1, uniform increments), Gaussian, adaptive Gaussian (σ_max → 0 over "
+            "50,000 steps) |",
+            "| noise scale (σ, or σ_max) | 0.05 … 0.4 (log) |",
+            "| init | paper (section 6.1), torch (PyTorch's default) |",
+        ]
+    )
+    text = TEMPLATE.format(
+        commit=commit, n_complete=len(complete), n_pruned=len(search.get_trials(states=(TrialState.PRUNED,))),
+        runs_done=len(finished), hours=run_s / 3600, space=space, trials="\n".join(trial_rows(search, confirm)),
+        number=number, returns=", ".join(f"{r:,.0f}" for r in returns), entry=entry, holdout="\n".join(lines),
+        importance="\n".join(f"| {k} | {v:.2f} |" for k, v in importance.items()),
+    )  # fmt: skip
+    path = docs / "tuning.md"
+    path.write_text(text)
+    reference = yaml.safe_dump(holdout, sort_keys=True, default_flow_style=None)
+    header = "# Final returns of the documented holdout seeds (python -m sb3_cheetah.holdout report)\n"
+    cfg.REFERENCE_FILE.write_text(header + reference)
+    (figures / "holdout.json").write_text(json.dumps(results, indent=1))
+    return path
+
+
+TEMPLATE = """# Tuning DDPG for HalfCheetah-v5 within 50,000 steps
+
+Which DDPG setting learns HalfCheetah best within the paper's budget of 50,000 environment steps? This page is
+written by `python -m sb3_cheetah.holdout report` from the search study and the holdout runs (code version
+`{commit}`; HalfCheetah-v5, final return = mean of 10 deterministic episodes after 50,000 steps).
+
+## The result on fresh seeds
+
+The search ran on tuning seeds 1000–1001 (and the confirmation on 1002–1004); the table below uses seeds
+2000–2009, which no trial used. `HalfCheetah-v5` is now the tuned setting (the default of
+`python -m sb3_cheetah.train`); the paper's best configuration is `--entry HalfCheetah-v5-paper`, unchanged.
+
+{holdout}
+
+![holdout learning curves](tuning/holdout.png)
+
+```bash
+python -m sb3_cheetah.holdout run --label tuned --seeds 2000 2001 2002 2003 2004 2005 2006 2007 2008 2009 \\
+    --workers 2 -params num_threads:1
+python -m sb3_cheetah.holdout run --label paper --seeds 2000 2001 2002 2003 2004 2005 2006 2007 2008 2009 \\
+    --workers 2 -params num_threads:1
+python -m sb3_cheetah.holdout report
+```
+
+## The tuned setting
+
+Search trial {number}, final returns on its tuning seeds: {returns}. As the `HalfCheetah-v5` entry of
+`hyperparams/ddpg.yml`:
+
+```yaml
+{entry}
+```
+
+## The search
+
+An Optuna study (multivariate TPE, seeded; the first trials were the paper's configuration and three common
+DDPG settings for MuJoCo, then TPE's own samples), through `python -m sb3_cheetah.tune` with two workers and one
+torch thread each. A trial trains its setting on the tuning seeds one after the other; its value is the mean of
+their final returns, so one lucky seed does not win. While a run trains, its periodic evaluations (5 episodes
+every 5,000 steps) are reported to Optuna's median pruner, which stops a trial below the median of earlier trials
+at the same step from 25,000 steps on. The algorithm is DDPG throughout: one critic, a deterministic actor, target
+networks, a FIFO buffer (no twin critics, no target-policy smoothing, no delayed actor).
+
+```bash
+python -m sb3_cheetah.tune --trials 30 --workers 2 --seeds 1000 1001 -params num_threads:1
+python -m sb3_cheetah.tune --confirm 3 --workers 2 --seeds 1002 1003 1004 -params num_threads:1
+python -m sb3_cheetah.tune --best
+```
+
+Compute: {runs_done} finished 50,000-step runs in the search and confirmation, {hours:.1f} hours of training
+(plus the pruned runs' partial time), on the 2-core development CPU with two runs at a time.
+Trials: {n_complete} complete, {n_pruned} pruned.
+
+{space}
+
+![search trials](tuning/trials.png)
+
+{trials}
+
+### Which settings mattered
+
+Optuna's PED-ANOVA importance over the complete trials (with this few trials, a rough guide):
+
+| setting | importance |
+|---|---|
+{importance}
+
+![importance](tuning/importance.png)
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m sb3_cheetah.holdout", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="train an entry on holdout seeds")
+    run.add_argument("--label", choices=list(ENTRIES), required=True)
+    run.add_argument("--seeds", type=int, nargs="+", required=True)
+    run.add_argument("--workers", type=int, default=1)
+    run.add_argument("-params", "--hyperparams", nargs="+", default=[])
+    report = sub.add_parser("report", help="write docs/tuning.md and hyperparams/holdout.yml")
+    report.add_argument("--docs", default="docs")
+    for q in (run, report):
+        q.add_argument("--out", default="sweeps")
+        q.add_argument("--storage", default=None, help="Optuna storage URL (default: sqlite:///<out>/sweeps.db)")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    out = Path(args.out)
+    if args.command == "run":
+        if args.workers < 1:
+            return fail(f"workers={args.workers} is invalid: an integer >= 1")
+        return 1 if run_holdout(args.label, args.seeds, args.workers, out, args.hyperparams) else 0
+    storage = args.storage or f"sqlite:///{out / 'sweeps.db'}"
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    print(write_report(storage, out, Path(args.docs), commit or "unknown"))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
