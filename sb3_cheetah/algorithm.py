@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import warnings
 from typing import Any, ClassVar, TypeVar
 
@@ -32,6 +33,20 @@ def member_noises(action_noise: ActionNoise | None) -> list[ActionNoise]:
     return [action_noise]
 
 
+def default_threads(samples_per_step: int) -> int:
+    """Torch threads for training on this CPU when ``num_threads`` is not given.
+
+    One, unless an environment step's updates are large enough to use two (from 128 samples per step) and two of
+    the CPUs this process may run on (``os.sched_getaffinity``) were idle at the start (1-minute load average).
+    At batch 32 a second thread gains a few percent on an idle machine, and threads that wait on each other slow
+    training several-fold when other programs share the CPU. The thread count does not change the numbers.
+    """
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    idle = cpus - (os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0)
+    wanted = 2 if samples_per_step >= 128 else 1
+    return max(1, min(wanted, cpus, int(idle + 0.5)))
+
+
 class PaperDDPG(DDPG):
     """DDPG as in the study (sections 2–6), on HalfCheetah by default with its best configuration.
 
@@ -56,7 +71,7 @@ class PaperDDPG(DDPG):
     :param critic_learning_rate: critic learning rate (default: ``learning_rate``)
     :param optimizer: ``"adam"``, ``"rmsprop"`` or ``"sgd"``
     :param fast: use the fast update path
-    :param num_threads: torch intra-op threads while training (None: leave torch's setting)
+    :param num_threads: torch intra-op threads while training (None: :func:`default_threads` on CPU)
     :param args: see :class:`~stable_baselines3.DDPG`
     """
 
@@ -173,6 +188,8 @@ class PaperDDPG(DDPG):
             self.seed_noise(self.seed)
         if self.num_threads is not None:
             th.set_num_threads(self.num_threads)
+        elif self.device.type == "cpu":
+            th.set_num_threads(default_threads(self.batch_size * self.gradient_steps))
         if self._fast_update is not None:
             flush_denormals()  # again: the thread count may have changed, or something turned it off since
         return result

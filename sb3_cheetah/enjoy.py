@@ -124,6 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m sb3_cheetah.enjoy", description=__doc__.split("\n")[0])
     p.add_argument("--algo", default="ddpg", choices=["ddpg"])
     p.add_argument("--env", default="HalfCheetah-v5")
+    p.add_argument("--entry", default=None, help="which shipped model to play with no run (default: the env id)")
     p.add_argument("-f", "--folder", default="logs", help="log folder")
     p.add_argument("--exp-id", type=int, default=0, help="run number (0: the latest)")
     p.add_argument("-i", "--model", default=None, help="a model .zip to play instead of a run's")
@@ -138,6 +139,16 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def shipped_summary(zip_path: Path) -> str:
+    """What a shipped model is, from the provenance file beside it."""
+    meta = zip_path.with_suffix(".yml")
+    if not meta.is_file():
+        return "no provenance file"
+    info = (yaml.safe_load(meta.read_text()) or {}).get("provenance", {})
+    what = info.get("setting", "a trained model")
+    return f"{what}; seed {info.get('seed')}, final return {info.get('final_mean_return', float('nan')):,.0f}"
+
+
 def resolve_model(args: argparse.Namespace) -> Path:
     if args.model:
         path = Path(args.model)
@@ -147,9 +158,9 @@ def resolve_model(args: argparse.Namespace) -> Path:
     run = find_run(Path(args.folder), args.algo, args.env, args.exp_id)
     if run is not None:
         return model_path(run, args.env, args.load_best, args.load_checkpoint)
-    shipped = SHIPPED_DIR / f"{args.env}.zip"
+    shipped = SHIPPED_DIR / f"{args.entry or args.env}.zip"
     if shipped.is_file():
-        print(f"No run in {args.folder}/{args.algo}: playing the shipped model {shipped}")
+        print(f"No run in {args.folder}/{args.algo}: playing the shipped model {shipped} ({shipped_summary(shipped)})")
         return shipped
     raise ConfigError(f"folder={args.folder!r} is invalid: no {args.algo}/{args.env}_<n> run in it (train one first)")
 

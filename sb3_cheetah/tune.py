@@ -90,6 +90,12 @@ STARTING_POINTS: list[dict[str, Any]] = [
      "actor_lr": 1e-3, "critic_lr": 1e-3, "tau": 0.005, "gamma": 0.99, "net_arch": "400-300", "init": "paper"},
     {"update": "256x1", "noise": "gaussian", "noise_scale": 0.1, "buffer_size": 50_000, "learning_starts": 5_000,
      "actor_lr": 3e-4, "critic_lr": 3e-4, "tau": 0.005, "gamma": 0.99, "net_arch": "256-256", "init": "torch"},
+    {"update": "128x1", "noise": "gaussian", "noise_scale": 0.1, "buffer_size": 50_000, "learning_starts": 5_000,
+     "actor_lr": 1e-3, "critic_lr": 1e-3, "tau": 0.005, "gamma": 0.99, "net_arch": "400-300", "init": "paper"},
+    {"update": "64x2", "noise": "gaussian", "noise_scale": 0.1, "buffer_size": 50_000, "learning_starts": 5_000,
+     "actor_lr": 1e-3, "critic_lr": 1e-3, "tau": 0.005, "gamma": 0.99, "net_arch": "400-300", "init": "paper"},
+    {"update": "256x1", "noise": "gaussian", "noise_scale": 0.1, "buffer_size": 50_000, "learning_starts": 10_000,
+     "actor_lr": 1e-3, "critic_lr": 1e-3, "tau": 0.005, "gamma": 0.99, "net_arch": "400-300", "init": "paper"},
 ]  # fmt: skip
 
 
