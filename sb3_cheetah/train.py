@@ -379,6 +379,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def setup(manager: PaperExperimentManager) -> tuple[PaperDDPG, dict[str, Any]] | None:
     """Build env and model; a failure before the first step is one line, exit 2, and no new run folder."""
+    log_folder = Path(manager.log_folder)
+    new_folders = [f for f in (log_folder, log_folder / manager.algo) if not f.exists()]
     try:
         return manager.setup_experiment()
     except UsageError as error:
@@ -386,6 +388,9 @@ def setup(manager: PaperExperimentManager) -> tuple[PaperDDPG, dict[str, Any]] |
     except Exception as error:  # anything the checks could not foresee (the env's own constructor, torch, ...)
         if manager.resume_dir is None:
             shutil.rmtree(manager.save_path, ignore_errors=True)
+            for folder in reversed(new_folders):  # the log folders this run created, if nothing else is in them
+                with contextlib.suppress(OSError):
+                    folder.rmdir()
         reason = (str(error).splitlines() or [""])[0][:200]
         fail(f"the run could not be built: {type(error).__name__}: {reason}")
 

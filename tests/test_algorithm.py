@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import glob
+import os
+import subprocess
+import sys
 
 import gymnasium as gym
 import numpy as np
@@ -98,3 +101,18 @@ def test_cheetah_tensorboard_losses(cheetah, tmp_path) -> None:
     steps = [e.step for e in acc.Scalars("train/critic_loss")]
     assert steps == [2000]  # episodes end at 1000 and 2000; losses exist only after learning starts
     assert np.isfinite(acc.Scalars("train/critic_loss")[0].value)
+
+
+def test_default_threads_follow_the_update_size_and_the_cpus_this_process_may_use() -> None:
+    code = (
+        "import os, torch\n"
+        "from sb3_cheetah.algorithm import default_threads\n"
+        "small, large = default_threads(32), default_threads(256)\n"
+        "os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})\n"
+        "print(small, large, default_threads(256))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    small, large, one_cpu = map(int, out)
+    assert small == 1  # batch 32: a second thread gains little and collapses under load
+    assert large in (1, 2) and large <= len(os.sched_getaffinity(0))
+    assert one_cpu == 1  # never more threads than the CPUs this process may run on

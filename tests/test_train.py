@@ -96,6 +96,18 @@ BAD_INPUTS = [
     (["-n", "0"], "n_timesteps=0"),
     (["--eval-episodes", "0"], "eval_episodes=0"),
     (["--device", "tpu"], "device='tpu'"),
+    # Settings that pass the per-key checks but could not be built:
+    (["-params", "optimizer:{kwargs: {momentum: 0.9}}"], "optimizer.kwargs.momentum=0.9 is invalid: adam takes"),
+    (["-params", "optimizer:{type: sgd, kwargs: {betas: [0.9, 0.99]}}"], "optimizer.kwargs.betas="),
+    (["-params", "optimizer:{type: sgd, kwargs: {nesterov: true}}"], "could not be built: ValueError: Nesterov"),
+    (["-params", "buffer_size:100000000000"], "buffer.size=100000000000 with policy_kwargs.net_arch="),
+    (
+        ["-params", "noise:{type: gaussian, sigma: [0.1, 0.2]}"],
+        "noise.sigma=[0.1, 0.2] is invalid: a number or a list of 6",
+    ),
+    (["-params", "noise:{type: ornstein-uhlenbeck, mu: [0, 0, 0, 0, 0, 0, 0]}"], "noise.mu="),
+    (["-params", "policy_kwargs:{net_arch: [100000000, 100000000]}"], "net_arch=[100000000, 100000000] is invalid"),
+    (["-params", "policy_kwargs:{net_arch: {pi: [64], qf: [1000000, 100000]}}"], "is invalid: needs"),
 ]
 
 
