@@ -20,6 +20,7 @@ import numpy as np
 import yaml
 
 from sb3_cheetah.config import ConfigError
+from sb3_cheetah.video import frame_rate, render_kwargs, write_video
 
 SHIPPED_DIR = Path(__file__).parent / "models"
 GL_HELP = (
@@ -107,19 +108,6 @@ def play(
     return returns, lengths, frames
 
 
-def write_video(frames: list[np.ndarray], path: Path, fps: int) -> None:
-    import imageio.v2 as imageio  # type: ignore[import-untyped,unused-ignore]
-
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    if path.suffix == ".gif":
-        imageio.mimsave(tmp, list(frames[::2]), duration=2000 / fps, loop=0)  # type: ignore[arg-type]
-    else:
-        with imageio.get_writer(tmp, fps=fps, codec="libx264", quality=7, macro_block_size=16) as writer:
-            for frame in frames:
-                writer.append_data(frame)  # type: ignore[attr-defined]
-    os.replace(tmp, path)
-
-
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m sb3_cheetah.enjoy", description=__doc__.split("\n")[0])
     p.add_argument("--algo", default="ddpg", choices=["ddpg"])
@@ -134,7 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-render", action="store_true", help="do not open a window")
     p.add_argument("--record", default=None, help="write a video (.mp4 or .gif), rendered off-screen")
-    p.add_argument("--fps", type=int, default=30)
+    p.add_argument("--fps", type=int, default=None, help="video frame rate (default: the env's render_fps)")
     p.add_argument("--camera", default="track", help="MuJoCo camera for --record ('' for the free camera)")
     return p
 
@@ -185,8 +173,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     render_mode = "rgb_array" if args.record else "human" if human else None
     run = path.parent
     env_kwargs = env_kwargs_of(run, args.env)
-    if args.record and args.camera and "mujoco" in str(gym.spec(args.env).entry_point):
-        env_kwargs.setdefault("camera_name", args.camera)  # a tracking camera keeps the cheetah in the frame
+    if args.record:  # the tracking camera keeps the cheetah in the frame, the wide floor under it
+        env_kwargs = {**render_kwargs(args.env, args.camera), **env_kwargs}
     try:
         env = gym.make(args.env, render_mode=render_mode, **env_kwargs)
         if args.record:
@@ -204,8 +192,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if returns:
         print(f"Mean return {np.mean(returns):.1f} ± {np.std(returns):.1f} over {len(returns)} episodes")
     if args.record:
-        write_video(frames, Path(args.record), args.fps)
-        print(f"Video: {args.record} ({len(frames)} frames)")
+        fps = args.fps or frame_rate(env)
+        written = write_video(frames, Path(args.record), fps)
+        print(f"Video: {args.record} ({written} frames at {fps / (2 if args.record.endswith('.gif') else 1):g} fps)")
     return 0
 
 

@@ -36,6 +36,7 @@ from sb3_cheetah.algorithm import PaperDDPG
 from sb3_cheetah.buffers import available_memory_bytes
 from sb3_cheetah.callbacks import FINAL_METRIC, EpisodeLogCallback, InterruptFlag, tensorboard_writer
 from sb3_cheetah.checkpoints import PairedCheckpointCallback
+from sb3_cheetah.video import VideoCallback
 
 ALGOS: dict[str, type[PaperDDPG]] = {"ddpg": PaperDDPG}
 """Registry of ``--algo`` names; the zoo's ``ddpg`` becomes :class:`PaperDDPG` while a run is set up."""
@@ -117,6 +118,11 @@ class PaperExperimentManager(ExperimentManager):
         calls = max(save_freq // self.n_envs, 1) if save_freq > 0 else -1
         self.checkpoint = PairedCheckpointCallback(calls, self.save_path, self.interrupt)
         self.callbacks += [EpisodeLogCallback(flat_hparams(self.resolved), self.resumed_at), self.checkpoint]
+        video_freq = getattr(self.args, "video_freq", -1)
+        if video_freq > 0:
+            folder = Path(self.save_path) / "videos"
+            every = max(video_freq // self.n_envs, 1)
+            self.callbacks.append(VideoCallback(every, self.env_name.gym_id, folder, self.args.video_length, self.seed))
 
     def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
         # Plain YAML (the zoo dumps OrderedDicts, which yaml.safe_load cannot read back).
@@ -214,6 +220,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-episodes", type=int, default=5, help="episodes per evaluation")
     p.add_argument("--final-eval-episodes", type=int, default=10, help="episodes of the final evaluation")
     p.add_argument("--n-eval-envs", type=int, default=1)
+    p.add_argument("--video-freq", type=int, default=-1, help="a video of one episode every n steps (≤ 0: never)")
+    p.add_argument("--video-length", type=int, default=1000, help="steps per training video")
     p.add_argument("--save-freq", type=int, default=-1, help="checkpoint every n steps (≤ 0: only on interrupt)")
     p.add_argument("--save-replay-buffer", action="store_true", help="save the replay buffer with the final model")
     p.add_argument("-f", "--log-folder", default="logs", help="log folder")
@@ -240,6 +248,7 @@ def build_parser() -> argparse.ArgumentParser:
 def check_args(args: argparse.Namespace) -> None:
     """Command-line checks that need no file: raise :class:`UsageError` with one line."""
     positive = {"eval_episodes": args.eval_episodes, "final_eval_episodes": args.final_eval_episodes,
+                "video_length": args.video_length,
                 "n_eval_envs": args.n_eval_envs, "n_trials": args.n_trials, "n_jobs": args.n_jobs}  # fmt: skip
     for key, value in positive.items():
         if value < 1:
@@ -356,6 +365,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         resolved = resolve_config(args)
     except (UsageError, cfg.ConfigError) as error:
         fail(str(error))
+    if args.video_freq > 0:
+        os.environ.setdefault("MUJOCO_GL", "egl")  # off-screen rendering for the training videos
     if args.seed < 0:
         args.seed = int(np.random.SeedSequence().generate_state(1)[0])
     set_random_seed(args.seed)

@@ -73,6 +73,12 @@ def test_record_video_decodes_to_frames(run: Path, tmp_path: Path, name: str, fr
     for frame in decoded[:: max(1, frames // 5)]:
         assert frame[..., :3].std() > 10  # a rendered scene, not a blank frame
     assert not list(tmp_path.glob(".*tmp*"))
+    # HalfCheetah renders at 20 fps (dt = 0.05 s): the video plays in real time; the message counts what was written
+    assert f"({frames} frames at" in result.stdout
+    if name.endswith(".mp4"):
+        assert iio.immeta(video, plugin="FFMPEG")["fps"] == 20
+    else:
+        assert iio.immeta(video, index=0)["duration"] == 100  # ms per frame: every second step, 10 fps
 
 
 def test_bad_gl_backend_is_one_line_exit_2(run: Path, tmp_path: Path) -> None:
