@@ -20,7 +20,7 @@ import numpy as np
 import yaml
 
 from sb3_cheetah.config import ConfigError
-from sb3_cheetah.video import frame_rate, render_kwargs, write_video
+from sb3_cheetah.video import frame_rate, missing_gl_packages, render_kwargs, write_video
 
 SHIPPED_DIR = Path(__file__).parent / "models"
 GL_HELP = (
@@ -165,6 +165,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         fail(str(error))
     if args.record:
         os.environ.setdefault("MUJOCO_GL", "egl")
+        os.environ.setdefault("EGL_LOG_LEVEL", "fatal")  # Mesa's loader warnings: the probe below names the cause
     import gymnasium as gym
 
     from sb3_cheetah.algorithm import PaperDDPG
@@ -183,7 +184,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as error:  # importing or starting the GL backend: say which packages fix it
         if not args.record:
             raise
-        backend = os.environ.get("MUJOCO_GL")
+        backend = os.environ.get("MUJOCO_GL", "")
+        missing = missing_gl_packages(backend)
+        sys.unraisablehook = lambda _: None  # the half-built viewer's __del__ would print a traceback at exit
+        if missing:
+            fail(f"MUJOCO_GL={backend!r}: off-screen rendering needs {', '.join(missing)} "
+                 f"(Debian: apt-get install {' '.join(missing)})")  # fmt: skip
         fail(f"MUJOCO_GL={backend!r}: off-screen rendering failed ({type(error).__name__}); {GL_HELP}")
     model = PaperDDPG.load(path, device="cpu")
     print(f"Playing {path}")

@@ -26,6 +26,40 @@ FLOOR_SIZE = "2000 2000 40"
 FRAME_SIZE: dict[str, Any] = {"width": 320, "height": 240}
 
 
+# What each MuJoCo off-screen backend loads, and the Debian package that ships it.
+GL_NEEDS: dict[str, list[tuple[str, str]]] = {
+    "egl": [("libEGL.so.1", "libegl1"), ("libEGL_mesa.so.0", "libegl-mesa0"), ("dri/swrast_dri.so", "libgl1-mesa-dri")],
+    "osmesa": [("libOSMesa.so.*", "libosmesa6")],
+}
+
+
+def library_dirs() -> list[Path]:
+    """Where the dynamic loader looks for system libraries (LD_LIBRARY_PATH first)."""
+    extra = [Path(p) for p in os.environ.get("LD_LIBRARY_PATH", "").split(":") if p]
+    machine = os.uname().machine
+    return [*extra, *(Path(p) for p in (f"/usr/lib/{machine}-linux-gnu", f"/lib/{machine}-linux-gnu",
+                                        "/usr/lib64", "/usr/lib"))]  # fmt: skip
+
+
+def missing_gl_packages(backend: str, dirs: list[Path] | None = None) -> list[str]:
+    """The Debian packages whose libraries an off-screen ``backend`` (``egl``, ``osmesa``) needs and cannot find.
+
+    Mesa's EGL also needs a DRI driver: ``swrast_dri.so`` or, in newer Mesa, ``libgallium-*.so``.
+    """
+    dirs = library_dirs() if dirs is None else dirs
+    # Mesa looks for its DRI drivers in LIBGL_DRIVERS_PATH when that is set, else in <libdir>/dri.
+    drivers = [Path(p) for p in os.environ.get("LIBGL_DRIVERS_PATH", "").split(":") if p] or [d / "dri" for d in dirs]
+    missing = []
+    for pattern, package in GL_NEEDS.get(backend, []):
+        if pattern.startswith("dri/"):
+            found = any(list(d.glob(pattern[4:])) for d in drivers) or any(list(d.glob("libgallium*.so")) for d in dirs)
+        else:
+            found = any(list(d.glob(pattern)) for d in dirs)
+        if not found:
+            missing.append(package)
+    return missing
+
+
 def wide_floor_model() -> Path:
     """A copy of gymnasium's ``half_cheetah.xml`` with the floor drawn ``FLOOR_SIZE`` wide (written once)."""
     import gymnasium

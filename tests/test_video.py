@@ -19,7 +19,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 from sb3_cheetah.algorithm import PaperDDPG
 from sb3_cheetah.enjoy import SHIPPED_DIR
-from sb3_cheetah.video import render_kwargs
+from sb3_cheetah.video import missing_gl_packages, render_kwargs
 
 
 def test_wide_floor_is_drawn_wide_and_changes_no_return() -> None:
@@ -76,3 +76,23 @@ def test_training_videos_in_tensorboard_and_mp4_change_no_number(tmp_path: Path)
         mp4 = run / "videos" / f"step_{step}.mp4"
         assert iio.immeta(mp4, plugin="FFMPEG")["fps"] == 20
         assert sum(1 for _ in iio.imiter(mp4)) == 201  # the first observation and 200 steps
+
+
+def test_gl_probe_names_the_missing_package(tmp_path: Path) -> None:
+    assert missing_gl_packages("egl") == [] and missing_gl_packages("osmesa") == []  # CI installs all of them
+    assert missing_gl_packages("egl", [tmp_path]) == ["libegl1", "libegl-mesa0", "libgl1-mesa-dri"]
+    assert missing_gl_packages("osmesa", [tmp_path]) == ["libosmesa6"]
+
+
+def test_record_without_a_dri_driver_is_one_line_naming_it(tmp_path: Path) -> None:
+    # Mesa's EGL finds no software driver in an empty LIBGL_DRIVERS_PATH: as if libgl1-mesa-dri were missing.
+    (tmp_path / "dri").mkdir()
+    cmd = [sys.executable, "-m", "sb3_cheetah.enjoy", "--entry", "HalfCheetah-v5-paper", "-f", str(tmp_path / "none"),
+           "-n", "10", "--record", str(tmp_path / "x.mp4")]  # fmt: skip
+    env = {**os.environ, "MUJOCO_GL": "egl", "LIBGL_DRIVERS_PATH": str(tmp_path / "dri")}
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        "error: MUJOCO_GL='egl': off-screen rendering needs libgl1-mesa-dri (Debian: apt-get install libgl1-mesa-dri)"
+    ]
+    assert not (tmp_path / "x.mp4").exists()
