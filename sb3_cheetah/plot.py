@@ -2,8 +2,11 @@
 
 Like the paper's Figures 3 and 4. Each RUN is a run folder (``logs/ddpg/HalfCheetah-v5_3``) or a glob of them
 (quote it: ``'logs/ddpg/HalfCheetah-v5_*'``). Runs whose ``config.yml`` is the same (seeds of one setting) are
-drawn as their mean with a min–max band; different settings are overlaid. Data come from the runs' TensorBoard
-event files through tensorboard's own reader; the plotted series are written beside the PNGs as ``curves.json``.
+drawn as their mean with a min–max band and the seed count in the legend; different settings are overlaid and
+labelled by the settings that differ. ``reward.png`` shows the training episodes beside the periodic
+deterministic evaluations; ``--smooth K`` draws a moving average over K points. Data come from the runs'
+TensorBoard event files through tensorboard's own reader; the plotted series (unsmoothed) are written beside the
+PNGs as ``curves.json``.
 """
 
 from __future__ import annotations
@@ -12,16 +15,22 @@ import argparse
 import glob
 import json
 import sys
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-PANELS = {
-    "reward": ("rollout/episode_return", "episode return"),
-    "actor_loss": ("train/actor_loss", "actor loss"),
-    "critic_loss": ("train/critic_loss", "critic loss"),
-}
+# Figure name -> (title, y label, [(panel title, TensorBoard tag), ...]): panels drawn side by side.
+FIGURES: dict[str, tuple[str, str, list[tuple[str, str]]]] = {
+    "reward": ("Return", "episode return (sum of rewards, eq. 10)",
+               [("training episodes (with exploration noise)", "rollout/episode_return"),
+                ("periodic evaluation (deterministic)", "eval/mean_reward")]),
+    "actor_loss": ("Actor loss", "actor loss  −Q(s, μ(s))  (eq. 5)", [("", "train/actor_loss")]),
+    "critic_loss": ("Critic loss", "critic loss  (mean squared Bellman error, eq. 4)", [("", "train/critic_loss")]),
+}  # fmt: skip
+# Settings that differ between runs without making them different experiments.
+NOT_A_SETTING = ("num_threads",)
 
 
 def read_scalars(run: Path, tag: str) -> list[tuple[int, float]]:
@@ -37,14 +46,56 @@ def read_scalars(run: Path, tag: str) -> list[tuple[int, float]]:
     return sorted(points.items())
 
 
+def flat_config(run: Path) -> dict[str, str]:
+    """A run's ``config.yml`` flattened to ``a.b`` keys (empty when it has none)."""
+    import yaml
+
+    configs = sorted(run.glob("*/config.yml"))
+    if not configs:
+        return {}
+
+    def flatten(value: object, prefix: str) -> dict[str, str]:
+        if isinstance(value, dict):
+            return {k: v for key, sub in value.items() for k, v in flatten(sub, f"{prefix}{key}.").items()}
+        return {prefix.rstrip("."): str(value)}
+
+    return {k: v for k, v in flatten(yaml.safe_load(configs[0].read_text()), "").items() if k not in NOT_A_SETTING}
+
+
 def group_runs(runs: list[Path]) -> dict[str, list[Path]]:
-    """Runs keyed by their configuration (the same ``config.yml`` text means seeds of one setting)."""
+    """Runs grouped by setting (the same configuration: seeds of one setting), labelled by what differs.
+
+    The label of a group names the settings whose values differ between the groups (``batch_size=64,
+    tau=0.01``); with one group it is the run folder's entry name.
+    """
+    configs = {run: flat_config(run) for run in runs}
     groups: dict[str, list[Path]] = {}
     for run in runs:
-        configs = sorted(run.glob("*/config.yml"))
-        key = configs[0].read_text() if configs else str(run)
-        groups.setdefault(key, []).append(run)
-    return groups
+        groups.setdefault(repr(sorted(configs[run].items())) if configs[run] else str(run), []).append(run)
+    members = list(groups.values())
+    keys = sorted({k for m in members for k in configs[m[0]]})
+    differing = [k for k in keys if len({configs[m[0]].get(k) for m in members}) > 1]
+    labelled = {}
+    for group in members:
+        config = configs[group[0]]
+        # Short names (the last part of the key unless that is ambiguous), only the settings this group has.
+        lasts = [k.rsplit(".", 1)[-1] for k in differing]
+        short = {k: last if lasts.count(last) == 1 and last not in ("type", "size") else k
+                 for k, last in zip(differing, lasts, strict=True)}  # fmt: skip
+        parts = [f"{short[k]}={config[k]}" for k in differing if k in config]
+        label = textwrap.fill(", ".join(parts), 70) if parts else group[0].name.rsplit("_", 1)[0]
+        labelled[label] = group
+    return labelled
+
+
+def smooth(values: list[float], window: int) -> list[float]:
+    """Moving average over ``window`` points (shorter at the start), for display."""
+    if window <= 1:
+        return values
+    cumulative = np.cumsum(np.insert(np.asarray(values, dtype=float), 0, 0.0))
+    idx = np.arange(1, len(values) + 1)
+    lo = np.maximum(idx - window, 0)
+    return ((cumulative[idx] - cumulative[lo]) / (idx - lo)).tolist()
 
 
 def series(runs: list[Path], tag: str) -> dict[str, list[float]] | None:
@@ -62,7 +113,8 @@ def series(runs: list[Path], tag: str) -> dict[str, list[float]] | None:
             "max": values.max(0).tolist()}  # fmt: skip
 
 
-def plot(runs: list[Path], out: Path) -> dict[str, dict[str, dict[str, list[float]]]]:
+def plot(runs: list[Path], out: Path, window: int = 1) -> dict[str, dict[str, dict[str, list[float]]]]:
+    """Write one PNG per figure of :data:`FIGURES` and ``curves.json`` (the plotted series, unsmoothed)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -71,25 +123,37 @@ def plot(runs: list[Path], out: Path) -> dict[str, dict[str, dict[str, list[floa
     out.mkdir(parents=True, exist_ok=True)
     groups = group_runs(runs)
     data: dict[str, dict[str, dict[str, list[float]]]] = {}
-    for name, (tag, ylabel) in PANELS.items():
-        fig, ax = plt.subplots(figsize=(7, 3.2))
-        data[name] = {}
-        for members in groups.values():
-            label = members[0].name if len(members) == 1 else f"{members[0].name} … ({len(members)} runs, mean)"
-            curve = series(members, tag)
-            if curve is None:
-                continue
-            data[name][label] = curve
-            (line,) = ax.plot(curve["steps"], curve["mean"], label=label)
-            if "min" in curve:
-                ax.fill_between(curve["steps"], curve["min"], curve["max"], alpha=0.2, color=line.get_color())
-        ax.set_xlabel("environment steps")
-        ax.set_ylabel(ylabel)
-        ax.grid(alpha=0.3)
-        if data[name]:
-            ax.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(out / f"{name}.png", dpi=110)
+    for name, (title, ylabel, panels) in FIGURES.items():
+        rows = sum(label.count("\n") + 1 for label in groups)
+        height = 3.6 + 0.2 * rows
+        width = 5.2 * len(panels) if len(panels) > 1 else 7.0
+        fig, axes = plt.subplots(1, len(panels), figsize=(width, height), squeeze=False, sharey=True)
+        for ax, (panel_title, tag) in zip(axes[0], panels, strict=True):
+            key = name if tag == panels[0][1] else "evaluation"
+            width = window if key == name else 1  # periodic evaluations are few points: drawn as they are
+            data[key] = {}
+            for label, members in groups.items():
+                curve = series(members, tag)
+                if curve is None:
+                    continue
+                data[key][label] = curve
+                seeds = f"{len(members)} seed{'s' if len(members) > 1 else ''}"
+                (line,) = ax.plot(curve["steps"], smooth(curve["mean"], width), label=f"{label} ({seeds})", lw=1.4)
+                if "min" in curve:
+                    ax.fill_between(curve["steps"], smooth(curve["min"], width), smooth(curve["max"], width),
+                                    alpha=0.2, color=line.get_color(), lw=0)  # fmt: skip
+            ax.set_title(panel_title, fontsize=10)
+            ax.set_xlabel("environment steps")
+            ax.grid(alpha=0.3)
+            ax.ticklabel_format(axis="x", style="sci", scilimits=(3, 3))
+        axes[0][0].set_ylabel(ylabel, fontsize=9)
+        smoothing = f"; training curves: moving average over {window} points" if window > 1 else ""
+        fig.suptitle(f"{title} (mean over seeds, band: min–max{smoothing})", fontsize=10)
+        handles, labels = axes[0][0].get_legend_handles_labels()
+        if handles:  # below the panels: labels naming several settings are long
+            fig.legend(handles, labels, fontsize=8, loc="lower center", ncol=1, frameon=False)
+        fig.tight_layout(rect=(0, min(0.5, (0.2 * rows + 0.15) / height), 1, 1))
+        fig.savefig(out / f"{name}.png", dpi=130)
         plt.close(fig)
     (out / "curves.json").write_text(json.dumps(data, indent=1))
     return data
@@ -99,14 +163,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sb3_cheetah.plot", description=__doc__.split("\n")[0])
     parser.add_argument("runs", nargs="+", help="run folders or globs")
     parser.add_argument("-o", "--out", default="plots", help="folder for the PNGs")
+    parser.add_argument("--smooth", type=int, default=1, help="moving-average window in points (1: none)")
     args = parser.parse_args(argv)
+    if args.smooth < 1:
+        print(f"error: smooth={args.smooth} is invalid: an integer >= 1", file=sys.stderr)
+        return 2
     runs = sorted({Path(p) for pattern in args.runs for p in (glob.glob(pattern) or [pattern])})
     missing = [r for r in runs if not list(r.glob("DDPG_*"))]
     if missing:
         print(f"error: runs={str(missing[0])!r} is invalid: not a run folder with TensorBoard logs", file=sys.stderr)
         return 2
-    plot(runs, Path(args.out))
-    print(f"Wrote {', '.join(f'{args.out}/{n}.png' for n in PANELS)}")
+    plot(runs, Path(args.out), args.smooth)
+    print(f"Wrote {', '.join(f'{args.out}/{n}.png' for n in FIGURES)}")
     return 0
 
 

@@ -19,6 +19,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from sb3_cheetah.algorithm import PaperDDPG
 from sb3_cheetah.enjoy import main as enjoy_main
 from sb3_cheetah.plot import main as plot_main
+from sb3_cheetah.plot import smooth
 
 
 @pytest.fixture(scope="module")
@@ -141,3 +142,22 @@ def test_the_zoos_plot_train_reads_our_run(run: Path, tmp_path: Path) -> None:
            str(run.parent.parent), "-x", "steps", "-y", "reward"]  # fmt: skip
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env={**os.environ, "MPLBACKEND": "Agg"})
     assert result.returncode == 0, result.stderr[-2000:]
+
+
+@pytest.mark.slow
+def test_plot_labels_name_the_settings_that_differ(run: Path, tmp_path: Path) -> None:
+    import shutil
+
+    other = tmp_path / "runs" / "HalfCheetah-v5_2"
+    shutil.copytree(run, other)
+    config = other / "HalfCheetah-v5" / "config.yml"
+    config.write_text(config.read_text().replace("gamma: 0.99", "gamma: 0.9"))
+    assert plot_main([str(run), str(other), "-o", str(tmp_path / "out"), "--smooth", "3"]) == 0
+    data = json.loads((tmp_path / "out" / "curves.json").read_text())
+    assert sorted(data["reward"]) == ["gamma=0.9", "gamma=0.99"]
+    assert set(data) == {"reward", "evaluation", "actor_loss", "critic_loss"}
+
+
+def test_smoothing_is_a_trailing_moving_average() -> None:
+    assert smooth([1.0, 2.0, 3.0, 4.0], 2) == [1.0, 1.5, 2.5, 3.5]
+    assert smooth([1.0, 2.0, 3.0, 4.0], 1) == [1.0, 2.0, 3.0, 4.0]
