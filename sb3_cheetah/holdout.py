@@ -30,7 +30,7 @@ from scipy import stats
 
 from sb3_cheetah import config as cfg
 from sb3_cheetah.sweep import fail, train_command, train_run
-from sb3_cheetah.tune import CONFIRM_STUDY, NETS, SEARCH_STUDY, UPDATES, best_setting, entry_of
+from sb3_cheetah.tune import CONFIRM_STUDY, NETS, SEARCH_STUDY, UPDATES, best_setting, describe, entry_of
 
 ENTRIES = {"tuned": "HalfCheetah-v5", "paper": "HalfCheetah-v5-paper"}
 
@@ -143,15 +143,6 @@ def plot_holdout(results: dict[str, dict[int, dict[str, Any]]], path: Path) -> N
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def describe(params: dict[str, Any]) -> str:
-    """A trial's setting in a few words."""
-    batch, steps = UPDATES[params["update"]]
-    return (f"{params['net_arch']}, batch {batch} × {steps} step(s), buffer {params['buffer_size']:,}, "
-            f"random {params['learning_starts']:,}, lr {params['actor_lr']:.1e}/{params['critic_lr']:.1e}, "
-            f"τ {params['tau']:.4f}, γ {params['gamma']}, {params['noise']} {params['noise_scale']:.3f}, "
-            f"init {params['init']}")  # fmt: skip
 
 
 def trial_rows(search: optuna.Study, confirm: dict[int, list[float]]) -> list[str]:

@@ -25,7 +25,7 @@ import yaml
 from optuna.trial import TrialState
 from scipy import stats
 
-from sb3_cheetah.sweep import EXPERIMENTS_FILE, STUDY_PREFIX, Table, load_tables
+from sb3_cheetah.sweep import EXPERIMENTS_FILE, STUDY_PREFIX, Table, load_tables, trial_curves
 
 NOISE_TABLES = ("ou", "gaussian", "adaptive")
 CURVE_PANELS = (("rollout/episode_return", "episode return"), ("train/actor_loss", "actor loss"),
@@ -66,7 +66,7 @@ def collect(storage: str, table: Table) -> list[RowResult] | None:
     for row in table.rows:
         trials = sorted(((seed, t) for (label, seed), t in done.items() if label == row.label), key=lambda x: x[0])
         values = [float(t.value or 0.0) for _, t in trials]
-        curves = [t.user_attrs.get("curves", {}) for _, t in trials]
+        curves = [trial_curves(t) for _, t in trials]
         results.append(RowResult(row.label, row.paper, values, [s for s, _ in trials], curves))
     return results
 

@@ -136,6 +136,17 @@ def die_with_parent() -> None:
         ctypes.CDLL("libc.so.6").prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
 
 
+def store_curves(trial: optuna.Trial, key: str, curves: dict[str, list[list[float]]]) -> None:
+    """Keep a run's learning curves with its trial, in the database but out of the user attributes that
+    optuna-dashboard lists (they are thousands of numbers): in the trial's system attributes."""
+    trial.study._storage.set_trial_system_attr(trial._trial_id, key, curves)
+
+
+def trial_curves(trial: optuna.trial.FrozenTrial, key: str = "curves") -> dict[str, list[list[float]]]:
+    """The curves :func:`store_curves` kept (or, from older studies, a user attribute)."""
+    return trial.system_attrs.get(key) or trial.user_attrs.get(key) or {}
+
+
 def read_curves(run: Path) -> dict[str, list[list[float]]]:
     """Learning curves of a run from its TensorBoard events, thinned to at most ``MAX_CURVE_POINTS`` each."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
@@ -243,10 +254,12 @@ class Objective:
         trial.set_user_attr("command", " ".join(cmd))
         trial.set_user_attr("host", socket.gethostname())
         run, final = train_run(cmd, folder)
+        trial.set_user_attr("label", f"{self.table.title}: {row.label}")
+        trial.set_user_attr("final_return", round(float(final["mean_return"]), 1))
+        trial.set_user_attr("returns", [round(r, 1) for r in final["returns"]])  # the 10 final episodes
+        trial.set_user_attr("steps_per_s", round(final["steps_per_s"], 1))
         trial.set_user_attr("run", str(run))
-        trial.set_user_attr("returns", final["returns"])
-        trial.set_user_attr("steps_per_s", final["steps_per_s"])
-        trial.set_user_attr("curves", read_curves(run))
+        store_curves(trial, "curves", read_curves(run))
         return float(final["mean_return"])
 
 

@@ -36,7 +36,7 @@ from optuna.storages import fail_stale_trials
 from optuna.trial import TrialState
 
 from sb3_cheetah import config as cfg
-from sb3_cheetah.sweep import fail, read_curves, storage_for, train_command, train_run
+from sb3_cheetah.sweep import fail, read_curves, storage_for, store_curves, train_command, train_run
 
 SEARCH_STUDY = "sb3_cheetah-tune"
 CONFIRM_STUDY = "sb3_cheetah-tune-confirm"
@@ -77,6 +77,15 @@ def sample(trial: optuna.Trial) -> dict[str, Any]:
         "policy_kwargs": {"net_arch": NETS[str(trial.suggest_categorical("net_arch", list(NETS)))]},
         "init": {"type": trial.suggest_categorical("init", ["paper", "torch"])},
     }
+
+
+def describe(params: dict[str, Any]) -> str:
+    """A trial's setting in a few words."""
+    batch, steps = UPDATES[params["update"]]
+    return (f"{params['net_arch']}, batch {batch} × {steps} step(s), buffer {params['buffer_size']:,}, "
+            f"random {params['learning_starts']:,}, lr {params['actor_lr']:.1e}/{params['critic_lr']:.1e}, "
+            f"τ {params['tau']:.4f}, γ {params['gamma']}, {params['noise']} {params['noise_scale']:.3f}, "
+            f"init {params['init']}")  # fmt: skip
 
 
 # Known settings tried first: the paper's best configuration and common DDPG choices for MuJoCo.
@@ -121,6 +130,7 @@ class Objective:
             # Confirming: only the enqueued best settings run, never a fresh sample.
             raise optuna.TrialPruned("not an enqueued setting")
         params = sample(trial)
+        trial.set_user_attr("setting", describe(trial.params))
         trial.set_user_attr("host", socket.gethostname())
         trial.set_user_attr("seeds", self.seeds)
         values: list[float] = []
@@ -133,7 +143,7 @@ class Objective:
             trial.set_user_attr("returns", values)  # final return per seed, in seed order
             trial.set_user_attr(f"run_{seed}", str(run))
             trial.set_user_attr(f"steps_per_s_{seed}", round(final["steps_per_s"], 1))
-            trial.set_user_attr(f"curves_{seed}", read_curves(run))
+            store_curves(trial, f"curves_{seed}", read_curves(run))
         return statistics.fmean(values)
 
     def pruning(self, trial: optuna.Trial, index: int) -> Callable[[int, float], bool]:

@@ -114,6 +114,53 @@ def test_sqlite_sweep_resumes_after_interrupt(tmp_path: Path) -> None:
     for number, trial in before.items():  # finished runs were kept, not rerun
         assert trials[number].state == TrialState.COMPLETE and trials[number].value == trial.value
     assert "tiny: 4 of 4" in result.stdout
+    dashboard_shows_readable_trials(storage, trials)
+
+
+def dashboard_shows_readable_trials(storage: str, trials: list[optuna.trial.FrozenTrial]) -> None:
+    """optuna-dashboard's HTTP API serves the study: each trial's label, final return and per-episode returns,
+    and no learning-curve blobs among the attributes it lists (they stay in the database for the report)."""
+    port = free_port()
+    dashboard = str(Path(sys.executable).parent / "optuna-dashboard")  # the command pip installed
+    server = subprocess.Popen([dashboard, storage, "--host", "127.0.0.1", "--port", str(port)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    try:
+        base = f"http://127.0.0.1:{port}/api/studies"
+        wait_for(lambda: _get(base) is not None, timeout=60)
+        (study,) = [s for s in _get(base)["study_summaries"] if s["study_name"] == STUDY_PREFIX + "tiny"]
+        served = _get(f"{base}/{study['study_id']}?after=0")["trials"]
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+    complete = {t.number: t for t in trials if t.state == TrialState.COMPLETE}
+    shown = {t["number"]: {a["key"]: a["value"] for a in t["user_attrs"]} for t in served if t["number"] in complete}
+    assert set(shown) == set(complete)
+    for number, attrs in shown.items():
+        trial = complete[number]
+        assert attrs["label"] == f"Tiny: gamma: {trial.params['row']}"
+        assert float(attrs["final_return"]) == pytest.approx(trial.value, abs=0.05)
+        assert len(json.loads(attrs["returns"])) == 10 and "curves" not in attrs
+        assert sum(len(v) for v in attrs.values()) < 2000  # readable, not blobs
+        assert trial.system_attrs["curves"]["rollout/episode_return"]  # the report's curves are still there
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _get(url: str) -> dict | None:
+    import urllib.error
+    import urllib.request
+
+    try:
+        with urllib.request.urlopen(url, timeout=5) as response:
+            return json.loads(response.read())
+    except (urllib.error.URLError, ConnectionError):
+        return None
 
 
 def test_report_numbers_equal_their_per_seed_values(tmp_path: Path) -> None:
