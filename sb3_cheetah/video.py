@@ -23,6 +23,7 @@ from tensorboard.compat.proto.summary_pb2 import Summary
 from sb3_cheetah.callbacks import tensorboard_writer
 
 FLOOR_SIZE = "2000 2000 40"
+TEXREPEAT = "3000 3000"  # gymnasium's 60 over 40 m, times 50
 FRAME_SIZE: dict[str, Any] = {"width": 320, "height": 240}
 
 
@@ -63,10 +64,20 @@ def missing_gl_packages(backend: str, dirs: list[Path] | None = None) -> list[st
 def wide_floor_model() -> Path:
     """A copy of gymnasium's ``half_cheetah.xml`` with the floor drawn ``FLOOR_SIZE`` wide (written once)."""
     import gymnasium
+    import mujoco
 
     source = Path(gymnasium.__file__).parent / "envs" / "mujoco" / "assets" / "half_cheetah.xml"
     text = source.read_text()
     wide = re.sub(r'(name="floor"[^>]*size=")[^"]*(")', rf"\g<1>{FLOOR_SIZE}\g<2>", text)
+    # The checker texture repeats per floor: scale its repeat with the floor so its squares keep their size.
+    wide = re.sub(r'(name="MatPlane"[^>]*texrepeat=")[^"]*(")', rf"\g<1>{TEXREPEAT}\g<2>", wide)
+    # MuJoCo sizes the camera's near and far planes by the model's extent, which a 2 km floor would make 2 km
+    # (clipping everything nearer than ~20 m): keep the original model's extent and centre.
+    stat = mujoco.MjModel.from_xml_path(str(source)).stat
+    centre = " ".join(f"{x:.6g}" for x in stat.center)
+    wide = re.sub(
+        r"(<mujoco[^>]*>)", rf'\g<1>\n  <statistic extent="{stat.extent:.6g}" center="{centre}"/>', wide, count=1
+    )
     digest = hashlib.sha1(wide.encode()).hexdigest()[:12]
     target = Path(tempfile.gettempdir()) / f"sb3_cheetah-half_cheetah-{digest}.xml"
     if not target.is_file():

@@ -35,6 +35,7 @@ def test_wide_floor_is_drawn_wide_and_changes_no_return() -> None:
             obs, reward, *_ = env.step(model.predict(obs, deterministic=True)[0])
             total += float(reward)
         floor = env.unwrapped.model.geom("floor").size.tolist()
+        assert env.unwrapped.model.stat.extent == 8.0  # the camera's clip planes are sized by it: kept
         returns.append((total, floor))
         env.close()
     (plain, plain_floor), (wide, wide_floor) = returns
