@@ -36,9 +36,29 @@ paper: &paper
   policy_kwargs:
     net_arch: [400, 300]        # the paper's figure 2 does not give sizes; 400-300 is DDPG's original choice
 
-HalfCheetah-v5: *paper
+# The paper's best configuration, unchanged: the paper's tables use it (hyperparams/experiments.yml).
 HalfCheetah-v5-paper: *paper
 HalfCheetah-v4: *paper
+
+# The default: the best setting of a search within the same 50,000 steps (python -m sb3_cheetah.tune, tuning
+# seeds 1000-1001), tested on fresh seeds 2000-2009 (docs/tuning.md). Versus the paper's entry: Gaussian noise
+# instead of the paper's OU (which is i.i.d. U[0, 0.1), see docs/noise.md), a buffer that keeps all 50,000 steps,
+# 5,000 random steps, and two gradient steps on batches of 64 per environment step.
+HalfCheetah-v5:
+  n_timesteps: 50000
+  policy: MlpPolicy
+  learning_starts: 5000
+  buffer: {size: 50000, timeout_as_terminal: false}
+  batch_size: 64
+  gamma: 0.99
+  tau: 0.005
+  train_freq: 1
+  gradient_steps: 2
+  optimizer: {type: adam, actor_lr: 1.0e-3, critic_lr: 1.0e-3}
+  noise: {type: gaussian, sigma: 0.1, mu: 0.0}
+  init: {type: paper, final_layer_bound: 3.0e-3}
+  policy_kwargs:
+    net_arch: [400, 300]
 
 # Our variant: the textbook OU process (Gaussian increments), everything else the paper's.
 HalfCheetah-v5-gaussian-ou:

@@ -2,7 +2,7 @@
 # Every row starts from `base` (an entry of hyperparams/ddpg.yml: the paper's best configuration) and changes
 # only `params` (the same keys as ddpg.yml / -params). `paper` is the paper's single-run reward on
 # HalfCheetah-v2; we run HalfCheetah-v5 (same observation, action, reward and episode length).
-base: HalfCheetah-v5
+base: HalfCheetah-v5-paper
 
 tables:
   buffer_size:

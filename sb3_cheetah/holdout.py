@@ -303,6 +303,36 @@ Optuna's PED-ANOVA importance over the complete trials (with this few trials, a 
 """
 
 
+def ship(out: Path, label: str, commit: str, models: Path) -> Path:
+    """Ship the holdout run of ``label`` whose final return is the median (a typical seed, not the best) as
+    ``<models>/<entry>.zip`` (weights; optimizer moments dropped) with its provenance in ``<entry>.yml``."""
+    from sb3_cheetah.algorithm import PaperDDPG
+
+    runs = holdout_results(out, label)
+    ranked = sorted(runs, key=lambda seed: runs[seed]["mean_return"])
+    seed = ranked[(len(ranked) - 1) // 2]
+    (run,) = seed_folder(out, label, seed).glob("ddpg/HalfCheetah-v5_*")
+    model = PaperDDPG.load(run / "HalfCheetah-v5.zip", device="cpu")
+    for optimizer in (model.actor.optimizer, model.critic.optimizer):
+        optimizer.state.clear()  # replaying needs the weights only
+    entry = ENTRIES[label]
+    target = models / f"{entry}.zip"
+    model.save(target)
+    what = {"tuned": "the tuned default (HalfCheetah-v5)", "paper": "the paper's best configuration"}[label]
+    provenance = {
+        "setting": f"{what}, the median of its {len(runs)} holdout seeds",
+        "command": (run / "HalfCheetah-v5" / "command.txt").read_text().strip(),
+        "seed": seed,
+        "final_mean_return": runs[seed]["mean_return"],
+        "final_returns": runs[seed]["returns"],
+        "seeds_of_this_entry": {s: round(runs[s]["mean_return"], 1) for s in sorted(runs)},
+        "code_version": commit,
+    }
+    config = yaml.safe_load((run / "HalfCheetah-v5" / "config.yml").read_text())
+    target.with_suffix(".yml").write_text(yaml.safe_dump({"config": config, "provenance": provenance}))
+    return target
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m sb3_cheetah.holdout", description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -313,6 +343,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("-params", "--hyperparams", nargs="+", default=[])
     report = sub.add_parser("report", help="write docs/tuning.md and hyperparams/holdout.yml")
     report.add_argument("--docs", default="docs")
+    report.add_argument("--ship", choices=list(ENTRIES), nargs="*", default=[], help="ship these labels' median run")
     for q in (run, report):
         q.add_argument("--out", default="sweeps")
         q.add_argument("--storage", default=None, help="Optuna storage URL (default: sqlite:///<out>/sweeps.db)")
@@ -329,6 +360,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     storage = args.storage or f"sqlite:///{out / 'sweeps.db'}"
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
     print(write_report(storage, out, Path(args.docs), commit or "unknown"))
+    for label in args.ship:
+        print(ship(out, label, commit or "unknown", Path(__file__).parent / "models"))
     return 0
 
 

@@ -43,9 +43,10 @@ def test_default_command_writes_zoo_layout_and_tensorboard(tmp_path: Path) -> No
     for name in ("HalfCheetah-v5.zip", "best_model.zip", "evaluations.npz", "final_eval.json", "0.monitor.csv"):
         assert (run / name).is_file(), name
     config = yaml.safe_load((run / "HalfCheetah-v5" / "config.yml").read_text())
-    assert config["noise"] == {"type": "ornstein-uhlenbeck", "theta": 1.0, "sigma": 0.1, "mu": 0.0, "dt": 1.0,
-                               "initial": 0.0, "increments": "uniform"}  # fmt: skip
-    assert (config["buffer"]["size"], config["batch_size"], config["learning_starts"]) == (10_000, 32, 1000)
+    # The default entry is the tuned setting, every key explicit in config.yml.
+    assert config["noise"] == {"type": "gaussian", "sigma": 0.1, "mu": 0.0}
+    assert (config["buffer"]["size"], config["batch_size"], config["learning_starts"]) == (50_000, 64, 1000)
+    assert config["gradient_steps"] == 2
     assert config["n_timesteps"] == 2500 and config["tau"] == 0.005 and config["optimizer"]["type"] == "adam"
     args = yaml.safe_load((run / "HalfCheetah-v5" / "args.yml").read_text())
     assert args["seed"] == 0 and args["env"] == "HalfCheetah-v5"
@@ -64,7 +65,7 @@ def test_default_command_writes_zoo_layout_and_tensorboard(tmp_path: Path) -> No
     hparams = plugin_data_pb2.HParamsPluginData.FromString(
         acc.PluginTagToContent("hparams")["_hparams_/session_start_info"]
     ).session_start_info.hparams
-    assert hparams["batch_size"].number_value == 32 and hparams["noise.type"].string_value == "ornstein-uhlenbeck"
+    assert hparams["batch_size"].number_value == 64 and hparams["noise.type"].string_value == "gaussian"
     evaluations = np.load(run / "evaluations.npz")
     np.testing.assert_array_equal(evaluations["timesteps"], [1000, 2000])
     assert "Final return" in result.stdout and "tensorboard --logdir" in result.stdout
