@@ -217,7 +217,12 @@ def write_report(storage: str, out: Path, docs: Path, commit: str) -> Path:
             "| init | paper (section 6.1), torch (PyTorch's default) |",
         ]
     )
+    unfinished = search.get_trials(deepcopy=False, states=(TrialState.FAIL, TrialState.RUNNING))
+    stopped = (f", {len(unfinished)} not finished (killed, or stopped when the search was ended to leave time for "
+               "the holdout runs)") if unfinished else ""  # fmt: skip
+    confirm_seeds = " (the best settings then on 1002–1004)" if confirm else ""
     text = TEMPLATE.format(
+        stopped=stopped, confirm_seeds=confirm_seeds,
         commit=commit, n_complete=len(complete), n_pruned=len(search.get_trials(states=(TrialState.PRUNED,))),
         runs_done=len(finished), hours=run_s / 3600, space=space, trials="\n".join(trial_rows(search, confirm)),
         number=number, returns=", ".join(f"{r:,.0f}" for r in returns), entry=entry, holdout="\n".join(lines),
@@ -240,8 +245,8 @@ written by `python -m sb3_cheetah.holdout report` from the search study and the 
 
 ## The result on fresh seeds
 
-The search ran on tuning seeds 1000–1001 (and the confirmation on 1002–1004); the table below uses seeds
-2000–2009, which no trial used. `HalfCheetah-v5` is now the tuned setting (the default of
+The search ran on tuning seeds 1000–1001{confirm_seeds}; the table below uses seeds 2000–2009, which no trial
+used. `HalfCheetah-v5` is now the tuned setting (the default of
 `python -m sb3_cheetah.train`); the paper's best configuration is `--entry HalfCheetah-v5-paper`, unchanged.
 
 {holdout}
@@ -267,23 +272,22 @@ Search trial {number}, final returns on its tuning seeds: {returns}. As the `Hal
 
 ## The search
 
-An Optuna study (multivariate TPE, seeded; the first trials were the paper's configuration and three common
-DDPG settings for MuJoCo, then TPE's own samples), through `python -m sb3_cheetah.tune` with two workers and one
-torch thread each. A trial trains its setting on the tuning seeds one after the other; its value is the mean of
-their final returns, so one lucky seed does not win. While a run trains, its periodic evaluations (5 episodes
+An Optuna study (multivariate TPE, seeded; the first trials were seven known settings: the paper's configuration
+and common DDPG settings for MuJoCo, then TPE's own samples), through `python -m sb3_cheetah.tune` with two
+workers and one torch thread each. A trial trains its setting on the tuning seeds one after the other; its value
+is the mean of their final returns, so one lucky seed does not win. While a run trains, its periodic evaluations (5 episodes
 every 5,000 steps) are reported to Optuna's median pruner, which stops a trial below the median of earlier trials
 at the same step from 25,000 steps on. The algorithm is DDPG throughout: one critic, a deterministic actor, target
 networks, a FIFO buffer (no twin critics, no target-policy smoothing, no delayed actor).
 
 ```bash
 python -m sb3_cheetah.tune --trials 30 --workers 2 --seeds 1000 1001 -params num_threads:1
-python -m sb3_cheetah.tune --confirm 3 --workers 2 --seeds 1002 1003 1004 -params num_threads:1
-python -m sb3_cheetah.tune --best
+python -m sb3_cheetah.tune --best      # the tuned setting as a ddpg.yml entry
 ```
 
-Compute: {runs_done} finished 50,000-step runs in the search and confirmation, {hours:.1f} hours of training
-(plus the pruned runs' partial time), on the 2-core development CPU with two runs at a time.
-Trials: {n_complete} complete, {n_pruned} pruned.
+Compute: {runs_done} finished 50,000-step runs, {hours:.1f} hours of training (plus the partial time of pruned
+and interrupted runs), on the 2-core development CPU with two runs at a time. Trials: {n_complete} complete,
+{n_pruned} pruned{stopped}.
 
 {space}
 
