@@ -275,10 +275,11 @@ Search trial {number}, final returns on its tuning seeds: {returns}. As the `Hal
 An Optuna study (multivariate TPE, seeded; the first trials were seven known settings: the paper's configuration
 and common DDPG settings for MuJoCo, then TPE's own samples), through `python -m sb3_cheetah.tune` with two
 workers and one torch thread each. A trial trains its setting on the tuning seeds one after the other; its value
-is the mean of their final returns, so one lucky seed does not win. While a run trains, its periodic evaluations (5 episodes
-every 5,000 steps) are reported to Optuna's median pruner, which stops a trial below the median of earlier trials
-at the same step from 25,000 steps on. The algorithm is DDPG throughout: one critic, a deterministic actor, target
-networks, a FIFO buffer (no twin critics, no target-policy smoothing, no delayed actor).
+is the mean of their final returns, so one lucky seed does not win. While a run trains, its periodic evaluations
+(5 episodes every 5,000 steps) are reported to Optuna's median pruner, which stops a trial below the median of
+earlier trials at the same step from 25,000 steps on. The algorithm is DDPG throughout: one critic, a
+deterministic actor, target networks, a FIFO buffer (no twin critics, no target-policy smoothing, no delayed
+actor).
 
 ```bash
 python -m sb3_cheetah.tune --trials 30 --workers 2 --seeds 1000 1001 -params num_threads:1
