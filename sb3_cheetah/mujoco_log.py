@@ -28,7 +28,7 @@ def install() -> bool:
     """Route MuJoCo's warnings through Python's (True), unless a handler is already set (False)."""
     try:
         import mujoco
-    except ImportError:
+    except (ImportError, RuntimeError):  # not installed, or an invalid MUJOCO_GL: reported where rendering starts
         return False
     if mujoco.get_mju_user_warning() is not None:
         return False
