@@ -24,7 +24,7 @@ from sb3_cheetah.video import frame_rate, missing_gl_packages, render_kwargs, wr
 
 SHIPPED_DIR = Path(__file__).parent / "models"
 GL_HELP = (
-    "install Debian's libegl1 and libegl-mesa0 for MUJOCO_GL=egl, or libosmesa6 for MUJOCO_GL=osmesa "
+    "install Debian's libegl1, libegl-mesa0 and libgl1-mesa-dri for MUJOCO_GL=egl, or libosmesa6 for MUJOCO_GL=osmesa "
     "(allowed MUJOCO_GL values: egl, osmesa, glfw with a display)"
 )
 
@@ -174,9 +174,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     render_mode = "rgb_array" if args.record else "human" if human else None
     run = path.parent
     env_kwargs = env_kwargs_of(run, args.env)
-    if args.record:  # the tracking camera keeps the cheetah in the frame, the wide floor under it
-        env_kwargs = {**render_kwargs(args.env, args.camera), **env_kwargs}
     try:
+        if args.record:  # the tracking camera keeps the cheetah in the frame, the wide floor under it
+            env_kwargs = {**render_kwargs(args.env, args.camera), **env_kwargs}
         env = gym.make(args.env, render_mode=render_mode, **env_kwargs)
         if args.record:
             env.reset(seed=args.seed)
