@@ -24,8 +24,8 @@ from sb3_cheetah.video import frame_rate, missing_gl_packages, render_kwargs, wr
 
 SHIPPED_DIR = Path(__file__).parent / "models"
 GL_HELP = (
-    "install Debian's libegl1, libegl-mesa0 and libgl1-mesa-dri for MUJOCO_GL=egl, or libosmesa6 for MUJOCO_GL=osmesa "
-    "(allowed MUJOCO_GL values: egl, osmesa, glfw with a display)"
+    "install Debian's libegl1, libegl-mesa0 and libgl1-mesa-dri for MUJOCO_GL=egl, or libosmesa6 for "
+    "MUJOCO_GL=osmesa (allowed MUJOCO_GL values: egl, osmesa, glfw with a display)"
 )
 
 
