@@ -17,7 +17,7 @@ from optuna.trial import TrialState, create_trial
 from scipy import stats
 
 from sb3_cheetah.report import write_report
-from sb3_cheetah.sweep import STUDY_PREFIX, Row, Table, load_tables
+from sb3_cheetah.sweep import STUDY_PREFIX, Row, Table, load_tables, trial_curves
 
 TINY = """
 base: HalfCheetah-v5
@@ -79,9 +79,9 @@ def test_postgres_two_workers_one_killed(tmp_path: Path, postgres_url: str) -> N
     assert not any(t.state == TrialState.RUNNING for t in trials)
     for t in trials:
         if t.state == TrialState.COMPLETE:
-            assert len(t.user_attrs["returns"]) == 10
-            assert t.value == pytest.approx(statistics.fmean(t.user_attrs["returns"]))
-            assert {"rollout/episode_return", "train/critic_loss"} <= set(t.user_attrs["curves"])
+            assert len(t.user_attrs["returns"]) == 10  # rounded to 0.1 for reading in the dashboard
+            assert t.value == pytest.approx(statistics.fmean(t.user_attrs["returns"]), abs=0.05)
+            assert {"rollout/episode_return", "train/critic_loss"} <= set(trial_curves(t))
     _, tables = load_tables(tmp_path / "experiments.yml")
     md = write_report(postgres_url, tmp_path / "docs", tables, ["tiny"]).read_text()
     assert "| 0.9 | 1,555 |" in md and "| 0.99 | 3,873 |" in md
