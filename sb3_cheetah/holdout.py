@@ -157,6 +157,30 @@ def trial_rows(search: optuna.Study, confirm: dict[int, list[float]]) -> list[st
     return rows
 
 
+def verdict_text(results: dict[str, dict[int, dict[str, Any]]]) -> str:
+    """The tuned entry's holdout against the targets: the paper's single run (mean), a worst seed of 2,500, and
+    gymnasium's reward threshold for HalfCheetah (4,800)."""
+    tuned = [r["mean_return"] for r in results["tuned"].values()]
+    paper = [r["mean_return"] for r in results["paper"].values()]
+    if not tuned or not paper:
+        return ""
+    mean, worst = statistics.fmean(tuned), min(tuned)
+    wins = sum(t > p for s, t in ((s, results["tuned"][s]["mean_return"]) for s in results["tuned"])
+               for p in [results["paper"].get(s, {}).get("mean_return", math.inf)])  # fmt: skip
+    welch = stats.ttest_ind(tuned, paper, equal_var=False)
+
+    def mark(ok: bool) -> str:
+        return "met" if ok else "not met"
+
+    return (
+        f"Against the targets: mean {mean:,.0f} ≥ 3,873 (the paper's single run) — {mark(mean >= 3873)}; worst seed "
+        f"{worst:,.0f} ≥ 2,500 — {mark(worst >= 2500)}; mean ≥ 4,800 (gymnasium's reward threshold) — "
+        f"{mark(mean >= 4800)}. Against the paper's configuration on the same seeds: higher on {wins} of "
+        f"{len(tuned)} seeds, {mean - statistics.fmean(paper):+,.0f} on the mean (Welch's t-test p = "
+        f"{welch.pvalue:.3f})."
+    )
+
+
 def write_report(storage: str, out: Path, docs: Path, commit: str) -> Path:
     search = optuna.load_study(study_name=SEARCH_STUDY, storage=storage)
     confirm: dict[int, list[float]] = {}
@@ -217,12 +241,14 @@ def write_report(storage: str, out: Path, docs: Path, commit: str) -> Path:
             "| init | paper (section 6.1), torch (PyTorch's default) |",
         ]
     )
+    verdict = verdict_text(results)
     unfinished = search.get_trials(deepcopy=False, states=(TrialState.FAIL, TrialState.RUNNING))
     stopped = (f", {len(unfinished)} not finished (killed, or stopped when the search was ended to leave time for "
                "the holdout runs)") if unfinished else ""  # fmt: skip
     confirm_seeds = " (the best settings then on 1002–1004)" if confirm else ""
     text = TEMPLATE.format(
-        stopped=stopped, confirm_seeds=confirm_seeds,
+        stopped=stopped, confirm_seeds=confirm_seeds, verdict=verdict,
+        n_started=len([t for t in search.get_trials(deepcopy=False) if t.datetime_start is not None]),
         commit=commit, n_complete=len(complete), n_pruned=len(search.get_trials(states=(TrialState.PRUNED,))),
         runs_done=len(finished), hours=run_s / 3600, space=space, trials="\n".join(trial_rows(search, confirm)),
         number=number, returns=", ".join(f"{r:,.0f}" for r in returns), entry=entry, holdout="\n".join(lines),
@@ -250,6 +276,14 @@ used. `HalfCheetah-v5` is now the tuned setting (the default of
 `python -m sb3_cheetah.train`); the paper's best configuration is `--entry HalfCheetah-v5-paper`, unchanged.
 
 {holdout}
+
+{verdict}
+
+What limited it: compute. {n_started} trials of the search started and {n_complete} completed ({hours:.1f} hours of
+training on the 2-core CPU, two runs at a time) before the search was stopped to leave time for these holdout
+runs; the first seven were known settings, so TPE had barely begun to model the space. The setting found is the
+best of those trials, not the optimum of the space. The holdout curves below still rise at 50,000 steps, and the
+seeds spread widely at the end (min–max band), as DDPG's do on HalfCheetah.
 
 ![holdout learning curves](tuning/holdout.png)
 
