@@ -216,8 +216,8 @@ def write_report(storage: str, out: Path, docs: Path, commit: str) -> Path:
             summary.append("–")
             continue
         minutes = statistics.fmean(r["wall_time_s"] for r in runs.values()) / 60
-        summary.append(f"**{statistics.fmean(values):,.0f} ± {t_interval(values):,.0f}** (worst {min(values):,.0f}, "
-                       f"{minutes:.1f} min/run)")  # fmt: skip
+        summary.append(f"**{statistics.fmean(values):,.0f} ± {t_interval(values):,.0f}** (worst {min(values):,.0f}; "
+                       f"{minutes:.1f} min per run, two at a time)")  # fmt: skip
         rounded = [round(v, 1) for v in values]
         holdout[ENTRIES[label]] = {"n_timesteps": 50_000, "seeds": sorted(runs), "returns": rounded, "commit": commit}
     lines.append("| mean ± 95% CI | " + " | ".join(summary) + " |")
@@ -343,7 +343,7 @@ Optuna's PED-ANOVA importance over the complete trials (with this few trials, a 
 
 
 def ship(out: Path, label: str, commit: str, models: Path) -> Path:
-    """Ship the holdout run of ``label`` whose final return is the median (a typical seed, not the best) as
+    """Ship the holdout run of ``label`` whose final return is the lower median (a typical seed, not the best) as
     ``<models>/<entry>.zip`` (weights; optimizer moments dropped) with its provenance in ``<entry>.yml``."""
     from sb3_cheetah.algorithm import PaperDDPG
 
@@ -359,7 +359,7 @@ def ship(out: Path, label: str, commit: str, models: Path) -> Path:
     model.save(target)
     what = {"tuned": "the tuned default (HalfCheetah-v5)", "paper": "the paper's best configuration"}[label]
     provenance = {
-        "setting": f"{what}, the median of its {len(runs)} holdout seeds",
+        "setting": f"{what}, the lower median of its {len(runs)} holdout seeds",
         "command": (run / "HalfCheetah-v5" / "command.txt").read_text().strip(),
         "seed": seed,
         "final_mean_return": runs[seed]["mean_return"],

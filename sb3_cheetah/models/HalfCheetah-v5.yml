@@ -57,4 +57,4 @@ provenance:
     2007: 2875.7
     2008: 3790.9
     2009: 4643.5
-  setting: the tuned default (HalfCheetah-v5), the median of its 10 holdout seeds
+  setting: the tuned default (HalfCheetah-v5), the lower median of its 10 holdout seeds
