@@ -113,10 +113,13 @@ def test_plot_data_match_event_files(run: Path, tmp_path: Path) -> None:
         assert (tmp_path / f"{panel}.png").stat().st_size > 1000
 
 
-def test_shipped_model_plays_a_trained_cheetah(tmp_path: Path) -> None:
-    result = enjoy("-f", str(tmp_path / "no_runs"), "--no-render", "-n", "1000")
+@pytest.mark.parametrize(
+    ("entry", "what"), [([], "the tuned default"), (["--entry", "HalfCheetah-v5-paper"], "the paper's best")]
+)
+def test_shipped_model_plays_a_trained_cheetah(tmp_path: Path, entry: list[str], what: str) -> None:
+    result = enjoy("-f", str(tmp_path / "no_runs"), "--no-render", "-n", "1000", *entry)
     assert result.returncode == 0, result.stderr
-    assert "playing the shipped model" in result.stdout
+    assert "playing the shipped model" in result.stdout and what in result.stdout  # says which model it plays
     (episode_return,) = [float(x) for x in re.findall(r"Episode 1: return (-?[\d.]+)", result.stdout)]
     assert episode_return > 2000  # a trained agent (an untrained one scores about -300)
 
