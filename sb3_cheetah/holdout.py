@@ -281,7 +281,7 @@ used. `HalfCheetah-v5` is now the tuned setting (the default of
 
 What limited it: compute. {n_started} trials of the search started and {n_complete} completed ({hours:.1f} hours of
 training on the 2-core CPU, two runs at a time) before the search was stopped to leave time for these holdout
-runs; the first seven were known settings, so TPE had barely begun to model the space. The setting found is the
+runs; seven of the trials were enqueued known settings, so TPE had barely begun to model the space. The setting found is the
 best of those trials, not the optimum of the space. The holdout curves below still rise at 50,000 steps, and the
 seeds spread widely at the end (min–max band), as DDPG's do on HalfCheetah.
 
@@ -306,8 +306,8 @@ Search trial {number}, final returns on its tuning seeds: {returns}. As the `Hal
 
 ## The search
 
-An Optuna study (multivariate TPE, seeded; the first trials were seven known settings: the paper's configuration
-and common DDPG settings for MuJoCo, then TPE's own samples), through `python -m sb3_cheetah.tune` with two
+An Optuna study (multivariate TPE, seeded; seven trials were enqueued known settings, the paper's configuration
+and common DDPG settings for MuJoCo, the others TPE's own samples), through `python -m sb3_cheetah.tune` with two
 workers and one torch thread each. A trial trains its setting on the tuning seeds one after the other; its value
 is the mean of their final returns, so one lucky seed does not win. While a run trains, its periodic evaluations
 (5 episodes every 5,000 steps) are reported to Optuna's median pruner, which stops a trial below the median of
