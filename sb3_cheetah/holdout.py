@@ -281,9 +281,9 @@ used. `HalfCheetah-v5` is now the tuned setting (the default of
 
 What limited it: compute. {n_started} trials of the search started and {n_complete} completed ({hours:.1f} hours of
 training on the 2-core CPU, two runs at a time) before the search was stopped to leave time for these holdout
-runs; seven of the trials were enqueued known settings, so TPE had barely begun to model the space. The setting found is the
-best of those trials, not the optimum of the space. The holdout curves below still rise at 50,000 steps, and the
-seeds spread widely at the end (min–max band), as DDPG's do on HalfCheetah.
+runs; seven of the trials were enqueued known settings, so TPE had barely begun to model the space. The setting
+found is the best of those trials, not the optimum of the space. The holdout curves below still rise at 50,000
+steps, and the seeds spread widely at the end (min–max band), as DDPG's do on HalfCheetah.
 
 ![holdout learning curves](tuning/holdout.png)
 
