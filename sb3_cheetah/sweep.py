@@ -299,6 +299,22 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def open_storage(args: argparse.Namespace) -> tuple[Path, str, RDBStorage]:
+    """Check ``-params``, make the output folder and open the study storage (SQLite in it by default).
+
+    :raises ConfigError: for a bad ``-params`` item (before anything is created)
+    """
+    from sb3_cheetah import config as cfg
+
+    for item in args.hyperparams:
+        cfg.parse_override(item)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    url = args.storage or f"sqlite:///{out / 'sweeps.db'}"
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return out, url, storage_for(url, args.heartbeat, args.grace)
+
+
 def fail(message: str) -> int:
     print(f"error: {message}", file=sys.stderr)
     return 2
@@ -321,17 +337,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             what = f"rows={bad[0]!r}" if bad else f"rows={args.rows!r}"
             return fail(f"{what} is invalid: rows of one table, one of {', '.join(map(repr, labels))}")
     try:
-        from sb3_cheetah import config as cfg
-
-        for item in args.hyperparams:
-            cfg.parse_override(item)
+        out, url, storage = open_storage(args)
     except ConfigError as error:
         return fail(str(error))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    url = args.storage or f"sqlite:///{out / 'sweeps.db'}"
-    storage = storage_for(url, args.heartbeat, args.grace)
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
 
     if not args.worker:
         for name in names:  # create or repair once, before any worker starts

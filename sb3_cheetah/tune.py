@@ -36,7 +36,7 @@ from optuna.storages import fail_stale_trials
 from optuna.trial import TrialState
 
 from sb3_cheetah import config as cfg
-from sb3_cheetah.sweep import fail, read_curves, storage_for, store_curves, train_command, train_run
+from sb3_cheetah.sweep import fail, open_storage, read_curves, store_curves, train_command, train_run
 
 SEARCH_STUDY = "sb3_cheetah-tune"
 CONFIRM_STUDY = "sb3_cheetah-tune-confirm"
@@ -89,23 +89,21 @@ def describe(params: dict[str, Any]) -> str:
 
 
 # Known settings tried first: the paper's best configuration and common DDPG choices for MuJoCo.
+PAPER_POINT: dict[str, Any] = {
+    "update": "32x1", "noise": "ornstein-uhlenbeck", "noise_scale": 0.1, "buffer_size": 10_000,
+    "learning_starts": 10_000, "actor_lr": 1e-3, "critic_lr": 1e-3, "tau": 0.005, "gamma": 0.99,
+    "net_arch": "400-300", "init": "paper",
+}  # fmt: skip
+GAUSSIAN_POINT: dict[str, Any] = {**PAPER_POINT, "noise": "gaussian", "buffer_size": 50_000, "learning_starts": 5_000}
 STARTING_POINTS: list[dict[str, Any]] = [
-    {"update": "32x1", "noise": "ornstein-uhlenbeck", "noise_scale": 0.1, "buffer_size": 10_000,
-     "learning_starts": 10_000, "actor_lr": 1e-3, "critic_lr": 1e-3, "tau": 0.005, "gamma": 0.99,
-     "net_arch": "400-300", "init": "paper"},  # the paper's best configuration
-    {"update": "256x1", "noise": "gaussian", "noise_scale": 0.1, "buffer_size": 50_000, "learning_starts": 5_000,
-     "actor_lr": 1e-3, "critic_lr": 1e-3, "tau": 0.005, "gamma": 0.99, "net_arch": "400-300", "init": "torch"},
-    {"update": "128x2", "noise": "gaussian", "noise_scale": 0.1, "buffer_size": 50_000, "learning_starts": 2_500,
-     "actor_lr": 1e-3, "critic_lr": 1e-3, "tau": 0.005, "gamma": 0.99, "net_arch": "400-300", "init": "paper"},
-    {"update": "256x1", "noise": "gaussian", "noise_scale": 0.1, "buffer_size": 50_000, "learning_starts": 5_000,
-     "actor_lr": 3e-4, "critic_lr": 3e-4, "tau": 0.005, "gamma": 0.99, "net_arch": "256-256", "init": "torch"},
-    {"update": "128x1", "noise": "gaussian", "noise_scale": 0.1, "buffer_size": 50_000, "learning_starts": 5_000,
-     "actor_lr": 1e-3, "critic_lr": 1e-3, "tau": 0.005, "gamma": 0.99, "net_arch": "400-300", "init": "paper"},
-    {"update": "64x2", "noise": "gaussian", "noise_scale": 0.1, "buffer_size": 50_000, "learning_starts": 5_000,
-     "actor_lr": 1e-3, "critic_lr": 1e-3, "tau": 0.005, "gamma": 0.99, "net_arch": "400-300", "init": "paper"},
-    {"update": "256x1", "noise": "gaussian", "noise_scale": 0.1, "buffer_size": 50_000, "learning_starts": 10_000,
-     "actor_lr": 1e-3, "critic_lr": 1e-3, "tau": 0.005, "gamma": 0.99, "net_arch": "400-300", "init": "paper"},
-]  # fmt: skip
+    PAPER_POINT,
+    {**GAUSSIAN_POINT, "update": "256x1", "init": "torch"},
+    {**GAUSSIAN_POINT, "update": "128x2", "learning_starts": 2_500},
+    {**GAUSSIAN_POINT, "update": "256x1", "actor_lr": 3e-4, "critic_lr": 3e-4, "net_arch": "256-256", "init": "torch"},
+    {**GAUSSIAN_POINT, "update": "128x1"},
+    {**GAUSSIAN_POINT, "update": "64x2"},
+    {**GAUSSIAN_POINT, "update": "256x1", "learning_starts": 10_000},
+]
 
 
 class Objective:
@@ -247,15 +245,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if getattr(args, key) < 1:
             return fail(f"{key}={getattr(args, key)} is invalid: an integer >= 1")
     try:
-        for item in args.hyperparams:
-            cfg.parse_override(item)
+        out, url, storage = open_storage(args)
     except cfg.ConfigError as error:
         return fail(str(error))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    url = args.storage or f"sqlite:///{out / 'sweeps.db'}"
-    storage = storage_for(url, args.heartbeat, args.grace)
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
     if args.best:
         params, returns, number = best_setting(storage)
         print(f"# search trial {number}: final returns {[round(r) for r in returns]} on the tuning seeds")
