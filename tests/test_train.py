@@ -78,7 +78,7 @@ def write(tmp: Path, name: str, text: str) -> str:
 
 BAD_INPUTS = [
     (["-params", "buffer_size:0"], "buffer_size=0"),
-    (["-params", "batch_size:20000"], "batch_size=20000"),
+    (["-params", "batch_size:60000"], "batch_size=60000"),
     (["-params", "learning_starts:60000"], "learning_starts=60000"),
     (["-params", "tau:0"], "tau=0"),
     (["-params", "tau:1.5"], "tau=1.5"),
