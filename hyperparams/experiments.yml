@@ -128,7 +128,7 @@ tables:
       - {label: "terminal (paper)", params: {buffer: {timeout_as_terminal: true}}, paper: 3873}
 
   update_path:
-    title: "Ours: the fast update path vs SB3's own update (same algorithm, issue 4's learning check)"
+    title: "Ours: the fast update path vs SB3's own update (same algorithm, the fast path's learning check)"
     rows:
       - {label: "fast (default)", params: {fast: true}, paper: 3873}
       - {label: "stock SB3 update", params: {fast: false}}
