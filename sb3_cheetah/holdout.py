@@ -266,8 +266,9 @@ def write_report(storage: str, out: Path, docs: Path, commit: str) -> Path:
 TEMPLATE = """# Tuning DDPG for HalfCheetah-v5 within 50,000 steps
 
 Which DDPG setting learns HalfCheetah best within the paper's budget of 50,000 environment steps? This page is
-written by `python -m sb3_cheetah.holdout report` from the search study and the holdout runs (code version
-`{commit}`; HalfCheetah-v5, final return = mean of 10 deterministic episodes after 50,000 steps).
+written by `python -m sb3_cheetah.holdout report` from the search study and the holdout runs (report at code version
+`{commit}`; the runs were made by this code and the versions just before it, which compute the same numbers: the
+pinned-returns test; HalfCheetah-v5, final return = mean of 10 deterministic episodes after 50,000 steps).
 
 ## The result on fresh seeds
 
