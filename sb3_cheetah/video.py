@@ -21,6 +21,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from tensorboard.compat.proto.summary_pb2 import Summary
 
 from sb3_cheetah.callbacks import tensorboard_writer
+from sb3_cheetah.checkpoints import atomic_save
 
 FLOOR_SIZE = "2000 2000 40"
 TEXREPEAT = "3000 3000"  # gymnasium's 60 over 40 m, times 50
@@ -112,16 +113,17 @@ def write_video(frames: list[np.ndarray], path: Path, fps: int) -> int:
     """
     import imageio.v2 as imageio  # type: ignore[import-untyped,unused-ignore]
 
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    if path.suffix == ".gif":
-        kept = frames[::2]
-        imageio.mimsave(tmp, list(kept), duration=2000 / fps, loop=0)  # type: ignore[arg-type]
-    else:
-        kept = frames
+    kept = frames[::2] if path.suffix == ".gif" else frames
+
+    def save(tmp: Path) -> None:
+        if path.suffix == ".gif":
+            imageio.mimsave(tmp, list(kept), duration=2000 / fps, loop=0)  # type: ignore[arg-type]
+            return
         with imageio.get_writer(tmp, fps=fps, codec="libx264", quality=7, macro_block_size=16) as writer:
             for frame in kept:
                 writer.append_data(frame)  # type: ignore[attr-defined]
-    os.replace(tmp, path)
+
+    atomic_save(save, path)
     return len(kept)
 
 
