@@ -60,6 +60,25 @@ HalfCheetah-v5:
   policy_kwargs:
     net_arch: [400, 300]
 
+# The 1M-step setting (docs/scale.md): CleanRL's DDPG for MuJoCo (256-256 networks with PyTorch's default init,
+# batch 256, Adam 3e-4 for both networks, Gaussian noise 0.1, 25,000 random steps, a buffer that keeps every step),
+# with the actor updated at every gradient step as in DDPG (CleanRL's script delays it by default: TD3's trick).
+HalfCheetah-v5-1M:
+  n_timesteps: 1000000
+  policy: MlpPolicy
+  learning_starts: 25000
+  buffer: {size: 1000000, timeout_as_terminal: false}
+  batch_size: 256
+  gamma: 0.99
+  tau: 0.005
+  train_freq: 1
+  gradient_steps: 1
+  optimizer: {type: adam, actor_lr: 3.0e-4, critic_lr: 3.0e-4}
+  noise: {type: gaussian, sigma: 0.1, mu: 0.0}
+  init: {type: torch}
+  policy_kwargs:
+    net_arch: [256, 256]
+
 # Our variant: the textbook OU process (Gaussian increments), everything else the paper's.
 HalfCheetah-v5-gaussian-ou:
   <<: *paper

@@ -38,12 +38,19 @@ from optuna.trial import TrialState
 from sb3_cheetah import config as cfg
 from sb3_cheetah.sweep import fail, open_storage, read_curves, store_curves, train_command, train_run
 
-SEARCH_STUDY = "sb3_cheetah-tune"
+SEARCH_STUDY = "sb3_cheetah-tune-2"
+# The first search, whose space had only the first six updates: its trials are copied into the search study.
+FIRST_STUDY = "sb3_cheetah-tune"
 CONFIRM_STUDY = "sb3_cheetah-tune-confirm"
 BASE_ENTRY = "HalfCheetah-v5-paper"
 NETS = {"256-256": [256, 256], "400-300": [400, 300]}
-# Batch size × gradient steps per environment step, from cheapest to dearest (at most 256 samples per step).
-UPDATES = {"32x1": (32, 1), "64x1": (64, 1), "128x1": (128, 1), "256x1": (256, 1), "64x2": (64, 2), "128x2": (128, 2)}
+# Batch size × gradient steps per environment step (at most 256 samples per step). The search's first trials
+# found more updates on small batches better than fewer on large ones, so small batches with 2–4 updates were
+# added to the space after trial 10.
+UPDATES = {
+    "32x1": (32, 1), "64x1": (64, 1), "128x1": (128, 1), "256x1": (256, 1), "64x2": (64, 2), "128x2": (128, 2),
+    "32x2": (32, 2), "32x3": (32, 3), "32x4": (32, 4),
+}  # fmt: skip
 NOISES = ("ornstein-uhlenbeck", "gaussian", "adaptive-gaussian")
 
 
@@ -169,9 +176,30 @@ def open_search(storage: optuna.storages.BaseStorage, seed: int) -> optuna.Study
         )
     except optuna.exceptions.DuplicatedStudyError:
         return optuna.load_study(study_name=SEARCH_STUDY, storage=storage, sampler=sampler, pruner=pruner)
-    for point in STARTING_POINTS:
-        study.enqueue_trial(point)
+    if FIRST_STUDY in optuna.get_all_study_names(storage):
+        copy_first_study(optuna.load_study(study_name=FIRST_STUDY, storage=storage), study)
+    else:
+        for point in STARTING_POINTS:
+            study.enqueue_trial(point)
     return study
+
+
+def copy_first_study(first: optuna.Study, study: optuna.Study) -> None:
+    """Copy the first search's finished trials, in order (so they keep their numbers), into ``study``.
+
+    Optuna refuses a categorical whose choices change within a study, so widening ``update`` needs a new study;
+    the copies carry the wider distribution, their values, reports, curves and attributes.
+    """
+    update = optuna.distributions.CategoricalDistribution(list(UPDATES))
+    for t in first.get_trials(deepcopy=False):
+        if not t.state.is_finished() or "update" not in t.params:
+            continue  # one still running there is lost; one that failed before sampling has nothing to copy
+        distributions = {**t.distributions, "update": update}
+        copy = optuna.trial.create_trial(
+            state=t.state, value=t.value, params=t.params, distributions=distributions, user_attrs=t.user_attrs,
+            system_attrs=t.system_attrs, intermediate_values=t.intermediate_values,
+        )  # fmt: skip
+        study.add_trial(copy)
 
 
 def open_confirm(storage: optuna.storages.BaseStorage, search: optuna.Study, top: int) -> optuna.Study:
