@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import warnings
 from typing import Any, ClassVar, TypeVar
 
@@ -10,16 +9,21 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3 import DDPG
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import ActionNoise, VectorizedActionNoise
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import GymEnv, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, RolloutReturn, Schedule, TrainFreq
 from stable_baselines3.common.utils import FloatSchedule, update_learning_rate
+from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.td3.policies import CnnPolicy, MultiInputPolicy
 
 from sb3_cheetah.buffers import FIFOReplayBuffer
 from sb3_cheetah.fast import FastUpdate, flush_denormals
 from sb3_cheetah.noise import AdaptiveGaussianNoise, OrnsteinUhlenbeckNoise, SeededNoise
 from sb3_cheetah.policies import OPTIMIZERS, PaperPolicy
+from sb3_cheetah.rollout import applies, collect_steps
+from sb3_cheetah.threads import default_threads
 
 SelfPaperDDPG = TypeVar("SelfPaperDDPG", bound="PaperDDPG")
 
@@ -31,20 +35,6 @@ def member_noises(action_noise: ActionNoise | None) -> list[ActionNoise]:
     if isinstance(action_noise, VectorizedActionNoise):
         return list(action_noise.noises)
     return [action_noise]
-
-
-def default_threads(samples_per_step: int) -> int:
-    """Torch threads for training on this CPU when ``num_threads`` is not given.
-
-    One, unless an environment step's updates are large enough to use two (from 128 samples per step) and two of
-    the CPUs this process may run on (``os.sched_getaffinity``) were idle at the start (1-minute load average).
-    At batch 32 a second thread gains a few percent on an idle machine, and threads that wait on each other slow
-    training several-fold when other programs share the CPU. The thread count does not change the numbers.
-    """
-    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-    idle = cpus - (os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0)
-    wanted = 2 if samples_per_step >= 128 else 1
-    return max(1, min(wanted, cpus, int(idle + 0.5)))
 
 
 class PaperDDPG(DDPG):
@@ -71,7 +61,8 @@ class PaperDDPG(DDPG):
     :param critic_learning_rate: critic learning rate (default: ``learning_rate``)
     :param optimizer: ``"adam"``, ``"rmsprop"`` or ``"sgd"``
     :param fast: use the fast update path
-    :param num_threads: torch intra-op threads while training (None: :func:`default_threads` on CPU)
+    :param num_threads: torch intra-op threads while training (None: :func:`~sb3_cheetah.threads.default_threads`
+        on CPU)
     :param args: see :class:`~stable_baselines3.DDPG`
     """
 
@@ -167,6 +158,7 @@ class PaperDDPG(DDPG):
         if self.seed is not None and not getattr(self, "_noise_seeded", False):
             self.seed_noise(self.seed)
         self._fast_update: FastUpdate | None = None
+        self._auto_threads = False  # set by learn(): whether the thread count is this class's choice
         if self.fast:
             if FastUpdate.supports(self):
                 self._fast_update = FastUpdate(self)
@@ -186,9 +178,10 @@ class PaperDDPG(DDPG):
         # SB3 deep-copies the noise per env: the copies would draw identical streams, so split them.
         if not was_vectorized and isinstance(self.action_noise, VectorizedActionNoise) and self.seed is not None:
             self.seed_noise(self.seed)
+        self._auto_threads = self.num_threads is None and self.device.type == "cpu"
         if self.num_threads is not None:
             th.set_num_threads(self.num_threads)
-        elif self.device.type == "cpu":
+        elif self._auto_threads:
             th.set_num_threads(default_threads(self.batch_size * self.gradient_steps))
         if self._fast_update is not None:
             flush_denormals()  # again: the thread count may have changed, or something turned it off since
@@ -222,8 +215,26 @@ class PaperDDPG(DDPG):
         scaled_action = self._fast_update.act(self._last_obs)  # type: ignore[arg-type]
         scaled_action = scaled_action.reshape(n_envs, *self.action_space.shape)  # type: ignore[misc]
         if action_noise is not None:
-            scaled_action = np.clip(scaled_action + action_noise(), -1, 1)
+            scaled_action = scaled_action + action_noise()
+            # np.clip's dispatch costs more than the clip of six numbers; max then min is the same operation.
+            np.minimum(np.maximum(scaled_action, -1.0, out=scaled_action), 1.0, out=scaled_action)
         return self.policy.unscale_action(scaled_action), scaled_action
+
+    def collect_rollouts(
+        self,
+        env: VecEnv,
+        callback: BaseCallback,
+        train_freq: TrainFreq,
+        replay_buffer: ReplayBuffer,
+        action_noise: ActionNoise | None = None,
+        learning_starts: int = 0,
+        log_interval: int | None = None,
+    ) -> RolloutReturn:
+        # One environment into the FIFO buffer: the lean loop of sb3_cheetah.rollout (same steps, same numbers).
+        args = (env, callback, train_freq, replay_buffer, action_noise, learning_starts, log_interval)
+        if applies(self, env, train_freq, replay_buffer):
+            return collect_steps(self, *args)  # type: ignore[arg-type]
+        return super().collect_rollouts(*args)
 
     def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
         # Actor and critic have their own rates (SB3 would give both ``learning_rate``).
@@ -239,6 +250,10 @@ class PaperDDPG(DDPG):
             return
         # No set_training_mode(True): the MLPs have no dropout or batch norm, and the toggle costs ~0.2 ms a step.
         self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
+        threads = th.get_num_threads()
+        # Other programs started since the start: two threads that wait on each other would cost several-fold.
+        if self._auto_threads and threads > 1 and self._n_updates % 5000 == 0:
+            th.set_num_threads(default_threads(self.batch_size * self.gradient_steps, threads))
         for _ in range(gradient_steps):
             self._n_updates += 1
             self._fast_update.step(self._fast_update.sample(batch_size))

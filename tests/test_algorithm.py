@@ -14,6 +14,7 @@ import torch as th
 from stable_baselines3.common.evaluation import evaluate_policy
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+from sb3_cheetah import threads
 from sb3_cheetah.algorithm import PaperDDPG
 from sb3_cheetah.noise import AdaptiveGaussianNoise, GaussianNoise, OrnsteinUhlenbeckNoise
 
@@ -106,7 +107,7 @@ def test_cheetah_tensorboard_losses(cheetah, tmp_path) -> None:
 def test_default_threads_follow_the_update_size_and_the_cpus_this_process_may_use() -> None:
     code = (
         "import os, torch\n"
-        "from sb3_cheetah.algorithm import default_threads\n"
+        "from sb3_cheetah.threads import default_threads\n"
         "small, large = default_threads(32), default_threads(256)\n"
         "os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})\n"
         "print(small, large, default_threads(256))\n"
@@ -116,3 +117,21 @@ def test_default_threads_follow_the_update_size_and_the_cpus_this_process_may_us
     assert small == 1  # batch 32: a second thread gains little and collapses under load
     assert large in (1, 2) and large <= len(os.sched_getaffinity(0))
     assert one_cpu == 1  # never more threads than the CPUs this process may run on
+
+
+def test_a_run_with_two_threads_drops_to_one_when_other_programs_load_the_cpu(monkeypatch) -> None:
+    monkeypatch.setattr(threads, "usable_cpus", lambda: 2)
+    monkeypatch.setattr(threads.os, "getloadavg", lambda: (0.1, 0.1, 0.1))
+    assert threads.default_threads(256) == 2 and threads.default_threads(64) == 1
+    model = PaperDDPG(
+        "MlpPolicy", "Pendulum-v1", learning_starts=100, batch_size=256, seed=0, policy_kwargs={"net_arch": [8]}
+    )
+    try:
+        model.learn(200)
+        assert th.get_num_threads() == 2  # idle at the start: two threads for batch 256
+        # Two busy programs besides this run's two threads: load 4 on 2 CPUs.
+        monkeypatch.setattr(threads.os, "getloadavg", lambda: (4.0, 4.0, 4.0))
+        model.learn(5200, reset_num_timesteps=False)  # the check runs every 5,000 updates
+        assert th.get_num_threads() == 1
+    finally:
+        th.set_num_threads(1)
