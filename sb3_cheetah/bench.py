@@ -1,102 +1,205 @@
-"""``python -m sb3_cheetah.bench``: environment steps per second of stock SB3 DDPG and ``PaperDDPG``'s fast path.
+"""``python -m sb3_cheetah.bench``: environment steps per second of stock SB3 DDPG, ``PaperDDPG`` and its peers.
 
-For each setting (the paper's batch 32, the zoo's batch 256) it trains stock ``stable_baselines3.DDPG`` and
-``PaperDDPG`` with the same hyperparameters, noise and networks on HalfCheetah-v5. Each measurement is a fresh
-child process, as a user would run it, that fills the buffer to ``learning_starts``, runs ``--warmup`` learning
-steps untimed (stock SB3 slows down over its first few thousand updates as Adam's moments decay into denormal
-floats; the window should be what a training run sees), then times ``--steps`` learning steps and reports its
-steps/s and peak memory (max RSS). Rounds alternate the variants, so machine drift hits them alike:
+Each measurement is a fresh child process, as a user would run it (``python -m sb3_cheetah.bench --child``), that
+trains one variant on HalfCheetah-v5, fills the buffer to ``learning_starts``, runs ``--warmup`` learning steps
+untimed (stock SB3 slows down over its first thousands of updates as Adam's moments decay into denormal floats),
+then times ``--steps`` learning steps and reports steps/s and its peak memory. Rounds alternate the variants, so
+drift of the machine hits them alike. Variants:
 
-* ``stock``: SB3 as users run it (torch's defaults);
-* ``stock+ftz``: the same with flush-denormal on from the start, the one process-wide setting the fast path
-  changes (so the gain it alone gives stock SB3 is visible);
-* ``fast``: ``PaperDDPG`` with ``fast=True``.
+* ``stock``: ``stable_baselines3.DDPG`` as users run it (torch's default threads);
+* ``stock+ftz``: the same with flush-denormal on from the start, the one process-wide setting ``PaperDDPG``
+  changes (what it alone gives stock SB3);
+* ``fast``: ``PaperDDPG`` as users run it (its own thread choice, :mod:`sb3_cheetah.threads`);
+* ``fast-1t``: ``PaperDDPG`` with ``num_threads=1``;
+* ``cleanrl-torch``, ``cleanrl-jax``: CleanRL's ``ddpg_continuous_action.py`` and ``ddpg_continuous_action_jax.py``
+  (``--cleanrl`` names a checkout of CleanRL; they run with ``--policy-frequency 1``, i.e. DDPG, and their
+  learning-phase rate is read from the cumulative ``SPS:`` lines they print). CleanRL's networks are 256-256,
+  so they run in the settings with 256-256 networks only.
 
-It prints a table: median steps/s [min–max] over rounds, the per-round ratio fast/stock (median [min–max]) and
-the peak RSS of each variant.
+``--load N`` starts N busy processes for the whole measurement (a CPU shared with other programs) and stops them
+after. ``--sgemm`` prints how fast the update's matrix products run against this CPU's peak single-thread sgemm.
 """
 
 from __future__ import annotations
 
 import argparse
-import cProfile
-import io
+import contextlib
 import json
+import os
 import platform
-import pstats
+import re
+import resource
 import statistics
 import subprocess
 import sys
+import tempfile
+import time
 import warnings
+from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 import torch as th
-from stable_baselines3 import DDPG
-from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
 
-from sb3_cheetah.algorithm import PaperDDPG
+# Per setting: batch size, hidden layers, learning rate, noise. The paper's (its best configuration at batch 32
+# and the zoo's batch 256) and CleanRL's DDPG (256-256, Adam 3e-4, Gaussian 0.1) at its batch 256 and at 32.
+SETTINGS: dict[str, dict[str, Any]] = {
+    "paper": {"batch_size": 32, "net_arch": [400, 300], "learning_rate": 1e-3, "noise": "ou"},
+    "zoo": {"batch_size": 256, "net_arch": [400, 300], "learning_rate": 1e-3, "noise": "ou"},
+    "cleanrl": {"batch_size": 256, "net_arch": [256, 256], "learning_rate": 3e-4, "noise": "gaussian"},
+    "cleanrl-32": {"batch_size": 32, "net_arch": [256, 256], "learning_rate": 3e-4, "noise": "gaussian"},
+}
+VARIANTS = ("stock", "stock+ftz", "fast", "fast-1t", "cleanrl-torch", "cleanrl-jax")
+PEERS = {"cleanrl-torch": "ddpg_continuous_action.py", "cleanrl-jax": "ddpg_continuous_action_jax.py"}
+BUFFER_SIZE = 10_000
 
-SETTINGS = {"paper": 32, "zoo": 256}
-VARIANTS = ("stock", "stock+ftz", "fast")
 
+def make_model(variant: str, setting: str, learning_starts: int, device: str = "cpu", seed: int = 0) -> Any:
+    """Stock or fast DDPG with identical hyperparameters, noise and networks for ``setting``."""
+    import gymnasium as gym
+    from stable_baselines3 import DDPG
+    from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 
-def make_model(variant: str, batch_size: int, learning_starts: int, seed: int = 0) -> DDPG:
-    """Stock or fast DDPG with identical hyperparameters (the paper's, at ``batch_size``)."""
+    from sb3_cheetah.algorithm import PaperDDPG
+
+    s = SETTINGS[setting]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         env = gym.make("HalfCheetah-v5")
-    noise = OrnsteinUhlenbeckActionNoise(np.zeros(6), 0.1 * np.ones(6), theta=1.0, dt=1.0)
+    zero, sigma = np.zeros(6), 0.1 * np.ones(6)
+    noise = OrnsteinUhlenbeckActionNoise(zero, sigma, theta=1.0, dt=1.0) if s["noise"] == "ou" else None
     common: dict[str, Any] = dict(
-        buffer_size=10_000, learning_starts=learning_starts, batch_size=batch_size, tau=0.005, gamma=0.99,
-        learning_rate=1e-3, action_noise=noise, seed=seed, device="cpu", policy_kwargs={"net_arch": [400, 300]},
+        buffer_size=BUFFER_SIZE, learning_starts=learning_starts, batch_size=s["batch_size"], tau=0.005, gamma=0.99,
+        learning_rate=s["learning_rate"], action_noise=noise or NormalActionNoise(zero, sigma), seed=seed,
+        device=device, policy_kwargs={"net_arch": s["net_arch"]},
     )  # fmt: skip
-    if variant == "fast":
-        return PaperDDPG("MlpPolicy", env, fast=True, **common)
+    if variant.startswith("fast"):
+        return PaperDDPG("MlpPolicy", env, fast=True, num_threads=1 if variant == "fast-1t" else None, **common)
     return DDPG("MlpPolicy", env, **common)
+
+
+def child_main(spec: dict[str, Any]) -> None:
+    """The measurement inside the child process: print one JSON line of steps/s per window and peak RSS."""
+    th.set_flush_denormal(spec["variant"] == "stock+ftz")  # before any parallel op: worker threads inherit it
+    if spec["threads"] is not None:
+        th.set_num_threads(spec["threads"])
+    model = make_model(spec["variant"], spec["setting"], spec["learning_starts"], spec["device"])
+    if spec["threads"] is not None and spec["variant"] == "fast":
+        model.num_threads = spec["threads"]
+    model.learn(spec["learning_starts"] + spec["warmup"])
+    times = []
+    for _ in range(spec["chunks"]):
+        start = time.perf_counter()
+        model.learn(spec["steps"], reset_num_timesteps=False)
+        times.append(time.perf_counter() - start)
+    rate = spec["steps"] * len(times) / sum(times)
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(json.dumps({"steps_per_s": rate, "chunks": [spec["steps"] / t for t in times], "rss_mib": rss}))
 
 
 def child_run(
     variant: str,
-    batch_size: int,
+    setting: str,
     steps: int,
     learning_starts: int,
     warmup: int,
     chunks: int = 1,
     threads: int | None = None,
+    device: str = "cpu",
 ) -> dict[str, Any]:
     """Train ``variant`` alone in a fresh process: steps/s over ``chunks`` consecutive timed windows of ``steps``
     learning steps after ``warmup`` untimed ones, their overall rate, and the peak RSS (MiB).
-    ``threads``: torch intra-op threads (None: torch's default)."""
-    code = (
-        "import json, resource, time, torch as th\n"
-        f"th.set_flush_denormal({variant == 'stock+ftz'})\n"  # before any op: torch's worker threads inherit it
-        + ("" if threads is None else f"th.set_num_threads({threads})\n")
-        + "from sb3_cheetah.bench import make_model\n"
-        f"m = make_model({variant.replace('+ftz', '')!r}, {batch_size}, {learning_starts})\n"
-        f"m.learn({learning_starts + warmup})\n"
-        "times = []\n"
-        f"for _ in range({chunks}):\n"
-        "    t = time.perf_counter()\n"
-        f"    m.learn({steps}, reset_num_timesteps=False)\n"
-        "    times.append(time.perf_counter() - t)\n"
-        f"print(json.dumps({{'steps_per_s': {steps} * len(times) / sum(times), "
-        f"'chunks': [{steps} / t for t in times], "
-        "'rss_mib': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    ``threads``: torch intra-op threads (None: the variant's default)."""
+    spec = dict(variant=variant, setting=setting, steps=steps, learning_starts=learning_starts, warmup=warmup,
+                chunks=chunks, threads=threads, device=device)  # fmt: skip
+    cmd = [sys.executable, "-m", "sb3_cheetah.bench", "--child", json.dumps(spec)]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 
 
-def bench_setting(
-    batch_size: int, rounds: int, steps: int, learning_starts: int, warmup: int, threads: int | None
-) -> dict[str, list[dict[str, Any]]]:
-    runs: dict[str, list[dict[str, Any]]] = {v: [] for v in VARIANTS}
-    for _ in range(rounds):
-        for variant in VARIANTS:
-            runs[variant].append(child_run(variant, batch_size, steps, learning_starts, warmup, threads=threads))
-    return runs
+def learning_rate_from_sps(lines: list[tuple[int, int]], start: int, end: int) -> float:
+    """Steps/s between steps ``start`` and ``end`` from CleanRL's cumulative ``SPS`` prints (step, int(step / t)).
+
+    Each print gives the elapsed time t = step / SPS; the rate between two prints is their step difference over
+    their time difference.
+    """
+    by_step = dict(lines)
+    first = min((s for s in by_step if s >= start), default=None)
+    last = max((s for s in by_step if s <= end), default=None)
+    if first is None or last is None or last <= first:
+        raise RuntimeError(f"no SPS lines between steps {start} and {end}")
+    return (last - first) / (last / by_step[last] - first / by_step[first])
+
+
+def peer_run(
+    variant: str, setting: str, steps: int, learning_starts: int, warmup: int, threads: int | None, cleanrl: Path,
+    python: str,
+) -> dict[str, Any]:  # fmt: skip
+    """One CleanRL script for ``learning_starts + warmup + steps`` steps; its learning-phase rate over the last
+    ``steps`` (same hyperparameters as :func:`make_model`, DDPG: ``--policy-frequency 1``)."""
+    s = SETTINGS[setting]
+    start, end = learning_starts + warmup, learning_starts + warmup + steps
+    cmd = [python, str(cleanrl / "cleanrl" / PEERS[variant]), "--env-id", "HalfCheetah-v5", "--seed", "0",
+           "--total-timesteps", str(end + 1), "--learning-starts", str(learning_starts), "--policy-frequency", "1",
+           "--batch-size", str(s["batch_size"]), "--learning-rate", str(s["learning_rate"]),
+           "--buffer-size", str(BUFFER_SIZE), "--exploration-noise", "0.1"]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(cleanrl)}
+    if threads is not None:
+        env.update(OMP_NUM_THREADS=str(threads), XLA_FLAGS="--xla_cpu_multi_thread_eigen=false")
+    with tempfile.TemporaryDirectory() as cwd:  # CleanRL writes its TensorBoard runs/ into the working folder
+        out = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd=cwd, env=env).stdout
+    # CleanRL prints "SPS: <int>" every 100 learning steps, after its "global_step=..." episode lines.
+    prints = [int(v) for v in re.findall(r"^SPS: (\d+)$", out, flags=re.M)]
+    first_print = learning_starts + 100 - learning_starts % 100
+    steps_at = range(first_print, first_print + 100 * len(prints), 100)
+    return {"steps_per_s": learning_rate_from_sps(list(zip(steps_at, prints, strict=True)), start, end)}
+
+
+@contextlib.contextmanager
+def busy_processes(n: int) -> Iterator[None]:
+    """``n`` processes that keep one CPU each busy while the block runs (other programs on a shared machine)."""
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    try:
+        yield
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
+
+
+def gflops(m: int, k: int, n: int, seconds: float) -> float:
+    return 2 * m * k * n / seconds / 1e9
+
+
+def time_matmul(m: int, k: int, n: int, repeats: int = 300) -> float:
+    """Seconds of one (m×k)·(k×n) float32 product, single thread, best of three batches."""
+    a, b = th.randn(m, k), th.randn(k, n)
+    best = float("inf")
+    for _ in range(3):
+        start = time.perf_counter()
+        for _ in range(repeats):
+            th.mm(a, b)
+        best = min(best, (time.perf_counter() - start) / repeats)
+    return best
+
+
+def sgemm_report(setting: str) -> str:
+    """The update's largest products (the hidden × hidden layer, 10 per update) against a 512³ product."""
+    previous = th.get_num_threads()
+    th.set_num_threads(1)
+    try:
+        peak = gflops(512, 512, 512, time_matmul(512, 512, 512, 30))
+        s = SETTINGS[setting]
+        h1, h2 = s["net_arch"]
+        batch = s["batch_size"]
+        shapes = [(batch, h1, h2), (batch, h2, h1), (h1, batch, h2)]  # forward, input gradient, weight gradient
+        rates = [gflops(*shape, time_matmul(*shape)) for shape in shapes]
+    finally:
+        th.set_num_threads(previous)
+    return (f"{setting}: sgemm peak (512³, 1 thread) {peak:.0f} GFLOP/s; the update's {h1}×{h2} products at batch "
+            f"{batch}: forward {rates[0]:.0f}, input gradient {rates[1]:.0f}, weight gradient {rates[2]:.0f} "
+            f"GFLOP/s ({min(rates) / peak:.0%}–{max(rates) / peak:.0%} of peak)")  # fmt: skip
 
 
 def spread(values: list[float]) -> str:
@@ -110,87 +213,109 @@ def machine() -> str:
             cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
     except (OSError, StopIteration):
         pass
-    return f"{cpu}, {th.get_num_threads()} torch threads, torch {th.__version__}, Python {platform.python_version()}"
+    return (f"{cpu}, {os.cpu_count()} CPUs ({th.backends.cpu.get_cpu_capability()}), torch {th.__version__}, "
+            f"Python {platform.python_version()}, load average {os.getloadavg()[0]:.2f}")  # fmt: skip
 
 
-def profile(batch_size: int, steps: int, learning_starts: int, top: int) -> None:
-    """cProfile of ``steps`` learning steps of each variant: where the time of an update goes."""
-    for variant in ("stock", "fast"):
-        model = make_model(variant, batch_size, learning_starts)
-        th.set_flush_denormal(variant == "fast")
-        model.learn(learning_starts + 1000)
-        profiler = cProfile.Profile()
-        profiler.enable()
-        model.learn(steps, reset_num_timesteps=False)
-        profiler.disable()
-        text = io.StringIO()
-        pstats.Stats(profiler, stream=text).sort_stats("tottime").print_stats(top)
-        print(f"== {variant}, batch {batch_size}, {steps} learning steps ==")
-        print("\n".join(line for line in text.getvalue().splitlines() if line.strip())[:6000])
+def measure(args: argparse.Namespace, setting: str, variant: str) -> dict[str, Any]:
+    if variant in PEERS:
+        return peer_run(variant, setting, args.steps, args.learning_starts, args.warmup, args.threads,
+                        Path(args.cleanrl), args.peer_python)  # fmt: skip
+    if args.drift:
+        return child_run(variant, setting, args.steps, args.learning_starts, args.warmup, args.drift, args.threads,
+                         args.device)  # fmt: skip
+    return child_run(variant, setting, args.steps, args.learning_starts, args.warmup, 1, args.threads, args.device)
+
+
+def table(args: argparse.Namespace, results: dict[str, Any]) -> list[str]:
+    """Markdown rows: median [min–max] steps/s per variant, then each variant's per-round ratio to stock."""
+    header = "| setting | batch | " + " | ".join(args.variants) + " | " + " | ".join(
+        f"{v}/stock" for v in args.variants if v != "stock"
+    ) + " |"  # fmt: skip
+    rows = [header, "|" + "---|" * (header.count("|") - 1)]
+    for setting, runs in results["settings"].items():
+        rates = {v: [r["steps_per_s"] for r in runs[v]] for v in args.variants}
+        cells = [spread(rates[v]) for v in args.variants]
+        for v in args.variants:
+            if v != "stock" and "stock" in rates:
+                ratio = [a / b for a, b in zip(rates[v], rates["stock"], strict=True)]
+                cells.append(f"{statistics.median(ratio):.2f}× [{min(ratio):.2f}–{max(ratio):.2f}]")
+            elif v != "stock":
+                cells.append("–")
+        rows.append(f"| {setting} | {SETTINGS[setting]['batch_size']} | " + " | ".join(cells) + " |")
+    return rows
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m sb3_cheetah.bench", description=__doc__.split("\n")[0])
+    p.add_argument("--settings", nargs="+", default=["paper", "zoo"], choices=list(SETTINGS))
+    p.add_argument("--variants", nargs="+", default=["stock", "stock+ftz", "fast"], choices=VARIANTS)
+    p.add_argument("--rounds", type=int, default=5, help="alternating timed rounds per variant")
+    p.add_argument("--steps", type=int, default=2000, help="timed environment steps per round")
+    p.add_argument("--learning-starts", type=int, default=1000)
+    p.add_argument("--warmup", type=int, default=1000, help="learning steps before timing")
+    p.add_argument("--threads", type=int, default=None, help="torch threads per run (default: each variant's own)")
+    p.add_argument("--load", type=int, default=0, metavar="N", help="busy processes running beside the measurement")
+    p.add_argument("--device", default="cpu", help="cpu or cuda")
+    p.add_argument("--cleanrl", default=None, help="a CleanRL checkout, for the cleanrl-* variants")
+    p.add_argument("--peer-python", default=sys.executable, help="the Python that runs CleanRL (its own venv)")
+    p.add_argument("--sgemm", action="store_true", help="also print the update's matmul speed against sgemm peak")
+    p.add_argument("--drift", type=int, default=0, metavar="K", help="K consecutive windows in one process each")
+    p.add_argument("--json", default=None, help="also write the raw numbers to this file")
+    p.add_argument("--child", default=None, help=argparse.SUPPRESS)  # one measurement, inside its own process
+    return p
+
+
+def check(args: argparse.Namespace) -> str | None:
+    """The first bad argument as one line, or None."""
+    bounds = (("rounds", 1), ("steps", 1), ("learning_starts", 1), ("warmup", 0), ("drift", 0), ("threads", 1),
+              ("load", 0))  # fmt: skip
+    for key, low in bounds:
+        if getattr(args, key) is not None and getattr(args, key) < low:
+            return f"{key}={getattr(args, key)} is invalid: an integer >= {low}"
+    if args.device not in ("cpu", "cuda"):
+        return f"device={args.device!r} is invalid: cpu or cuda"
+    if args.device == "cuda" and not th.cuda.is_available():
+        return "device='cuda': no CUDA GPU is present here (torch.cuda.is_available() is False); use --device cpu"
+    peers = [v for v in args.variants if v in PEERS]
+    if peers and not (args.cleanrl and (Path(args.cleanrl) / "cleanrl" / PEERS[peers[0]]).is_file()):
+        return f"cleanrl={args.cleanrl!r}: {', '.join(peers)} need --cleanrl, a checkout of CleanRL holding cleanrl/"
+    return None
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sb3_cheetah.bench", description=__doc__.split("\n")[0])
-    parser.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS))
-    parser.add_argument("--rounds", type=int, default=5, help="alternating timed rounds per variant")
-    parser.add_argument("--steps", type=int, default=2000, help="timed environment steps per round")
-    parser.add_argument("--learning-starts", type=int, default=1000)
-    parser.add_argument(
-        "--warmup", type=int, default=1000, help="learning steps before timing (stock slows as denormals build up)"
-    )
-    parser.add_argument("--threads", type=int, default=None, help="torch threads per run (default: torch's own)")
-    parser.add_argument("--profile", action="store_true", help="print a cProfile of each variant instead")
-    parser.add_argument(
-        "--drift", type=int, default=0, metavar="K", help="instead: steps/s of K consecutive windows in one process"
-    )
-    parser.add_argument("--json", default=None, help="also write the raw numbers to this file")
-    args = parser.parse_args(argv)
-    for key, low in (("rounds", 1), ("steps", 1), ("learning_starts", 1), ("warmup", 0), ("drift", 0), ("threads", 1)):
-        if getattr(args, key) is not None and getattr(args, key) < low:
-            print(f"error: {key}={getattr(args, key)} is invalid: an integer >= {low}", file=sys.stderr)
-            return 2
-    if args.profile:
-        for name in args.settings:
-            profile(SETTINGS[name], args.steps, args.learning_starts, top=20)
+    args = build_parser().parse_args(argv)
+    if args.child is not None:
+        child_main(json.loads(args.child))
         return 0
-
-    print(f"Machine: {machine()}" + ("" if args.threads is None else f"; runs use {args.threads} torch thread(s)"))
-    if args.drift:
-        for name in args.settings:
-            for variant in ("stock", "fast"):
-                run = child_run(
-                    variant, SETTINGS[name], args.steps, args.learning_starts, args.warmup, args.drift, args.threads
-                )
-                print(
-                    f"{name} {variant}: steps/s per window of {args.steps}: "
-                    + ", ".join(f"{r:.0f}" for r in run["chunks"])
-                    + f"; all {args.steps * args.drift}: {run['steps_per_s']:.0f}",
-                    flush=True,
-                )
-        return 0
-    results: dict[str, Any] = {"machine": machine(), "command": " ".join(sys.argv), "settings": {}}
-    header = "| setting | batch | " + " | ".join(VARIANTS) + " | fast/stock | fast/stock+ftz | peak RSS stock, fast |"
-    rows = [header, "|" + "---|" * (header.count("|") - 1)]
-    for name in args.settings:
-        batch = SETTINGS[name]
-        runs = bench_setting(batch, args.rounds, args.steps, args.learning_starts, args.warmup, args.threads)
-        rates = {v: [r["steps_per_s"] for r in runs[v]] for v in VARIANTS}
-        ratio = [f / s for f, s in zip(rates["fast"], rates["stock"], strict=True)]
-        ratio_ftz = [f / s for f, s in zip(rates["fast"], rates["stock+ftz"], strict=True)]
-        rss = {v: max(r["rss_mib"] for r in runs[v]) for v in ("stock", "fast")}
-        rows.append(
-            f"| {name} | {batch} | " + " | ".join(spread(rates[v]) for v in VARIANTS)
-            + f" | {statistics.median(ratio):.2f}× [{min(ratio):.2f}–{max(ratio):.2f}]"
-            + f" | {statistics.median(ratio_ftz):.2f}× [{min(ratio_ftz):.2f}–{max(ratio_ftz):.2f}]"
-            + f" | {rss['stock']:.0f}, {rss['fast']:.0f} MiB |"
-        )  # fmt: skip
-        results["settings"][name] = {"batch_size": batch, "runs": runs}
-        print(rows[-1], flush=True)
-    print("\nsteps/s: median [min–max] over rounds; ratio: per round, median [min–max]; RSS: max over rounds")
-    print("\n".join(rows))
+    error = check(args)
+    if error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    with busy_processes(args.load):
+        print(f"Machine: {machine()}; {args.load} busy processes beside it", flush=True)
+        if args.sgemm:
+            for setting in args.settings:
+                print(sgemm_report(setting), flush=True)
+        results: dict[str, Any] = {"machine": machine(), "command": " ".join(sys.argv), "load": args.load,
+                                   "settings": {}}  # fmt: skip
+        for setting in args.settings:
+            # CleanRL's networks are 256-256: peers run only where the setting uses them too.
+            variants = [v for v in args.variants if v not in PEERS or SETTINGS[setting]["net_arch"] == [256, 256]]
+            runs: dict[str, list[dict[str, Any]]] = {v: [] for v in variants}
+            for _ in range(args.rounds):
+                for variant in variants:
+                    run = measure(args, setting, variant)
+                    runs[variant].append(run)
+                    windows = ", ".join(f"{r:.0f}" for r in run.get("chunks", [])) if args.drift else ""
+                    print(f"{setting} {variant}: {run['steps_per_s']:.0f} steps/s {windows}", flush=True)
+            for variant in (v for v in args.variants if v not in variants):
+                runs[variant] = [{"steps_per_s": float("nan")}] * args.rounds
+            results["settings"][setting] = {"batch_size": SETTINGS[setting]["batch_size"], "runs": runs}
+    print("\nsteps/s: median [min–max] over rounds; ratio: per round, median [min–max]")
+    print("\n".join(table(args, results)))
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(results, f, indent=2)
+        Path(args.json).write_text(json.dumps(results, indent=2))
     return 0
 
 

@@ -1,4 +1,5 @@
-"""The benchmark's contract: its child measurement and its input checks (no timing thresholds here)."""
+"""The benchmark's contract: its child measurement, the peers' rate arithmetic, the load and the input checks
+(no timing thresholds here)."""
 
 from __future__ import annotations
 
@@ -6,19 +7,39 @@ import subprocess
 import sys
 
 import pytest
+import torch as th
 
-from sb3_cheetah.bench import child_run
+from sb3_cheetah import bench
 
 
 def test_child_run_windows_and_overall_rate_agree() -> None:
-    run = child_run("fast", batch_size=32, steps=30, learning_starts=50, warmup=10, chunks=3, threads=1)
+    run = bench.child_run("fast", "paper", steps=30, learning_starts=50, warmup=10, chunks=3, threads=1)
     assert len(run["chunks"]) == 3 and all(r > 0 for r in run["chunks"])
-    # the overall rate is total steps over total time, i.e. the harmonic mean of the window rates
+    # 90 steps over the sum of three window times: with window rates r_i that is 3 / Σ (1 / r_i)
     assert run["steps_per_s"] == pytest.approx(3 / sum(1 / r for r in run["chunks"]), rel=1e-9)
     assert 100 < run["rss_mib"] < 4096
 
 
-@pytest.mark.parametrize(("flag", "value"), [("--steps", "0"), ("--warmup", "-1"), ("--threads", "0")])
+def test_learning_rate_from_cleanrls_cumulative_sps_prints() -> None:
+    # 1,000 random steps at 1,000 steps/s (1 s), then learning at 200 steps/s: at step s the elapsed time is
+    # 1 + (s - 1000) / 200 and CleanRL prints int(s / t) every 100 steps.
+    prints = [(s, int(s / (1 + (s - 1000) / 200))) for s in range(1100, 4001, 100)]
+    assert bench.learning_rate_from_sps(prints, 2000, 4000) == pytest.approx(200, rel=0.01)
+    with pytest.raises(RuntimeError, match="no SPS lines"):
+        bench.learning_rate_from_sps(prints, 5000, 6000)
+
+
+def test_busy_processes_run_during_the_block_and_are_gone_after() -> None:
+    with bench.busy_processes(1):
+        children = subprocess.run(["pgrep", "-f", "while True: pass"], capture_output=True, text=True).stdout.split()
+        assert len(children) >= 1
+    after = subprocess.run(["pgrep", "-f", "while True: pass"], capture_output=True, text=True).stdout.split()
+    assert not set(children) & set(after)
+
+
+@pytest.mark.parametrize(
+    ("flag", "value"), [("--steps", "0"), ("--warmup", "-1"), ("--threads", "0"), ("--load", "-1"), ("--device", "tpu")]
+)
 def test_bad_input_is_one_line_and_exit_2(flag: str, value: str) -> None:
     result = subprocess.run(
         [sys.executable, "-m", "sb3_cheetah.bench", flag, value], capture_output=True, text=True, timeout=120
@@ -26,3 +47,17 @@ def test_bad_input_is_one_line_and_exit_2(flag: str, value: str) -> None:
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and flag.lstrip("-").replace("-", "_") in lines[0] and value in lines[0]
+
+
+@pytest.mark.skipif(th.cuda.is_available(), reason="a GPU is present")
+def test_cuda_without_a_gpu_is_one_line() -> None:
+    result = subprocess.run([sys.executable, "-m", "sb3_cheetah.bench", "--device", "cuda"], capture_output=True,
+                            text=True, timeout=120)  # fmt: skip
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+    assert "no CUDA GPU" in result.stderr
+
+
+def test_peers_need_a_cleanrl_checkout(tmp_path) -> None:
+    cmd = [sys.executable, "-m", "sb3_cheetah.bench", "--variants", "cleanrl-jax", "--cleanrl", str(tmp_path)]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and "cleanrl" in result.stderr and len(result.stderr.strip().splitlines()) == 1
