@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import torch as th
 from gymnasium import spaces
@@ -90,19 +88,3 @@ class FIFOReplayBuffer(ReplayBuffer):
         if not self.optimize_memory_usage:
             arrays.append(self.next_observations)
         return arrays
-
-    @property
-    def nbytes(self) -> int:
-        """Bytes of preallocated storage."""
-        return sum(array.nbytes for array in self._storage())
-
-    def filled_indices(self) -> np.ndarray:
-        """Slots that hold a transition, oldest first (the eviction order)."""
-        if not self.full:
-            return np.arange(self.pos)
-        return (np.arange(self.buffer_size) + self.pos) % self.buffer_size
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
-        state.pop("_torch_views", None)  # rebuilt on demand by the fast path
-        return state

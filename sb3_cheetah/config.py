@@ -151,11 +151,24 @@ def mapping(schema: dict[str, Check]) -> Callable[[str, Any], dict[str, Any]]:
     return check
 
 
+# rl_zoo3 keys that name Python objects or image pipelines. They are refused rather than dropped: the zoo builds
+# them from strings, which this package never turns into code.
+ZOO_KEYS_REFUSED = {
+    "env_wrapper": "the zoo imports wrappers by name; wrap the environment in Python and use PaperDDPG directly",
+    "callback": "the zoo imports callbacks by name; pass callback= to PaperDDPG.learn in Python",
+    "vec_env_wrapper": "the zoo imports wrappers by name; wrap the VecEnv in Python and use PaperDDPG directly",
+    "frame_stack": "frame stacking is for image observations; HalfCheetah's are states",
+    "normalize": "VecNormalize runs through SB3 in Python (PaperDDPG supports it); the CLI trains on raw observations",
+}
+
+
 def validate_mapping(values: dict[str, Any], schema: dict[str, Check], prefix: str = "") -> dict[str, Any]:
     """Check each key of ``values`` against ``schema``; an unknown key is an error."""
     out: dict[str, Any] = {}
     for key, value in values.items():
         name = f"{prefix}.{key}" if prefix else str(key)
+        if not prefix and key in ZOO_KEYS_REFUSED:
+            raise ConfigError(f"{name}={value!r} is not supported: {ZOO_KEYS_REFUSED[key]}")
         if key not in schema:
             raise ConfigError(f"{name}={value!r} is not a known setting: allowed keys are {', '.join(schema)}")
         out[key] = schema[key](name, value)

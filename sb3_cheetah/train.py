@@ -107,7 +107,12 @@ class PaperExperimentManager(ExperimentManager):
 
     def _preprocess_action_noise(self, hyperparams: dict[str, Any], saved: dict[str, Any], env: Any) -> dict[str, Any]:
         self.n_actions = env.action_space.shape[0]
-        return cfg.model_kwargs(hyperparams, self.n_actions)
+        kwargs = cfg.model_kwargs(hyperparams, self.n_actions)
+        if self.optimize_hyperparameters:
+            # The zoo's sampler sets one learning_rate for the model: without a critic rate of its own,
+            # PaperDDPG gives it to the critic too (else the critic would keep the entry's rate).
+            kwargs["critic_learning_rate"] = None
+        return kwargs
 
     def create_callbacks(self) -> None:
         # The zoo's checkpoints skip the buffer and are not atomic: ours replace them (and also serve interrupts).

@@ -23,16 +23,18 @@ def test_eviction_order_over_wraparound() -> None:
     for v in range(8):
         add(buffer, float(v))
     assert buffer.full and buffer.pos == 3
-    order = buffer.filled_indices()
-    # oldest first: 3, 4, 5, 6, 7 (0, 1, 2 were overwritten in arrival order)
-    np.testing.assert_array_equal(buffer.rewards[order, 0], [3, 4, 5, 6, 7])
+    # 0, 1, 2 were overwritten in arrival order by 5, 6, 7; the next write (pos 3) evicts 3, the oldest left.
     np.testing.assert_array_equal(buffer.observations[:, 0, 0], [5, 6, 7, 3, 4])
+    np.testing.assert_array_equal(buffer.rewards[:, 0], [5, 6, 7, 3, 4])
+    add(buffer, 8.0)
+    np.testing.assert_array_equal(buffer.rewards[:, 0], [5, 6, 7, 8, 4])
 
 
-def test_float32_storage_and_nbytes() -> None:
+def test_float32_storage() -> None:
     buffer = FIFOReplayBuffer(100, OBS, ACT, device="cpu")
-    assert buffer.observations.dtype == np.float32 and buffer.next_observations.dtype == np.float32
-    assert buffer.nbytes == 100 * 4 * (3 + 3 + 2 + 1 + 1 + 1)
+    arrays = (buffer.observations, buffer.next_observations, buffer.actions, buffer.rewards)
+    assert [a.dtype for a in arrays] == [np.float32] * 4  # float64 MuJoCo observations stored at half the size
+    assert buffer.observations.shape == (100, 1, 3) and buffer.actions.shape == (100, 1, 2)
 
 
 @pytest.mark.parametrize(("timeout_as_terminal", "expected"), [(False, [0.0, 1.0]), (True, [1.0, 1.0])])

@@ -109,6 +109,13 @@ BAD_INPUTS = [
     (["-params", "noise:{type: ornstein-uhlenbeck, mu: [0, 0, 0, 0, 0, 0, 0]}"], "noise.mu="),
     (["-params", "policy_kwargs:{net_arch: [100000000, 100000000]}"], "net_arch=[100000000, 100000000] is invalid"),
     (["-params", "policy_kwargs:{net_arch: {pi: [64], qf: [1000000, 100000]}}"], "is invalid: needs"),
+    # The zoo's keys that name Python objects: refused, not silently dropped.
+    (["-params", "frame_stack:4"], "frame_stack=4 is not supported: frame stacking is for image"),
+    (
+        ["-params", "env_wrapper:gymnasium.wrappers.ClipAction"],
+        "env_wrapper='gymnasium.wrappers.ClipAction' is not",
+    ),
+    (["-params", "callback:rl_zoo3.callbacks.SaveVecNormalizeCallback"], "callback='rl_zoo3.callbacks.SaveVecNorma"),
 ]
 
 
@@ -177,3 +184,25 @@ def test_same_seed_same_returns(tmp_path: Path) -> None:
         returns.append((json.loads((run / "final_eval.json").read_text())["returns"],
                         np.load(run / "evaluations.npz")["results"].tolist()))  # fmt: skip
     assert returns[0] == returns[1]
+
+
+def test_optimize_gives_the_sampled_learning_rate_to_both_networks(tmp_path: Path, monkeypatch) -> None:
+    rates: list[tuple[float, float]] = []
+    setup_model = PaperDDPG._setup_model
+
+    def record(self: PaperDDPG) -> None:
+        setup_model(self)
+        rates.append((self.actor.optimizer.param_groups[0]["lr"], self.critic.optimizer.param_groups[0]["lr"]))
+
+    monkeypatch.setattr(PaperDDPG, "_setup_model", record)
+    argv = ["--algo", "ddpg", "--env", "Pendulum-v1", "-f", str(tmp_path / "logs"), "-optimize", "--n-trials", "1",
+            "-n", "300", "-params", "learning_starts:100", "--n-evaluations", "1", "--eval-episodes", "1",
+            "--sampler", "random", "--seed", "3", "--storage", f"sqlite:///{tmp_path / 'study.db'}",
+            "--study-name", "lr"]  # fmt: skip
+    main(argv)
+    import optuna
+
+    sampled = optuna.load_study(study_name="lr", storage=f"sqlite:///{tmp_path / 'study.db'}").trials[0].params
+    trial_rates = rates[-1]
+    assert trial_rates[0] == pytest.approx(sampled["learning_rate"]) and trial_rates[1] == trial_rates[0]
+    assert sampled["learning_rate"] != 1e-3  # not the entry's rate by chance
