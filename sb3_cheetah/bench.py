@@ -14,7 +14,8 @@ drift of the machine hits them alike. Variants:
 * ``cleanrl-torch``, ``cleanrl-jax``: CleanRL's ``ddpg_continuous_action.py`` and ``ddpg_continuous_action_jax.py``
   (``--cleanrl`` names a checkout of CleanRL; they run with ``--policy-frequency 1``, i.e. DDPG, and their
   learning-phase rate is read from the cumulative ``SPS:`` lines they print). CleanRL's networks are 256-256,
-  so they run in the settings with 256-256 networks only.
+  so they run in the settings with 256-256 networks only; they run HalfCheetah-v4 (CleanRL pins gymnasium 0.29, which
+  has no v5: same MuJoCo model), in their own virtual environment (``--peer-python``).
 
 ``--load N`` starts N busy processes for the whole measurement (a CPU shared with other programs) and stops them
 after. ``--sgemm`` prints how fast the update's matrix products run against this CPU's peak single-thread sgemm.
@@ -42,17 +43,24 @@ from typing import Any
 import numpy as np
 import torch as th
 
-# Per setting: batch size, hidden layers, learning rate, noise. The paper's (its best configuration at batch 32
-# and the zoo's batch 256) and CleanRL's DDPG (256-256, Adam 3e-4, Gaussian 0.1) at its batch 256 and at 32.
+# Per setting: batch size, gradient steps per environment step, hidden layers, learning rate, noise. The paper's
+# best configuration (batch 32), the default entry (batch 64, two gradient steps), the zoo's batch 256, and
+# CleanRL's DDPG (256-256, Adam 3e-4, Gaussian 0.1) at its batch 256 and at 32.
 SETTINGS: dict[str, dict[str, Any]] = {
-    "paper": {"batch_size": 32, "net_arch": [400, 300], "learning_rate": 1e-3, "noise": "ou"},
-    "zoo": {"batch_size": 256, "net_arch": [400, 300], "learning_rate": 1e-3, "noise": "ou"},
-    "cleanrl": {"batch_size": 256, "net_arch": [256, 256], "learning_rate": 3e-4, "noise": "gaussian"},
-    "cleanrl-32": {"batch_size": 32, "net_arch": [256, 256], "learning_rate": 3e-4, "noise": "gaussian"},
-}
+    "paper": {"batch_size": 32, "gradient_steps": 1, "net_arch": [400, 300], "learning_rate": 1e-3, "noise": "ou"},
+    "default": {"batch_size": 64, "gradient_steps": 2, "net_arch": [400, 300], "learning_rate": 1e-3,
+                "noise": "gaussian"},
+    "zoo": {"batch_size": 256, "gradient_steps": 1, "net_arch": [400, 300], "learning_rate": 1e-3, "noise": "ou"},
+    "cleanrl": {"batch_size": 256, "gradient_steps": 1, "net_arch": [256, 256], "learning_rate": 3e-4,
+                "noise": "gaussian"},
+    "cleanrl-32": {"batch_size": 32, "gradient_steps": 1, "net_arch": [256, 256], "learning_rate": 3e-4,
+                   "noise": "gaussian"},
+}  # fmt: skip
 VARIANTS = ("stock", "stock+ftz", "fast", "fast-1t", "cleanrl-torch", "cleanrl-jax")
 PEERS = {"cleanrl-torch": "ddpg_continuous_action.py", "cleanrl-jax": "ddpg_continuous_action_jax.py"}
 BUFFER_SIZE = 10_000
+# CleanRL pins gymnasium 0.29, which has HalfCheetah up to v4 (v5 is the same model and reward, gymnasium 1.x).
+PEER_ENV = "HalfCheetah-v4"
 
 
 def make_model(variant: str, setting: str, learning_starts: int, device: str = "cpu", seed: int = 0) -> Any:
@@ -71,6 +79,7 @@ def make_model(variant: str, setting: str, learning_starts: int, device: str = "
     noise = OrnsteinUhlenbeckActionNoise(zero, sigma, theta=1.0, dt=1.0) if s["noise"] == "ou" else None
     common: dict[str, Any] = dict(
         buffer_size=BUFFER_SIZE, learning_starts=learning_starts, batch_size=s["batch_size"], tau=0.005, gamma=0.99,
+        gradient_steps=s["gradient_steps"],
         learning_rate=s["learning_rate"], action_noise=noise or NormalActionNoise(zero, sigma), seed=seed,
         device=device, policy_kwargs={"net_arch": s["net_arch"]},
     )  # fmt: skip
@@ -140,7 +149,7 @@ def peer_run(
     ``steps`` (same hyperparameters as :func:`make_model`, DDPG: ``--policy-frequency 1``)."""
     s = SETTINGS[setting]
     start, end = learning_starts + warmup, learning_starts + warmup + steps
-    cmd = [python, str(cleanrl / "cleanrl" / PEERS[variant]), "--env-id", "HalfCheetah-v5", "--seed", "0",
+    cmd = [python, str(cleanrl / "cleanrl" / PEERS[variant]), "--env-id", PEER_ENV, "--seed", "0",
            "--total-timesteps", str(end + 1), "--learning-starts", str(learning_starts), "--policy-frequency", "1",
            "--batch-size", str(s["batch_size"]), "--learning-rate", str(s["learning_rate"]),
            "--buffer-size", str(BUFFER_SIZE), "--exploration-noise", "0.1"]  # fmt: skip
@@ -301,7 +310,8 @@ def main(argv: list[str] | None = None) -> int:
                                    "settings": {}}  # fmt: skip
         for setting in args.settings:
             # CleanRL's networks are 256-256: peers run only where the setting uses them too.
-            variants = [v for v in args.variants if v not in PEERS or SETTINGS[setting]["net_arch"] == [256, 256]]
+            like_cleanrl = SETTINGS[setting]["net_arch"] == [256, 256] and SETTINGS[setting]["gradient_steps"] == 1
+            variants = [v for v in args.variants if v not in PEERS or like_cleanrl]
             runs: dict[str, list[dict[str, Any]]] = {v: [] for v in variants}
             for _ in range(args.rounds):
                 for variant in variants:
