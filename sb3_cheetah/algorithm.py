@@ -19,7 +19,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.td3.policies import CnnPolicy, MultiInputPolicy
 
 from sb3_cheetah.buffers import FIFOReplayBuffer
-from sb3_cheetah.fast import FastUpdate, flush_denormals
+from sb3_cheetah.fast import Actor, BufferSampler, FastUpdate, flush_denormals, supports
 from sb3_cheetah.noise import AdaptiveGaussianNoise, OrnsteinUhlenbeckNoise, SeededNoise
 from sb3_cheetah.policies import OPTIMIZERS, PaperPolicy
 from sb3_cheetah.rollout import applies, collect_steps
@@ -51,9 +51,12 @@ class PaperDDPG(DDPG):
       γ = 0.99, τ = 0.005 (the paper's ρ of eq. 11);
     * a :class:`~sb3_cheetah.noise.SeededNoise` is seeded from ``seed``, and an adaptive noise's t follows
       ``num_timesteps``;
-    * ``fast=True`` (default) runs the same update (eqs. 4, 5 and 11) through :class:`~sb3_cheetah.fast.FastUpdate`:
-      flat parameter and gradient buffers, one optimizer step and one ``lerp_`` per network, a torch-side
-      minibatch sampler and a direct actor call for action selection. ``fast=False`` is SB3's own ``TD3.train``.
+    * ``fast=True`` (default) runs the same update (eqs. 4, 5 and 11) through
+      :class:`~sb3_cheetah.fast.update.FastUpdate`: flat parameter and gradient buffers, one optimizer step and
+      one ``lerp_`` per network, a torch-side minibatch sampler and a direct actor call for action selection;
+      ``fast=False`` is SB3's own ``TD3.train``;
+    * one environment into the FIFO buffer collects through :mod:`sb3_cheetah.rollout`, SB3's loop without its
+      generic copies (the same steps and numbers).
 
     :param policy: ``"MlpPolicy"`` (= :class:`PaperPolicy`) or a policy class
     :param env: the environment or its id
@@ -159,11 +162,15 @@ class PaperDDPG(DDPG):
             self.seed_noise(self.seed)
         self._fast_update: FastUpdate | None = None
         self._auto_threads = False  # set by learn(): whether the thread count is this class's choice
-        if self.fast:
-            if FastUpdate.supports(self):
-                self._fast_update = FastUpdate(self)
-            else:
-                warnings.warn("fast=True needs plain ReLU MLPs on flat observations: using SB3's update", stacklevel=2)
+        if self.fast and not supports(self.policy):
+            warnings.warn("fast=True needs plain ReLU MLPs on flat observations: using SB3's update", stacklevel=2)
+        elif self.fast:
+            update = FastUpdate(self.policy, self.lr_schedule(1), self.critic_lr_schedule(1))
+            # The policy holds the optimizers over the flat parameters: SB3 saves, loads and schedules them.
+            self.actor.optimizer, self.critic.optimizer = update.actor_optimizer, update.critic_optimizer
+            seed = self.seed if self.seed is not None else int(np.random.SeedSequence().generate_state(1)[0])
+            self._fast_update, self._sampler = update, BufferSampler(seed, self.device)
+            self._fast_actor = Actor(update.mu, self.device)
 
     def seed_noise(self, seed: int) -> None:
         """Seed the noise generator(s) from ``seed``; each env's copy gets its own stream."""
@@ -196,7 +203,7 @@ class PaperDDPG(DDPG):
         return super().load(path, *args, **kwargs)
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_fast_update", "critic_lr_schedule"]
+        return [*super()._excluded_save_params(), "_fast_update", "_sampler", "_fast_actor", "critic_lr_schedule"]
 
     @property
     def current_noise_sigma(self) -> float | None:
@@ -212,7 +219,7 @@ class PaperDDPG(DDPG):
                 noise.t = self.num_timesteps
         if self._fast_update is None or self.num_timesteps < learning_starts:
             return super()._sample_action(learning_starts, action_noise, n_envs)
-        scaled_action = self._fast_update.act(self._last_obs)  # type: ignore[arg-type]
+        scaled_action = self._fast_actor(self._last_obs)  # type: ignore[arg-type]
         scaled_action = scaled_action.reshape(n_envs, *self.action_space.shape)  # type: ignore[misc]
         if action_noise is not None:
             scaled_action = scaled_action + action_noise()
@@ -256,7 +263,8 @@ class PaperDDPG(DDPG):
             th.set_num_threads(default_threads(self.batch_size * self.gradient_steps, threads))
         for _ in range(gradient_steps):
             self._n_updates += 1
-            self._fast_update.step(self._fast_update.sample(batch_size))
+            batch = self._sampler.sample(self.replay_buffer, batch_size, self._vec_normalize_env)  # type: ignore[arg-type]
+            self._fast_update.step(batch, self.gamma, self.tau)
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
 
     def dump_logs(self) -> None:

@@ -8,12 +8,14 @@ import sys
 import numpy as np
 import pytest
 import torch as th
+from gymnasium import spaces
 from stable_baselines3 import DDPG
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 from sb3_cheetah.algorithm import PaperDDPG
-from sb3_cheetah.fast import Batch
+from sb3_cheetah.buffers import FIFOReplayBuffer
+from sb3_cheetah.fast import Batch, BufferSampler
 
 
 def random_batch(rng: th.Generator, size: int = 32) -> ReplayBufferSamples:
@@ -68,9 +70,10 @@ def test_fast_update_equals_stock_update(cheetah, optimizer: str, batch_size: in
     rng = th.Generator().manual_seed(1)
     for _ in range(3):  # several steps, so optimizer moments matter
         samples = random_batch(rng, batch_size)
-        fast._fast_update.step(  # type: ignore[union-attr]
-            Batch(samples.observations, samples.actions, samples.rewards, samples.next_observations, 1 - samples.dones)
+        batch = Batch(
+            samples.observations, samples.actions, samples.rewards, samples.next_observations, 1 - samples.dones
         )
+        fast._fast_update.step(batch, fast.gamma, fast.tau)  # type: ignore[union-attr]
         stock.replay_buffer.sample = lambda *args, s=samples, **kwargs: s  # the same minibatch for SB3
         stock.train(gradient_steps=1, batch_size=batch_size)
 
@@ -86,13 +89,30 @@ def test_fast_update_equals_stock_update(cheetah, optimizer: str, batch_size: in
     assert not th.equal(fast.policy.actor.mu[0].weight, PaperDDPG(env=cheetah, seed=0, device="cpu").actor.mu[0].weight)
 
 
-def test_fast_sampler_uses_filled_slots_and_done_semantics(cheetah) -> None:
-    model = PaperDDPG(env=cheetah, seed=0, device="cpu", learning_starts=50, buffer_size=100)
-    model.learn(60)
-    batch = model._fast_update.sample(4000)  # type: ignore[union-attr]
-    filled = model.replay_buffer.observations[: model.replay_buffer.pos, 0]
-    assert set(map(tuple, batch.observations.numpy())) <= set(map(tuple, filled))
-    assert th.all(batch.not_done == 1.0)  # no termination within 60 steps
+@pytest.mark.parametrize("timeout_as_terminal", [False, True])
+def test_fast_sampler_matches_sb3s_samples_on_terminal_and_truncated_transitions(timeout_as_terminal: bool) -> None:
+    obs_space = spaces.Box(-np.inf, np.inf, (3,), np.float64)
+    act_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+    buffer = FIFOReplayBuffer(10, obs_space, act_space, device="cpu", timeout_as_terminal=timeout_as_terminal)
+    # slot: (done, truncated): running, truncated by the time limit, a real terminal state, running, ...
+    kinds = [(False, False), (True, True), (False, False), (True, False), (False, False), (True, True)]
+    for slot, (done, truncated) in enumerate(kinds):
+        obs = np.full((1, 3), float(slot))
+        buffer.add(obs, obs + 0.5, np.full((1, 2), slot / 10), np.array([slot]), np.array([done]),
+                   [{"TimeLimit.truncated": truncated}])  # fmt: skip
+    batch = BufferSampler(seed=0, device=th.device("cpu")).sample(buffer, 3000)
+    slots = batch.observations[:, 0].long().numpy()
+    assert set(slots) == set(range(len(kinds)))  # every filled slot, never an empty one (obs 0 with reward 0)
+    reference = buffer._get_samples(slots)  # SB3's own minibatch of the same slots
+    np.testing.assert_array_equal(batch.observations.numpy(), reference.observations.numpy())
+    np.testing.assert_array_equal(batch.next_observations.numpy(), reference.next_observations.numpy())
+    np.testing.assert_array_equal(batch.actions.numpy(), reference.actions.numpy())
+    np.testing.assert_array_equal(batch.rewards.numpy(), reference.rewards.numpy())
+    np.testing.assert_array_equal(batch.not_done.numpy(), 1.0 - reference.dones.numpy())
+    # and what that means: a truncation bootstraps unless it is stored as terminal; a terminal never does
+    not_done = {int(s): float(n) for s, n in zip(slots, batch.not_done[:, 0], strict=True)}
+    assert not_done == {0: 1.0, 1: 0.0 if timeout_as_terminal else 1.0, 2: 1.0, 3: 0.0, 4: 1.0,
+                        5: 0.0 if timeout_as_terminal else 1.0}  # fmt: skip
 
 
 def test_flush_denormals_reaches_torch_worker_threads() -> None:

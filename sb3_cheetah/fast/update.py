@@ -1,0 +1,92 @@
+"""The DDPG update (eqs. 4, 5 and 11) on flat parameters with hand-written backward passes."""
+
+from __future__ import annotations
+
+import torch as th
+from stable_baselines3.common.torch_layers import FlattenExtractor
+from stable_baselines3.td3.policies import TD3Policy
+
+from sb3_cheetah.fast.flat import OptimizerStep, flatten_modules_, make_optimizer
+from sb3_cheetah.fast.mlp import MLP, is_plain_mlp
+from sb3_cheetah.fast.private import tanh_backward
+from sb3_cheetah.fast.sampler import Batch
+
+
+def supports(policy: TD3Policy) -> bool:
+    """Whether the policy's networks are one critic and an actor, plain MLPs on flat observations."""
+    nets = (policy.actor.mu, policy.critic.q_networks[0])
+    flat_obs = isinstance(policy.actor.features_extractor, FlattenExtractor)
+    return len(policy.critic.q_networks) == 1 and flat_obs and all(is_plain_mlp(n) for n in nets)
+
+
+class FastUpdate:
+    """One DDPG gradient step of critic, actor and targets, as SB3's ``TD3.train`` computes it for DDPG.
+
+    The critic and actor share one flat storage, their targets another with the same layout (so the soft update of
+    both targets is one ``lerp_``), and each network has one optimizer over its flat parameter, of the policy's
+    optimizer class and keywords. Give :attr:`actor_optimizer` and :attr:`critic_optimizer` to the policy, so SB3
+    saves, loads and schedules them.
+
+    :param policy: the actor, critic and their targets (a policy accepted by :func:`supports`); their parameters
+        are moved into the flat storages in place
+    :param actor_lr: the actor's initial learning rate
+    :param critic_lr: the critic's initial learning rate
+    """
+
+    def __init__(self, policy: TD3Policy, actor_lr: float, critic_lr: float) -> None:
+        self.online, (critic_flat, actor_flat) = flatten_modules_([policy.critic, policy.actor], True)
+        self.target, _ = flatten_modules_([policy.critic_target, policy.actor_target], False)
+        kwargs = policy.optimizer_kwargs
+        self.actor_optimizer = make_optimizer(policy.optimizer_class, actor_flat, actor_lr, kwargs)
+        self.critic_optimizer = make_optimizer(policy.optimizer_class, critic_flat, critic_lr, kwargs)
+        self.actor_step, self.critic_step = OptimizerStep(self.actor_optimizer), OptimizerStep(self.critic_optimizer)
+        self.mu, self.mu_target = MLP(policy.actor.mu), MLP(policy.actor_target.mu)
+        self.q, self.q_target = MLP(policy.critic.q_networks[0]), MLP(policy.critic_target.q_networks[0])
+        self.action_rows = slice(policy.actor.features_dim, None)  # the critic's input is [s, a]
+        self.device = self.online.device
+        self._stats_size = -1  # batch size the per-step accumulators below are allocated for
+
+    def _allocate_stats(self, batch_size: int) -> None:
+        # Per-sample running sums, reduced only when logged: three fused ops per step instead of five reductions.
+        self._stat_sums = th.zeros(3, batch_size, 1, device=self.device)
+        self._q_pi_sum, self._sq_error_sum, self._q_sum = self._stat_sums  # views: Q(s, μ(s)), TD error², Q(s, a)
+        self._stat_count = 0
+        self._minus_mean_grad = th.full((batch_size, 1), -1.0 / batch_size, device=self.device)
+        self._stats_size = batch_size
+
+    def step(self, batch: Batch, gamma: float, tau: float) -> None:
+        """One gradient step of critic then actor, then the soft target update (eqs. 4, 5, 11)."""
+        obs, batch_size = batch.observations, batch.observations.shape[0]
+        if batch_size != self._stats_size:
+            self._allocate_stats(batch_size)
+        # Critic, eq. (4): L = mean((Q(s, a) - y)^2), y = r + γ (1 - d) Q'(s', μ'(s')).
+        next_actions = self.mu_target.forward(batch.next_observations)[0]
+        next_q = self.q_target.forward(th.cat([batch.next_observations, next_actions], 1))[0]
+        target_q = th.addcmul(batch.rewards, batch.not_done, next_q, value=gamma)
+        q, q_inputs = self.q.forward(th.cat([obs, batch.actions], 1))
+        error = q.sub(target_q)
+        self.q.backward(error.mul(2.0 / batch_size), q_inputs)
+        self.critic_step()
+
+        # Actor, eq. (5): L = -mean(Q(s, μ(s))) with the critic just updated, as in SB3.
+        actions, mu_inputs = self.mu.forward(obs)
+        q_pi, q_pi_inputs = self.q.forward(th.cat([obs, actions], 1))
+        d_actions = self.q.backward(self._minus_mean_grad, q_pi_inputs, param_grads=False, input_rows=self.action_rows)
+        assert d_actions is not None
+        self.mu.backward(tanh_backward(d_actions, actions), mu_inputs)  # tanh' = 1 - tanh^2
+        self.actor_step()
+
+        # Targets, eq. (11): x' <- τ x + (1 - τ) x', critic and actor in one op.
+        self.target.lerp_(self.online, tau)
+        self._q_pi_sum.add_(q_pi)
+        self._sq_error_sum.addcmul_(error, error)
+        self._q_sum.add_(q)
+        self._stat_count += 1
+
+    def pop_means(self) -> dict[str, float]:
+        """Means of the losses and Q since the last call (one device sync), then reset."""
+        if self._stats_size < 0 or self._stat_count == 0:
+            return {}
+        q_pi, sq_error, q = (self._stat_sums.sum((1, 2)) / (self._stat_count * self._stats_size)).tolist()
+        self._allocate_stats(self._stats_size)
+        return {"actor_loss": -q_pi, "critic_loss": sq_error, "q_mean": q}
