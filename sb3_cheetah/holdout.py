@@ -29,6 +29,7 @@ from optuna.trial import TrialState
 from scipy import stats
 
 from sb3_cheetah import config as cfg
+from sb3_cheetah.curves import aggregate
 from sb3_cheetah.sweep import fail, train_command, train_run
 from sb3_cheetah.tune import CONFIRM_STUDY, NETS, SEARCH_STUDY, UPDATES, best_setting, describe, entry_of
 
@@ -133,10 +134,11 @@ def plot_holdout(results: dict[str, dict[int, dict[str, Any]]], path: Path) -> N
     for (label, runs), color in zip(results.items(), ("tab:blue", "tab:orange"), strict=False):
         if not runs:
             continue
-        steps = np.array(next(iter(runs.values()))["curve"][0])
-        curves = np.array([r["curve"][1] for r in runs.values() if len(r["curve"][1]) == len(steps)])
-        ax.plot(steps, curves.mean(axis=0), color=color, label=f"{label} ({ENTRIES[label]}), {len(curves)} seeds")
-        ax.fill_between(steps, curves.min(axis=0), curves.max(axis=0), color=color, alpha=0.2)
+        band = aggregate([list(zip(*r["curve"], strict=True)) for r in runs.values()])
+        if band is None:
+            continue
+        ax.plot(band.steps, band.mean, color=color, label=f"{label} ({ENTRIES[label]}), {band.seeds} seeds")
+        ax.fill_between(band.steps, band.low, band.high, color=color, alpha=0.2)
     ax.set(xlabel="environment steps", ylabel="evaluation return (5 episodes)",
            title="Holdout seeds: periodic evaluations, mean and min–max band")  # fmt: skip
     ax.legend(fontsize=8, loc="upper left")

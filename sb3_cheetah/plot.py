@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sb3_cheetah.curves import aggregate, read_scalars
+
 # Figure name -> (title, y label, [(panel title, TensorBoard tag), ...]): panels drawn side by side.
 FIGURES: dict[str, tuple[str, str, list[tuple[str, str]]]] = {
     "reward": ("Return", "episode return (sum of rewards, eq. 10)",
@@ -31,19 +33,6 @@ FIGURES: dict[str, tuple[str, str, list[tuple[str, str]]]] = {
 }  # fmt: skip
 # Settings that differ between runs without making them different experiments.
 NOT_A_SETTING = ("num_threads",)
-
-
-def read_scalars(run: Path, tag: str) -> list[tuple[int, float]]:
-    """(step, value) of ``tag`` over every TensorBoard folder of a run (a resumed run has several files)."""
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
-    points: dict[int, float] = {}
-    for folder in sorted(run.glob("DDPG_*")):
-        acc = EventAccumulator(str(folder), size_guidance={"scalars": 0})
-        acc.Reload()
-        if tag in acc.Tags()["scalars"]:
-            points.update({e.step: e.value for e in acc.Scalars(tag)})
-    return sorted(points.items())
 
 
 def flat_config(run: Path) -> dict[str, str]:
@@ -99,18 +88,11 @@ def smooth(values: list[float], window: int) -> list[float]:
 
 
 def series(runs: list[Path], tag: str) -> dict[str, list[float]] | None:
-    """One run's curve, or several runs' mean/min/max on the steps all of them logged."""
-    curves = [dict(read_scalars(r, tag)) for r in runs]
-    curves = [c for c in curves if c]
-    if not curves:
+    """One run's curve, or several runs' mean and min–max band (:func:`sb3_cheetah.curves.aggregate`)."""
+    band = aggregate([read_scalars(r, [tag]).get(tag, []) for r in runs])
+    if band is None:
         return None
-    if len(curves) == 1:
-        steps = sorted(curves[0])
-        return {"steps": [float(s) for s in steps], "mean": [curves[0][s] for s in steps]}
-    steps = sorted(set.intersection(*(set(c) for c in curves)))
-    values = np.array([[c[s] for s in steps] for c in curves])
-    return {"steps": [float(s) for s in steps], "mean": values.mean(0).tolist(), "min": values.min(0).tolist(),
-            "max": values.max(0).tolist()}  # fmt: skip
+    return band.as_dict() if band.seeds > 1 else {"steps": band.steps, "mean": band.mean}
 
 
 def plot(runs: list[Path], out: Path, window: int = 1) -> dict[str, dict[str, dict[str, list[float]]]]:

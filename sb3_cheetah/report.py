@@ -25,6 +25,7 @@ import yaml
 from optuna.trial import TrialState
 from scipy import stats
 
+from sb3_cheetah.curves import aggregate
 from sb3_cheetah.sweep import EXPERIMENTS_FILE, STUDY_PREFIX, Table, load_tables, trial_curves
 
 NOISE_TABLES = ("ou", "gaussian", "adaptive")
@@ -110,19 +111,6 @@ def plot_table(table: Table, rows: list[RowResult], path: Path) -> None:
     plt.close(fig)
 
 
-def mean_band(curves: list[list[list[float]]], points: int = 100) -> tuple[np.ndarray, ...] | None:
-    """Curves of several seeds on one step grid (their common range): mean, min and max."""
-    curves = [c for c in curves if len(c) >= 2]
-    if not curves:
-        return None
-    lo, hi = max(c[0][0] for c in curves), min(c[-1][0] for c in curves)
-    if hi <= lo:
-        return None
-    grid = np.linspace(lo, hi, points)
-    values = np.array([np.interp(grid, [p[0] for p in c], [p[1] for p in c]) for c in curves])
-    return grid, values.mean(0), values.min(0), values.max(0)
-
-
 def plot_curves(best: list[tuple[str, RowResult]], path: Path) -> None:
     import matplotlib
 
@@ -132,12 +120,11 @@ def plot_curves(best: list[tuple[str, RowResult]], path: Path) -> None:
     fig, axes = plt.subplots(len(CURVE_PANELS), 1, figsize=(7, 7.5), sharex=True)
     for name, row in best:
         for ax, (tag, ylabel) in zip(axes, CURVE_PANELS, strict=True):
-            band = mean_band([c.get(tag, []) for c in row.curves])
+            band = aggregate([c.get(tag, []) for c in row.curves])
             if band is None:
                 continue
-            grid, mean, low, high = band
-            (line,) = ax.plot(grid, mean, label=f"{name}: {row.label} ({len(row.values)} seeds)")
-            ax.fill_between(grid, low, high, alpha=0.2, color=line.get_color())
+            (line,) = ax.plot(band.steps, band.mean, label=f"{name}: {row.label} ({len(row.values)} seeds)")
+            ax.fill_between(band.steps, band.low, band.high, alpha=0.2, color=line.get_color())
             ax.set_ylabel(ylabel)
             ax.grid(alpha=0.3)
     axes[-1].set_xlabel("environment steps")

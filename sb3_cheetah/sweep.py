@@ -41,6 +41,7 @@ from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback, fail_s
 from optuna.trial import TrialState
 
 from sb3_cheetah.config import HYPERPARAMS_DIR, ConfigError
+from sb3_cheetah.curves import read_scalars
 
 EXPERIMENTS_FILE = HYPERPARAMS_DIR / "experiments.yml"
 STUDY_PREFIX = "sb3_cheetah-"
@@ -149,17 +150,10 @@ def trial_curves(trial: optuna.trial.FrozenTrial, key: str = "curves") -> dict[s
 
 def read_curves(run: Path) -> dict[str, list[list[float]]]:
     """Learning curves of a run from its TensorBoard events, thinned to at most ``MAX_CURVE_POINTS`` each."""
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
     curves: dict[str, list[list[float]]] = {}
-    for folder in sorted(run.glob("DDPG_*")):
-        acc = EventAccumulator(str(folder), size_guidance={"scalars": 0})
-        acc.Reload()
-        for tag in CURVE_TAGS:
-            if tag in acc.Tags()["scalars"]:
-                points = [[float(e.step), float(e.value)] for e in acc.Scalars(tag)]
-                stride = max(1, len(points) // MAX_CURVE_POINTS)
-                curves.setdefault(tag, []).extend(points[::stride])
+    for tag, points in read_scalars(run, CURVE_TAGS).items():
+        stride = max(1, len(points) // MAX_CURVE_POINTS)
+        curves[tag] = [[float(step), float(value)] for step, value in points[::stride]]
     return curves
 
 
