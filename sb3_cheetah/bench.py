@@ -43,6 +43,8 @@ from typing import Any
 import numpy as np
 import torch as th
 
+from sb3_cheetah.errors import fail
+
 # Per setting: batch size, gradient steps per environment step, hidden layers, learning rate, noise. The paper's
 # best configuration (batch 32), the default entry (batch 64, two gradient steps), the zoo's batch 256, and
 # CleanRL's DDPG (256-256, Adam 3e-4, Gaussian 0.1) at its batch 256 and at 32.
@@ -299,8 +301,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     error = check(args)
     if error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
+        fail(error)
     with busy_processes(args.load):
         print(f"Machine: {machine()}; {args.load} busy processes beside it", flush=True)
         if args.sgemm:

@@ -14,12 +14,13 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import numpy as np
 import yaml
 
 from sb3_cheetah.config import ConfigError
+from sb3_cheetah.errors import fail
 from sb3_cheetah.video import frame_rate, missing_gl_packages, render_kwargs, write_video
 
 SHIPPED_DIR = Path(__file__).parent / "models"
@@ -27,11 +28,6 @@ GL_HELP = (
     "install Debian's libegl1, libegl-mesa0 and libgl1-mesa-dri for MUJOCO_GL=egl, or libosmesa6 for "
     "MUJOCO_GL=osmesa (allowed MUJOCO_GL values: egl, osmesa, glfw with a display)"
 )
-
-
-def fail(message: str) -> NoReturn:
-    print(f"error: {message}", file=sys.stderr)
-    raise SystemExit(2)
 
 
 def find_run(log_folder: Path, algo: str, env_id: str, exp_id: int) -> Path | None:

@@ -30,7 +30,8 @@ from scipy import stats
 
 from sb3_cheetah import config as cfg
 from sb3_cheetah.curves import aggregate
-from sb3_cheetah.sweep import fail, train_command, train_run
+from sb3_cheetah.errors import fail
+from sb3_cheetah.sweep import train_command, train_run
 from sb3_cheetah.tune import CONFIRM_STUDY, NETS, SEARCH_STUDY, UPDATES, best_setting, describe, entry_of
 
 ENTRIES = {"tuned": "HalfCheetah-v5", "paper": "HalfCheetah-v5-paper"}

@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import glob
 import json
-import sys
 import textwrap
 from collections.abc import Sequence
 from pathlib import Path
@@ -22,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from sb3_cheetah.curves import aggregate, read_scalars
+from sb3_cheetah.errors import fail
 
 # Figure name -> (title, y label, [(panel title, TensorBoard tag), ...]): panels drawn side by side.
 FIGURES: dict[str, tuple[str, str, list[tuple[str, str]]]] = {
@@ -148,13 +148,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--smooth", type=int, default=1, help="moving-average window in points (1: none)")
     args = parser.parse_args(argv)
     if args.smooth < 1:
-        print(f"error: smooth={args.smooth} is invalid: an integer >= 1", file=sys.stderr)
-        return 2
+        fail(f"smooth={args.smooth} is invalid: an integer >= 1")
     runs = sorted({Path(p) for pattern in args.runs for p in (glob.glob(pattern) or [pattern])})
     missing = [r for r in runs if not list(r.glob("DDPG_*"))]
     if missing:
-        print(f"error: runs={str(missing[0])!r} is invalid: not a run folder with TensorBoard logs", file=sys.stderr)
-        return 2
+        fail(f"runs={str(missing[0])!r} is invalid: not a run folder with TensorBoard logs")
     plot(runs, Path(args.out), args.smooth)
     print(f"Wrote {', '.join(f'{args.out}/{n}.png' for n in FIGURES)}")
     return 0

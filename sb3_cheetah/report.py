@@ -13,7 +13,6 @@ import csv
 import json
 import math
 import statistics
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +25,7 @@ from optuna.trial import TrialState
 from scipy import stats
 
 from sb3_cheetah.curves import aggregate
+from sb3_cheetah.errors import fail
 from sb3_cheetah.sweep import EXPERIMENTS_FILE, STUDY_PREFIX, Table, load_tables, trial_curves
 
 NOISE_TABLES = ("ou", "gaussian", "adaptive")
@@ -213,15 +213,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     names = args.table or list(tables)
     unknown = [n for n in names if n not in tables]
     if unknown:
-        print(f"error: table={unknown[0]!r} is invalid: one of {', '.join(tables)}", file=sys.stderr)
-        return 2
+        fail(f"table={unknown[0]!r} is invalid: one of {', '.join(tables)}")
     notes = Path(args.notes).read_text() if args.notes else ""
     print(write_report(args.storage, Path(args.out), tables, names, notes))
     if args.ship:
         table, row = args.ship
         if table not in tables or row not in [r.label for r in tables[table].rows]:
-            print(f"error: ship={args.ship!r} is invalid: a table and one of its row labels", file=sys.stderr)
-            return 2
+            fail(f"ship={args.ship!r} is invalid: a table and one of its row labels")
         print(ship_best(args.storage, tables[table], row, Path(__file__).parent / "models"))
     return 0
 

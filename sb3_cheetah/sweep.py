@@ -42,6 +42,7 @@ from optuna.trial import TrialState
 
 from sb3_cheetah.config import HYPERPARAMS_DIR, ConfigError
 from sb3_cheetah.curves import read_scalars
+from sb3_cheetah.errors import fail
 
 EXPERIMENTS_FILE = HYPERPARAMS_DIR / "experiments.yml"
 STUDY_PREFIX = "sb3_cheetah-"
@@ -307,11 +308,6 @@ def open_storage(args: argparse.Namespace) -> tuple[Path, str, RDBStorage]:
     url = args.storage or f"sqlite:///{out / 'sweeps.db'}"
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     return out, url, storage_for(url, args.heartbeat, args.grace)
-
-
-def fail(message: str) -> int:
-    print(f"error: {message}", file=sys.stderr)
-    return 2
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -36,6 +36,7 @@ from sb3_cheetah.algorithm import PaperDDPG
 from sb3_cheetah.buffers import available_memory_bytes
 from sb3_cheetah.callbacks import FINAL_METRIC, EpisodeLogCallback, InterruptFlag, tensorboard_writer
 from sb3_cheetah.checkpoints import PairedCheckpointCallback
+from sb3_cheetah.errors import fail
 from sb3_cheetah.video import VideoCallback
 
 ALGOS: dict[str, type[PaperDDPG]] = {"ddpg": PaperDDPG}
@@ -46,11 +47,6 @@ DEFAULT_ENV = "HalfCheetah-v5"
 
 class UsageError(Exception):
     """Bad command-line input: one line, exit status 2."""
-
-
-def fail(message: str) -> NoReturn:
-    print(f"error: {message}", file=sys.stderr)
-    raise SystemExit(2)
 
 
 @contextlib.contextmanager

@@ -36,7 +36,8 @@ from optuna.storages import fail_stale_trials
 from optuna.trial import TrialState
 
 from sb3_cheetah import config as cfg
-from sb3_cheetah.sweep import fail, open_storage, read_curves, store_curves, train_command, train_run
+from sb3_cheetah.errors import fail
+from sb3_cheetah.sweep import open_storage, read_curves, store_curves, train_command, train_run
 
 SEARCH_STUDY = "sb3_cheetah-tune-2"
 # The first search, whose space had only the first six updates: its trials are copied into the search study.
