@@ -122,4 +122,23 @@ def test_seeded_copyable_and_vectorizable(make) -> None:
     vec = VectorizedActionNoise(make(), n_envs=3)
     out = vec()
     assert out.shape == (3, 6)
-    vec.reset([1])
+    # SB3 deep-copies one noise per env: the copies draw the same numbers (PaperDDPG reseeds them, see below)
+    np.testing.assert_array_equal(out[0], out[1])
+
+
+def test_two_envs_get_two_different_noise_streams() -> None:
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_cheetah import PaperDDPG
+
+    model = PaperDDPG("MlpPolicy", make_vec_env("Pendulum-v1", n_envs=2, seed=0), learning_starts=10,
+                      action_noise=OrnsteinUhlenbeckNoise(sigma=0.1, increments="gaussian"), seed=3)  # fmt: skip
+    model.learn(20)
+    noise = model.action_noise
+    assert isinstance(noise, VectorizedActionNoise)
+    draws = np.array([noise() for _ in range(50)])  # (50, 2 envs, 1)
+    assert not np.allclose(draws[:, 0], draws[:, 1])
+    before = noise.noises[0].noise_prev.copy()
+    noise.reset([1])  # an episode end in env 1 resets env 1's process only
+    np.testing.assert_array_equal(noise.noises[1].noise_prev, np.zeros(1))
+    np.testing.assert_array_equal(noise.noises[0].noise_prev, before)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 import signal
 import statistics
 import subprocess
@@ -14,7 +13,6 @@ from pathlib import Path
 import optuna
 import pytest
 from optuna.trial import TrialState, create_trial
-from scipy import stats
 
 from sb3_cheetah.report import write_report
 from sb3_cheetah.sweep import STUDY_PREFIX, Row, Table, load_tables, trial_curves
@@ -177,11 +175,11 @@ def test_report_numbers_equal_their_per_seed_values(tmp_path: Path) -> None:
     table = Table("t", "Test table", (Row("a", {}, 3873.0), Row("b", {}, None), Row("c", {}, 5.0)))
     md = write_report(storage, tmp_path, {"t": table}, ["t"]).read_text()
     summary = json.loads((tmp_path / "reproduction" / "summary.json").read_text())["t"]
-    for row in summary[:2]:
-        vals = values[row["label"]]
-        mean = statistics.fmean(vals)
-        ci = stats.t.ppf(0.975, len(vals) - 1) * statistics.stdev(vals) / math.sqrt(len(vals))
-        assert row["values"] == vals and row["mean"] == pytest.approx(mean) and row["ci95"] == pytest.approx(ci)
+    # By hand: a = 100, 250, 175: mean 175, s = 75, t(0.975, 2) = 4.3027 -> 4.3027 · 75 / √3 = 186.31;
+    # b = -20, 40: mean 10, s = 42.426, t(0.975, 1) = 12.706 -> 12.706 · 42.426 / √2 = 381.19.
+    for row, mean, ci in zip(summary[:2], (175.0, 10.0), (186.31, 381.19), strict=True):
+        assert row["values"] == values[row["label"]]
+        assert row["mean"] == pytest.approx(mean) and row["ci95"] == pytest.approx(ci, abs=0.01)
         assert f"| {row['label']} |" in md and f"{mean:,.0f} ± {ci:,.0f}" in md
     assert "| a | 3,873 | 175 ± 186 | 100, 250, 175 | 3 |" in md
     assert "| c | 5 | not run | – | 0 |" in md
