@@ -30,33 +30,25 @@ GL_HELP = (
 )
 
 
-def find_run(log_folder: Path, algo: str, env_id: str, exp_id: int) -> Path | None:
-    """``logs/<algo>/<env>_<exp_id>``, or the latest such run for ``exp_id`` 0 (None when there is none)."""
-    runs = {}
-    for path in (log_folder / algo).glob(f"{env_id}_*"):
-        suffix = path.name[len(env_id) + 1 :]
-        if suffix.isdigit() and path.is_dir():
-            runs[int(suffix)] = path
-    if not runs:
+def run_model(
+    folder: Path, algo: str, env_id: str, exp_id: int, load_best: bool, checkpoint: int | None
+) -> Path | None:
+    """The model of a run in ``folder`` as the zoo's enjoy finds it (``rl_zoo3.utils.get_model_path``: the latest
+    run for ``exp_id`` 0, its final model, ``best_model.zip`` or ``rl_model_<N>_steps.zip``); None without runs."""
+    from rl_zoo3.utils import EnvironmentName, get_latest_run_id, get_model_path
+
+    env_name = EnvironmentName(env_id)
+    if get_latest_run_id(str(folder / algo), env_name) == 0:
         return None
-    if exp_id == 0:
-        return runs[max(runs)]
-    if exp_id not in runs:
-        raise ConfigError(f"exp_id={exp_id} is invalid: runs in {log_folder / algo} are {sorted(runs)}")
-    return runs[exp_id]
-
-
-def model_path(run: Path, env_id: str, load_best: bool, checkpoint: int | None) -> Path:
-    if checkpoint is not None:
-        path = run / f"rl_model_{checkpoint}_steps.zip"
-    elif load_best:
-        path = run / "best_model.zip"
-    else:
-        path = run / f"{env_id}.zip"
-    if not path.is_file():
+    if exp_id < 0 or (exp_id > 0 and not (folder / algo / f"{env_id}_{exp_id}").is_dir()):
+        raise ConfigError(f"exp_id={exp_id} is invalid: no run {folder / algo / f'{env_id}_{exp_id}'}")
+    try:
+        _, path, _ = get_model_path(exp_id, str(folder), algo, env_name, load_best, checkpoint)  # type: ignore[arg-type]
+    except ValueError as error:  # "No model found for <algo> on <env>, path: <the file it looked for>"
         what = "load_checkpoint" if checkpoint is not None else "load_best" if load_best else "model"
-        raise ConfigError(f"{what}={str(path)!r} is invalid: no such file")
-    return path
+        missing = str(error).rsplit("path: ", 1)[-1]
+        raise ConfigError(f"{what}={missing!r} is invalid: no such file") from None
+    return Path(path)
 
 
 def env_kwargs_of(run: Path, env_id: str) -> dict[str, Any]:
@@ -139,9 +131,9 @@ def resolve_model(args: argparse.Namespace) -> Path:
         if not path.is_file():
             raise ConfigError(f"model={args.model!r} is invalid: no such file")
         return path
-    run = find_run(Path(args.folder), args.algo, args.env, args.exp_id)
-    if run is not None:
-        return model_path(run, args.env, args.load_best, args.load_checkpoint)
+    found = run_model(Path(args.folder), args.algo, args.env, args.exp_id, args.load_best, args.load_checkpoint)
+    if found is not None:
+        return found
     shipped = SHIPPED_DIR / f"{args.entry or args.env}.zip"
     if shipped.is_file():
         print(f"No run in {args.folder}/{args.algo}: playing the shipped model {shipped} ({shipped_summary(shipped)})")
