@@ -104,15 +104,15 @@ tables:
   ou:
     title: "Table 8: Ornstein-Uhlenbeck noise (the paper's uniform increments, dt 1)"
     rows:
-      - {label: "theta 1.0, sigma 0.1, 50k", params: {noise: {type: ornstein-uhlenbeck, theta: 1.0, sigma: 0.1}}, paper: 3873}
-      - {label: "theta 1.0, sigma 0.1, 100k", params: {n_timesteps: 100000, noise: {type: ornstein-uhlenbeck, theta: 1.0, sigma: 0.1}}, paper: 3892}
-      - {label: "theta 1.0, sigma 0.2, 50k", params: {noise: {type: ornstein-uhlenbeck, theta: 1.0, sigma: 0.2}}, paper: 1877}
-      - {label: "theta 1.0, sigma 0.3, 50k", params: {noise: {type: ornstein-uhlenbeck, theta: 1.0, sigma: 0.3}}, paper: 2565}
-      - {label: "theta 0.15, sigma 0.2, 50k", params: {noise: {type: ornstein-uhlenbeck, theta: 0.15, sigma: 0.2}}, paper: -595}
-      - {label: "theta 0.5, sigma 0.1, 50k", params: {noise: {type: ornstein-uhlenbeck, theta: 0.5, sigma: 0.1}}, paper: 3448}
-      - {label: "theta 0.5, sigma 0.1, 100k", params: {n_timesteps: 100000, noise: {type: ornstein-uhlenbeck, theta: 0.5, sigma: 0.1}}, paper: 2145}
-      - {label: "theta 0.7, sigma 0.1, 50k", params: {noise: {type: ornstein-uhlenbeck, theta: 0.7, sigma: 0.1}}, paper: 2544}
-      - {label: "theta 2.0, sigma 0.1, 50k", params: {noise: {type: ornstein-uhlenbeck, theta: 2.0, sigma: 0.1}}, paper: -498}
+      - {label: "theta 1.0, sigma 0.1, 50k", params: {noise: {type: ornstein-uhlenbeck, theta: 1.0, sigma: 0.1, dt: 1.0, increments: uniform}}, paper: 3873}
+      - {label: "theta 1.0, sigma 0.1, 100k", params: {n_timesteps: 100000, noise: {type: ornstein-uhlenbeck, theta: 1.0, sigma: 0.1, dt: 1.0, increments: uniform}}, paper: 3892}
+      - {label: "theta 1.0, sigma 0.2, 50k", params: {noise: {type: ornstein-uhlenbeck, theta: 1.0, sigma: 0.2, dt: 1.0, increments: uniform}}, paper: 1877}
+      - {label: "theta 1.0, sigma 0.3, 50k", params: {noise: {type: ornstein-uhlenbeck, theta: 1.0, sigma: 0.3, dt: 1.0, increments: uniform}}, paper: 2565}
+      - {label: "theta 0.15, sigma 0.2, 50k", params: {noise: {type: ornstein-uhlenbeck, theta: 0.15, sigma: 0.2, dt: 1.0, increments: uniform}}, paper: -595}
+      - {label: "theta 0.5, sigma 0.1, 50k", params: {noise: {type: ornstein-uhlenbeck, theta: 0.5, sigma: 0.1, dt: 1.0, increments: uniform}}, paper: 3448}
+      - {label: "theta 0.5, sigma 0.1, 100k", params: {n_timesteps: 100000, noise: {type: ornstein-uhlenbeck, theta: 0.5, sigma: 0.1, dt: 1.0, increments: uniform}}, paper: 2145}
+      - {label: "theta 0.7, sigma 0.1, 50k", params: {noise: {type: ornstein-uhlenbeck, theta: 0.7, sigma: 0.1, dt: 1.0, increments: uniform}}, paper: 2544}
+      - {label: "theta 2.0, sigma 0.1, 50k", params: {noise: {type: ornstein-uhlenbeck, theta: 2.0, sigma: 0.1, dt: 1.0, increments: uniform}}, paper: -498}
 
   # Ours: beyond the paper.
   ou_increments:

@@ -140,7 +140,7 @@ class PaperDDPG(DDPG):
 
     def _setup_model(self) -> None:
         if self.fast:
-            # Denormal floats made the elementwise ops of an update 4-6x slower here (see flush_denormals). It is
+            # Denormal floats make the elementwise ops of an update several times slower (see flush_denormals). It is
             # process-wide: it also speeds up other torch code in this process.
             flush_denormals()
         if self.replay_buffer_class is None and not isinstance(self.observation_space, spaces.Dict):
@@ -227,21 +227,20 @@ class PaperDDPG(DDPG):
             np.minimum(np.maximum(scaled_action, -1.0, out=scaled_action), 1.0, out=scaled_action)
         return self.policy.unscale_action(scaled_action), scaled_action
 
-    def collect_rollouts(
+    def collect_rollouts(  # type: ignore[override]
         self,
         env: VecEnv,
         callback: BaseCallback,
         train_freq: TrainFreq,
         replay_buffer: ReplayBuffer,
-        action_noise: ActionNoise | None = None,
-        learning_starts: int = 0,
-        log_interval: int | None = None,
+        *args: Any,
+        **kwargs: Any,
     ) -> RolloutReturn:
-        # One environment into the FIFO buffer: the lean loop of sb3_cheetah.rollout (same steps, same numbers).
-        args = (env, callback, train_freq, replay_buffer, action_noise, learning_starts, log_interval)
+        """SB3's ``collect_rollouts``; one environment into the FIFO buffer takes the lean loop of
+        :mod:`sb3_cheetah.rollout` (the same steps and numbers). The rest: noise, learning starts, log interval."""
         if applies(self, env, train_freq, replay_buffer):
-            return collect_steps(self, *args)  # type: ignore[arg-type]
-        return super().collect_rollouts(*args)
+            return collect_steps(self, env, callback, train_freq, replay_buffer, *args, **kwargs)  # type: ignore[arg-type]
+        return super().collect_rollouts(env, callback, train_freq, replay_buffer, *args, **kwargs)
 
     def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
         # Actor and critic have their own rates (SB3 would give both ``learning_rate``).
@@ -255,7 +254,7 @@ class PaperDDPG(DDPG):
         if self._fast_update is None:
             super().train(gradient_steps, batch_size)
             return
-        # No set_training_mode(True): the MLPs have no dropout or batch norm, and the toggle costs ~0.2 ms a step.
+        # No set_training_mode(True): the MLPs have no dropout or batch norm, and the toggle walks every module.
         self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
         threads = th.get_num_threads()
         # Other programs started since the start: two threads that wait on each other would cost several-fold.

@@ -50,14 +50,29 @@ from sb3_cheetah.errors import fail
 # CleanRL's DDPG (256-256, Adam 3e-4, Gaussian 0.1) at its batch 256 and at 32.
 SETTINGS: dict[str, dict[str, Any]] = {
     "paper": {"batch_size": 32, "gradient_steps": 1, "net_arch": [400, 300], "learning_rate": 1e-3, "noise": "ou"},
-    "default": {"batch_size": 64, "gradient_steps": 2, "net_arch": [400, 300], "learning_rate": 1e-3,
-                "noise": "gaussian"},
+    "default": {
+        "batch_size": 64,
+        "gradient_steps": 2,
+        "net_arch": [400, 300],
+        "learning_rate": 1e-3,
+        "noise": "gaussian",
+    },
     "zoo": {"batch_size": 256, "gradient_steps": 1, "net_arch": [400, 300], "learning_rate": 1e-3, "noise": "ou"},
-    "cleanrl": {"batch_size": 256, "gradient_steps": 1, "net_arch": [256, 256], "learning_rate": 3e-4,
-                "noise": "gaussian"},
-    "cleanrl-32": {"batch_size": 32, "gradient_steps": 1, "net_arch": [256, 256], "learning_rate": 3e-4,
-                   "noise": "gaussian"},
-}  # fmt: skip
+    "cleanrl": {
+        "batch_size": 256,
+        "gradient_steps": 1,
+        "net_arch": [256, 256],
+        "learning_rate": 3e-4,
+        "noise": "gaussian",
+    },
+    "cleanrl-32": {
+        "batch_size": 32,
+        "gradient_steps": 1,
+        "net_arch": [256, 256],
+        "learning_rate": 3e-4,
+        "noise": "gaussian",
+    },
+}
 VARIANTS = ("stock", "stock+ftz", "fast", "fast-1t", "cleanrl-torch", "cleanrl-jax")
 PEERS = {"cleanrl-torch": "ddpg_continuous_action.py", "cleanrl-jax": "ddpg_continuous_action_jax.py"}
 BUFFER_SIZE = 10_000
@@ -80,11 +95,18 @@ def make_model(variant: str, setting: str, learning_starts: int, device: str = "
     zero, sigma = np.zeros(6), 0.1 * np.ones(6)
     noise = OrnsteinUhlenbeckActionNoise(zero, sigma, theta=1.0, dt=1.0) if s["noise"] == "ou" else None
     common: dict[str, Any] = dict(
-        buffer_size=BUFFER_SIZE, learning_starts=learning_starts, batch_size=s["batch_size"], tau=0.005, gamma=0.99,
+        buffer_size=BUFFER_SIZE,
+        learning_starts=learning_starts,
+        batch_size=s["batch_size"],
+        tau=0.005,
+        gamma=0.99,
         gradient_steps=s["gradient_steps"],
-        learning_rate=s["learning_rate"], action_noise=noise or NormalActionNoise(zero, sigma), seed=seed,
-        device=device, policy_kwargs={"net_arch": s["net_arch"]},
-    )  # fmt: skip
+        learning_rate=s["learning_rate"],
+        action_noise=noise or NormalActionNoise(zero, sigma),
+        seed=seed,
+        device=device,
+        policy_kwargs={"net_arch": s["net_arch"]},
+    )
     if variant.startswith("fast"):
         return PaperDDPG("MlpPolicy", env, fast=True, num_threads=1 if variant == "fast-1t" else None, **common)
     return DDPG("MlpPolicy", env, **common)
@@ -122,8 +144,16 @@ def child_run(
     """Train ``variant`` alone in a fresh process: steps/s over ``chunks`` consecutive timed windows of ``steps``
     learning steps after ``warmup`` untimed ones, their overall rate, and the peak RSS (MiB).
     ``threads``: torch intra-op threads (None: the variant's default)."""
-    spec = dict(variant=variant, setting=setting, steps=steps, learning_starts=learning_starts, warmup=warmup,
-                chunks=chunks, threads=threads, device=device)  # fmt: skip
+    spec = dict(
+        variant=variant,
+        setting=setting,
+        steps=steps,
+        learning_starts=learning_starts,
+        warmup=warmup,
+        chunks=chunks,
+        threads=threads,
+        device=device,
+    )
     cmd = [sys.executable, "-m", "sb3_cheetah.bench", "--child", json.dumps(spec)]
     out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
     return json.loads(out.strip().splitlines()[-1])
@@ -144,17 +174,41 @@ def learning_rate_from_sps(lines: list[tuple[int, int]], start: int, end: int) -
 
 
 def peer_run(
-    variant: str, setting: str, steps: int, learning_starts: int, warmup: int, threads: int | None, cleanrl: Path,
+    variant: str,
+    setting: str,
+    steps: int,
+    learning_starts: int,
+    warmup: int,
+    threads: int | None,
+    cleanrl: Path,
     python: str,
-) -> dict[str, Any]:  # fmt: skip
+) -> dict[str, Any]:
     """One CleanRL script for ``learning_starts + warmup + steps`` steps; its learning-phase rate over the last
     ``steps`` (same hyperparameters as :func:`make_model`, DDPG: ``--policy-frequency 1``)."""
     s = SETTINGS[setting]
     start, end = learning_starts + warmup, learning_starts + warmup + steps
-    cmd = [python, str(cleanrl / "cleanrl" / PEERS[variant]), "--env-id", PEER_ENV, "--seed", "0",
-           "--total-timesteps", str(end + 1), "--learning-starts", str(learning_starts), "--policy-frequency", "1",
-           "--batch-size", str(s["batch_size"]), "--learning-rate", str(s["learning_rate"]),
-           "--buffer-size", str(BUFFER_SIZE), "--exploration-noise", "0.1"]  # fmt: skip
+    cmd = [
+        python,
+        str(cleanrl / "cleanrl" / PEERS[variant]),
+        "--env-id",
+        PEER_ENV,
+        "--seed",
+        "0",
+        "--total-timesteps",
+        str(end + 1),
+        "--learning-starts",
+        str(learning_starts),
+        "--policy-frequency",
+        "1",
+        "--batch-size",
+        str(s["batch_size"]),
+        "--learning-rate",
+        str(s["learning_rate"]),
+        "--buffer-size",
+        str(BUFFER_SIZE),
+        "--exploration-noise",
+        "0.1",
+    ]
     env = {**os.environ, "PYTHONPATH": str(cleanrl)}
     if threads is not None:
         env.update(OMP_NUM_THREADS=str(threads), XLA_FLAGS="--xla_cpu_multi_thread_eigen=false")
@@ -208,9 +262,11 @@ def sgemm_report(setting: str) -> str:
         rates = [gflops(*shape, time_matmul(*shape)) for shape in shapes]
     finally:
         th.set_num_threads(previous)
-    return (f"{setting}: sgemm peak (512³, 1 thread) {peak:.0f} GFLOP/s; the update's {h1}×{h2} products at batch "
-            f"{batch}: forward {rates[0]:.0f}, input gradient {rates[1]:.0f}, weight gradient {rates[2]:.0f} "
-            f"GFLOP/s ({min(rates) / peak:.0%}–{max(rates) / peak:.0%} of peak)")  # fmt: skip
+    return (
+        f"{setting}: sgemm peak (512³, 1 thread) {peak:.0f} GFLOP/s; the update's {h1}×{h2} products at batch "
+        f"{batch}: forward {rates[0]:.0f}, input gradient {rates[1]:.0f}, weight gradient {rates[2]:.0f} "
+        f"GFLOP/s ({min(rates) / peak:.0%}–{max(rates) / peak:.0%} of peak)"
+    )
 
 
 def spread(values: list[float]) -> str:
@@ -224,28 +280,43 @@ def machine() -> str:
             cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
     except (OSError, StopIteration):
         pass
-    return (f"{cpu}, {os.cpu_count()} CPUs ({th.backends.cpu.get_cpu_capability()}), torch {th.__version__}, "
-            f"Python {platform.python_version()}, load average {os.getloadavg()[0]:.2f}")  # fmt: skip
+    return (
+        f"{cpu}, {os.cpu_count()} CPUs ({th.backends.cpu.get_cpu_capability()}), torch {th.__version__}, "
+        f"Python {platform.python_version()}, load average {os.getloadavg()[0]:.2f}"
+    )
 
 
 def measure(args: argparse.Namespace, setting: str, variant: str) -> dict[str, Any]:
     if variant in PEERS:
-        return peer_run(variant, setting, args.steps, args.learning_starts, args.warmup, args.threads,
-                        Path(args.cleanrl), args.peer_python)  # fmt: skip
+        return peer_run(
+            variant,
+            setting,
+            args.steps,
+            args.learning_starts,
+            args.warmup,
+            args.threads,
+            Path(args.cleanrl),
+            args.peer_python,
+        )
     if args.drift:
-        return child_run(variant, setting, args.steps, args.learning_starts, args.warmup, args.drift, args.threads,
-                         args.device)  # fmt: skip
+        return child_run(
+            variant, setting, args.steps, args.learning_starts, args.warmup, args.drift, args.threads, args.device
+        )
     return child_run(variant, setting, args.steps, args.learning_starts, args.warmup, 1, args.threads, args.device)
 
 
 def table(args: argparse.Namespace, results: dict[str, Any]) -> list[str]:
     """Markdown rows: median [min–max] steps/s per variant, then each variant's per-round ratio to stock."""
-    header = "| setting | batch | " + " | ".join(args.variants) + " | " + " | ".join(
-        f"{v}/stock" for v in args.variants if v != "stock"
-    ) + " |"  # fmt: skip
+    header = (
+        "| setting | batch | "
+        + " | ".join(args.variants)
+        + " | "
+        + " | ".join(f"{v}/stock" for v in args.variants if v != "stock")
+        + " |"
+    )
     rows = [header, "|" + "---|" * (header.count("|") - 1)]
-    for setting, runs in results["settings"].items():
-        rates = {v: [r["steps_per_s"] for r in runs[v]] for v in args.variants}
+    for setting, data in results["settings"].items():
+        rates = {v: [r["steps_per_s"] for r in data["runs"][v]] for v in args.variants}
         cells = [spread(rates[v]) for v in args.variants]
         for v in args.variants:
             if v != "stock" and "stock" in rates:
@@ -279,8 +350,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def check(args: argparse.Namespace) -> str | None:
     """The first bad argument as one line, or None."""
-    bounds = (("rounds", 1), ("steps", 1), ("learning_starts", 1), ("warmup", 0), ("drift", 0), ("threads", 1),
-              ("load", 0))  # fmt: skip
+    bounds = (
+        ("rounds", 1),
+        ("steps", 1),
+        ("learning_starts", 1),
+        ("warmup", 0),
+        ("drift", 0),
+        ("threads", 1),
+        ("load", 0),
+    )
     for key, low in bounds:
         if getattr(args, key) is not None and getattr(args, key) < low:
             return f"{key}={getattr(args, key)} is invalid: an integer >= {low}"
@@ -307,8 +385,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.sgemm:
             for setting in args.settings:
                 print(sgemm_report(setting), flush=True)
-        results: dict[str, Any] = {"machine": machine(), "command": " ".join(sys.argv), "load": args.load,
-                                   "settings": {}}  # fmt: skip
+        results: dict[str, Any] = {
+            "machine": machine(),
+            "command": " ".join(sys.argv),
+            "load": args.load,
+            "settings": {},
+        }
         for setting in args.settings:
             # CleanRL's networks are 256-256: peers run only where the setting uses them too.
             like_cleanrl = SETTINGS[setting]["net_arch"] == [256, 256] and SETTINGS[setting]["gradient_steps"] == 1
@@ -323,10 +405,10 @@ def main(argv: list[str] | None = None) -> int:
             for variant in (v for v in args.variants if v not in variants):
                 runs[variant] = [{"steps_per_s": float("nan")}] * args.rounds
             results["settings"][setting] = {"batch_size": SETTINGS[setting]["batch_size"], "runs": runs}
-    print("\nsteps/s: median [min–max] over rounds; ratio: per round, median [min–max]")
-    print("\n".join(table(args, results)))
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2))
+    print("\nsteps/s: median [min–max] over rounds; ratio: per round, median [min–max]")
+    print("\n".join(table(args, results)))
     return 0
 
 

@@ -195,9 +195,10 @@ NOISE_SCHEMAS: dict[str, dict[str, Check]] = {
 }
 assert set(NOISE_SCHEMAS) == set(NOISE_CLASSES)
 
-# The paper is silent on these: OU dt = 1 and uniform increments are what its code did (section 4.0.1).
+# What a noise mapping leaves out: the constructors' defaults (sb3_cheetah.noise), so YAML and Python users get the
+# same noise from the same words. The paper's OU (uniform increments, section 4.0.1) is stated where it is used.
 NOISE_DEFAULTS: dict[str, dict[str, Any]] = {
-    "ornstein-uhlenbeck": {"mu": 0.0, "sigma": 0.1, "theta": 1.0, "dt": 1.0, "initial": 0.0, "increments": "uniform"},
+    "ornstein-uhlenbeck": {"mu": 0.0, "sigma": 0.1, "theta": 1.0, "dt": 1.0, "initial": 0.0, "increments": "gaussian"},
     "gaussian": {"mu": 0.0, "sigma": 0.1},
     "adaptive-gaussian": {"mu": 0.0, "sigma_max": 0.2, "sigma_min": 0.0, "decay_period": 50_000},
 }
@@ -288,7 +289,10 @@ PAPER_DEFAULTS: dict[str, Any] = {
     "train_freq": 1,
     "gradient_steps": 1,
     "optimizer": {"type": "adam", "actor_lr": 1e-3, "critic_lr": 1e-3},
-    "noise": dict(type="ornstein-uhlenbeck", **NOISE_DEFAULTS["ornstein-uhlenbeck"]),
+    "noise": {
+        "type": "ornstein-uhlenbeck",
+        **{"mu": 0.0, "sigma": 0.1, "theta": 1.0, "dt": 1.0, "initial": 0.0, "increments": "uniform"},
+    },
     "init": {"type": "paper", "final_layer_bound": 3e-3},
     "policy_kwargs": {"net_arch": [400, 300]},
     "fast": True,

@@ -81,7 +81,7 @@ class PaperPolicy(TD3Policy):
             self.critic_target.load_state_dict(self.critic.state_dict())
 
     def set_training_mode(self, mode: bool) -> None:
-        # SB3 toggles the mode around every rollout step and update; walking the modules costs ~0.1 ms each time.
+        # SB3 toggles the mode around every rollout step and update; walking the modules each time is not free.
         if getattr(self, "_mode", None) is not mode:
             super().set_training_mode(mode)
             self._mode = mode

@@ -179,12 +179,18 @@ def train_command(
 
 
 def train_run(
-    cmd: list[str], folder: Path, on_eval: Callable[[int, float], bool] | None = None, poll: float = 5.0
+    cmd: list[str],
+    folder: Path,
+    on_eval: Callable[[int, float], bool] | None = None,
+    poll: float = 5.0,
+    study: optuna.Study | None = None,
 ) -> tuple[Path, dict[str, Any]]:
     """Run one training command in a child process; its run folder and ``final_eval.json``.
 
     :param on_eval: called with (step, mean return) of each new periodic evaluation while the child trains (read
         from its ``evaluations.npz``); returning True stops the child and raises :class:`optuna.TrialPruned`
+    :param study: while the child trains, the trials of other workers whose heartbeat stopped for longer than
+        the grace period are failed (and so enqueued again) every ``poll`` seconds, not only between trials
     :raises RuntimeError: when training fails (the trial is then marked failed, with the error's tail)
     """
     with tempfile.TemporaryFile("w+") as err:
@@ -192,6 +198,8 @@ def train_run(
         seen = 0
         while child.poll() is None:
             time.sleep(poll)
+            if study is not None:
+                fail_stale_trials(study)
             if on_eval is None:
                 continue
             for step, value in periodic_evaluations(folder)[seen:]:
@@ -248,7 +256,7 @@ class Objective:
         cmd = self.command(row, int(seed), folder)
         trial.set_user_attr("command", " ".join(cmd))
         trial.set_user_attr("host", socket.gethostname())
-        run, final = train_run(cmd, folder)
+        run, final = train_run(cmd, folder, study=trial.study)
         trial.set_user_attr("label", f"{self.table.title}: {row.label}")
         trial.set_user_attr("final_return", round(float(final["mean_return"]), 1))
         trial.set_user_attr("returns", [round(r, 1) for r in final["returns"]])  # the 10 final episodes

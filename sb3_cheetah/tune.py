@@ -144,7 +144,8 @@ class Objective:
             folder = self.out / f"trial_{trial.number}" / f"seed_{seed}"
             cmd = train_command(BASE_ENTRY, params, seed, folder, self.extra, self.n_timesteps, self.eval_freq)
             trial.set_user_attr(f"command_{seed}", " ".join(cmd))
-            run, final = train_run(cmd, folder, on_eval=self.pruning(trial, i) if self.prune else None)
+            on_eval = self.pruning(trial, i) if self.prune else None
+            run, final = train_run(cmd, folder, on_eval=on_eval, study=trial.study)
             values.append(float(final["mean_return"]))
             trial.set_user_attr("returns", values)  # final return per seed, in seed order
             trial.set_user_attr(f"run_{seed}", str(run))

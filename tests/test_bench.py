@@ -51,8 +51,9 @@ def test_bad_input_is_one_line_and_exit_2(flag: str, value: str) -> None:
 
 @pytest.mark.skipif(th.cuda.is_available(), reason="a GPU is present")
 def test_cuda_without_a_gpu_is_one_line() -> None:
-    result = subprocess.run([sys.executable, "-m", "sb3_cheetah.bench", "--device", "cuda"], capture_output=True,
-                            text=True, timeout=120)  # fmt: skip
+    result = subprocess.run(
+        [sys.executable, "-m", "sb3_cheetah.bench", "--device", "cuda"], capture_output=True, text=True, timeout=120
+    )
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
     assert "no CUDA GPU" in result.stderr
 
@@ -61,3 +62,14 @@ def test_peers_need_a_cleanrl_checkout(tmp_path) -> None:
     cmd = [sys.executable, "-m", "sb3_cheetah.bench", "--variants", "cleanrl-jax", "--cleanrl", str(tmp_path)]
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert result.returncode == 2 and "cleanrl" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_table_medians_and_per_round_ratios() -> None:
+    args = bench.build_parser().parse_args(["--variants", "stock", "fast"])
+    runs = {
+        "stock": [{"steps_per_s": 100.0}, {"steps_per_s": 200.0}],
+        "fast": [{"steps_per_s": 300.0}, {"steps_per_s": 500.0}],
+    }
+    rows = bench.table(args, {"settings": {"paper": {"batch_size": 32, "runs": runs}}})
+    # medians 150 and 400; per-round ratios 3.0 and 2.5
+    assert rows[-1] == "| paper | 32 | 150 [100–200] | 400 [300–500] | 2.75× [2.50–3.00] |"

@@ -142,3 +142,23 @@ def test_two_envs_get_two_different_noise_streams() -> None:
     noise.reset([1])  # an episode end in env 1 resets env 1's process only
     np.testing.assert_array_equal(noise.noises[1].noise_prev, np.zeros(1))
     np.testing.assert_array_equal(noise.noises[0].noise_prev, before)
+
+
+@pytest.mark.parametrize(
+    ("words", "python"),
+    [
+        ({"type": "ornstein-uhlenbeck"}, lambda: OrnsteinUhlenbeckNoise(shape=(6,))),
+        ({"type": "gaussian"}, lambda: GaussianNoise(shape=(6,))),
+        ({"type": "adaptive-gaussian"}, lambda: AdaptiveGaussianNoise(shape=(6,))),
+    ],
+    ids=["ou", "gaussian", "adaptive"],
+)
+def test_yaml_and_python_get_the_same_noise_from_the_same_words(words: dict, python) -> None:
+    from sb3_cheetah import config as cfg
+
+    entry = cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), "HalfCheetah-v5-paper", cfg.DEFAULT_FILE)
+    from_yaml, from_python = cfg.make_noise(cfg.resolve(entry, {"noise": words})["noise"], 6), python()
+    assert type(from_yaml) is type(from_python)
+    assert repr(from_yaml) == repr(from_python)
+    for name in ("mean", "sigma", "theta", "dt", "increments", "initial_noise", "sigma_max", "sigma_min"):
+        np.testing.assert_array_equal(getattr(from_yaml, name, None), getattr(from_python, name, None), name)

@@ -60,7 +60,7 @@ def completes_per_point(trials) -> dict[tuple[str, int], int]:
 
 @pytest.mark.slow
 def test_postgres_two_workers_one_killed(tmp_path: Path, postgres_url: str) -> None:
-    cmd = sweep_cmd(tmp_path, postgres_url)
+    cmd = sweep_cmd(tmp_path, postgres_url, "-n", "4000")  # trials long enough to outlast the grace period
     first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     # The first worker creates the study; the second joins once it exists, then the first dies mid-trial.
     wait_for(lambda: any(t.state == TrialState.RUNNING for t in _safe_trials(postgres_url)))
@@ -68,7 +68,12 @@ def test_postgres_two_workers_one_killed(tmp_path: Path, postgres_url: str) -> N
     time.sleep(1.5)
     first.send_signal(signal.SIGKILL)
     first.wait()
-    _, err = second.communicate(timeout=400)
+    done_at_kill = sum(t.state == TrialState.COMPLETE for t in trials_of(postgres_url))
+    # The second worker notices the dead one's trial while it trains its own (within grace + one poll), not only
+    # when its own trial ends: nothing has completed since the kill when the failure appears.
+    wait_for(lambda: any(t.state == TrialState.FAIL for t in trials_of(postgres_url)), timeout=60)
+    assert sum(t.state == TrialState.COMPLETE for t in trials_of(postgres_url)) == done_at_kill
+    _, err = second.communicate(timeout=600)
     assert second.returncode == 0, err
     trials = trials_of(postgres_url)
     assert completes_per_point(trials) == {("0.9", 0): 1, ("0.9", 1): 1, ("0.99", 0): 1, ("0.99", 1): 1}
