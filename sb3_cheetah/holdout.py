@@ -31,10 +31,13 @@ from scipy import stats
 from sb3_cheetah import config as cfg
 from sb3_cheetah.curves import aggregate
 from sb3_cheetah.errors import fail
-from sb3_cheetah.sweep import train_command, train_run
-from sb3_cheetah.tune import CONFIRM_STUDY, NETS, SEARCH_STUDY, UPDATES, best_setting, describe, entry_of
+from sb3_cheetah.sweep import override, train_command, train_run
+from sb3_cheetah.tune import CONFIRM_STUDY, NETS, SEARCH_STUDY, UPDATES, describe, entry_of, sample
 
 ENTRIES = {"tuned": "HalfCheetah-v5", "paper": "HalfCheetah-v5-paper"}
+# A runner-up of the search run on the holdout seeds as ``run --label tuned -params <its differences>`` with
+# ``--out <out>/runner-up``: reported beside the entries, never written to holdout.yml.
+RUNNER_UP = "runner-up"
 
 
 def seed_folder(out: Path, label: str, seed: int) -> Path:
@@ -132,13 +135,14 @@ def plot_holdout(results: dict[str, dict[int, dict[str, Any]]], path: Path) -> N
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4))
-    for (label, runs), color in zip(results.items(), ("tab:blue", "tab:orange"), strict=False):
+    for (label, runs), color in zip(results.items(), ("tab:blue", "tab:orange", "tab:green"), strict=False):
         if not runs:
             continue
         band = aggregate([list(zip(*r["curve"], strict=True)) for r in runs.values()])
         if band is None:
             continue
-        ax.plot(band.steps, band.mean, color=color, label=f"{label} ({ENTRIES[label]}), {band.seeds} seeds")
+        name = ENTRIES.get(label, "search trial")
+        ax.plot(band.steps, band.mean, color=color, label=f"{label} ({name}), {band.seeds} seeds")
         ax.fill_between(band.steps, band.low, band.high, color=color, alpha=0.2)
     ax.set(xlabel="environment steps", ylabel="evaluation return (5 episodes)",
            title="Holdout seeds: periodic evaluations, mean and min–max band")  # fmt: skip
@@ -184,6 +188,41 @@ def verdict_text(results: dict[str, dict[int, dict[str, Any]]]) -> str:
     )
 
 
+def default_trial(search: optuna.Study) -> int:
+    """The search trial whose setting the ``HalfCheetah-v5`` entry is (compared as resolved configurations)."""
+    target = cfg.resolve(cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), ENTRIES["tuned"], cfg.DEFAULT_FILE))
+    for trial in search.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
+        if cfg.resolve(entry_of(trial.params)) == target:
+            return trial.number
+    raise ValueError(f"the {ENTRIES['tuned']} entry of {cfg.DEFAULT_FILE} is the setting of no search trial")
+
+
+def runner_up_text(search: optuna.Study, confirm: dict[int, list[float]], number: int, results: dict) -> str:
+    """A paragraph on the runner-up's holdout runs, when there are any."""
+    runs = results.get(RUNNER_UP)
+    if not runs:
+        return ""
+    values = [r["mean_return"] for r in runs.values()]
+    ranked = {n: statistics.fmean([*search.trials[n].user_attrs["returns"], *confirm.get(n, [])]) for n in confirm}
+    other = max((n for n in ranked if n != number), key=lambda n: ranked[n], default=None)
+    if other is None or number not in ranked:
+        return ""
+    mine, theirs = (sample(optuna.trial.FixedTrial(search.trials[n].params)) for n in (number, other))  # type: ignore[arg-type]
+    changes = " ".join(override(k, v) for k, v in theirs.items() if mine.get(k) != v)
+    place = "above" if ranked[other] > ranked[number] else "below"
+    n_seeds = len(search.trials[other].user_attrs["returns"]) + len(confirm[other])
+    return (
+        f"The `{RUNNER_UP}` column is search trial {other} ({describe(search.trials[other].params)}), which the "
+        f"confirm runs ranked {place} the default's trial {number} on the tuning seeds (mean over its {n_seeds} "
+        f"tuning seeds {ranked[other]:,.0f} against {ranked[number]:,.0f}); on the holdout seeds it scored "
+        f"{statistics.fmean(values):,.0f} ± {t_interval(values):,.0f} (worst {min(values):,.0f}). The holdout seeds "
+        "have now been seen for both settings, so a choice between the two is to be reported on seeds neither has "
+        "seen; until then the default stays the setting chosen before them. Its runs:\n\n"
+        "```bash\npython -m sb3_cheetah.holdout run --label tuned --seeds 2000 2001 2002 2003 2004 2005 2006 2007 "
+        f"2008 2009 \\\n    --workers 2 --out sweeps/{RUNNER_UP} -params num_threads:1 {changes}\n```"
+    )
+
+
 def write_report(storage: str, out: Path, docs: Path, commit: str) -> Path:
     search = optuna.load_study(study_name=SEARCH_STUDY, storage=storage)
     confirm: dict[int, list[float]] = {}
@@ -203,14 +242,20 @@ def write_report(storage: str, out: Path, docs: Path, commit: str) -> Path:
     )
     plot_importance(importance, figures / "importance.png")
     results = {label: holdout_results(out, label) for label in ENTRIES}
+    runner_up = holdout_results(out / RUNNER_UP, "tuned")
+    if runner_up:
+        results[RUNNER_UP] = runner_up
     plot_holdout(results, figures / "holdout.png")
-    params, returns, number = best_setting(storage)
+    number = default_trial(search)
+    params = search.trials[number].params
+    returns = [*search.trials[number].user_attrs["returns"], *confirm.get(number, [])]
 
     holdout: dict[str, Any] = {}
-    lines = ["| seed | " + " | ".join(f"{k} ({v})" for k, v in ENTRIES.items()) + " |", "|---|---|---|"]
+    names = {**ENTRIES, RUNNER_UP: "search trial"}
+    lines = ["| seed | " + " | ".join(f"{k} ({names[k]})" for k in results) + " |", "|---|" + "---|" * len(results)]
     seeds = sorted(set().union(*(r.keys() for r in results.values())))
     for seed in seeds:
-        cells = [f"{results[k][seed]['mean_return']:,.0f}" if seed in results[k] else "–" for k in ENTRIES]
+        cells = [f"{results[k][seed]['mean_return']:,.0f}" if seed in results[k] else "–" for k in results]
         lines.append(f"| {seed} | " + " | ".join(cells) + " |")
     summary = []
     for label, runs in results.items():
@@ -222,7 +267,9 @@ def write_report(storage: str, out: Path, docs: Path, commit: str) -> Path:
         summary.append(f"**{statistics.fmean(values):,.0f} ± {t_interval(values):,.0f}** (worst {min(values):,.0f}; "
                        f"{minutes:.1f} min per run, two at a time)")  # fmt: skip
         rounded = [round(v, 1) for v in values]
-        holdout[ENTRIES[label]] = {"n_timesteps": 50_000, "seeds": sorted(runs), "returns": rounded, "commit": commit}
+        if label in ENTRIES:
+            holdout[ENTRIES[label]] = {"n_timesteps": 50_000, "seeds": sorted(runs), "returns": rounded,
+                                       "commit": commit}  # fmt: skip
     lines.append("| mean ± 95% CI | " + " | ".join(summary) + " |")
     finished = list(out.glob("tune/*/trial_*/seed_*/ddpg/*/final_eval.json"))
     run_s = sum(json.loads(p.read_text())["wall_time_s"] for p in finished)
@@ -248,9 +295,15 @@ def write_report(storage: str, out: Path, docs: Path, commit: str) -> Path:
     unfinished = search.get_trials(deepcopy=False, states=(TrialState.FAIL, TrialState.RUNNING))
     stopped = (f", {len(unfinished)} not finished (killed, or stopped when the search was ended to leave time for "
                "the holdout runs)") if unfinished else ""  # fmt: skip
-    confirm_seeds = " (the best settings then on 1002–1004)" if confirm else ""
+    confirm_trials = optuna.load_study(study_name=CONFIRM_STUDY, storage=storage).trials if confirm else []
+    extra_seeds = sorted({s for t in confirm_trials for s in t.user_attrs.get("seeds", [])})
+    confirm_seeds = (
+        f" (the {len(confirm)} best settings then also on {', '.join(map(str, extra_seeds))})" if confirm else ""
+    )
     text = TEMPLATE.format(
         stopped=stopped, confirm_seeds=confirm_seeds, verdict=verdict,
+        runner_up=runner_up_text(search, confirm, number, results),
+        n_enqueued=sum("fixed_params" in t.system_attrs for t in search.get_trials(deepcopy=False)),
         n_started=len([t for t in search.get_trials(deepcopy=False) if t.datetime_start is not None]),
         commit=commit, n_complete=len(complete), n_pruned=len(search.get_trials(states=(TrialState.PRUNED,))),
         runs_done=len(finished), hours=run_s / 3600, space=space, trials="\n".join(trial_rows(search, confirm)),
@@ -283,9 +336,11 @@ used. `HalfCheetah-v5` is now the tuned setting (the default of
 
 {verdict}
 
+{runner_up}
+
 What limited it: compute. {n_started} trials of the search started and {n_complete} completed ({hours:.1f} hours of
 training on the 2-core CPU, two runs at a time) before the search was stopped to leave time for these holdout
-runs; seven of the trials were enqueued known settings, so TPE had barely begun to model the space. The setting
+runs; {n_enqueued} of the trials were enqueued settings, so TPE had barely begun to model the space. The setting
 found is the best of those trials, not the optimum of the space. The holdout curves below still rise at 50,000
 steps, and the seeds spread widely at the end (min–max band), as DDPG's do on HalfCheetah.
 
@@ -310,9 +365,13 @@ Search trial {number}, final returns on its tuning seeds: {returns}. As the `Hal
 
 ## The search
 
-An Optuna study (multivariate TPE, seeded; seven trials were enqueued known settings, the paper's configuration
-and common DDPG settings for MuJoCo, the others TPE's own samples), through `python -m sb3_cheetah.tune` with two
-workers and one torch thread each. A trial trains its setting on the tuning seeds one after the other; its value
+An Optuna study (multivariate TPE, seeded; {n_enqueued} trials were enqueued settings: the paper's configuration,
+common DDPG settings for MuJoCo, and the best setting so far with small batches and 2–4 updates per step; the
+others TPE's own samples), through `python -m sb3_cheetah.tune` with two workers and one torch thread each. The
+first ten trials found more updates on small batches better than fewer on large ones, so batch 32 with 2, 3 or 4
+updates per environment step joined the space; Optuna cannot widen a categorical within a study, so the search
+continued in a second study holding the first one's trials under their numbers. A trial trains its setting on
+the tuning seeds one after the other; its value
 is the mean of their final returns, so one lucky seed does not win. While a run trains, its periodic evaluations
 (5 episodes every 5,000 steps) are reported to Optuna's median pruner, which stops a trial below the median of
 earlier trials at the same step from 25,000 steps on. The algorithm is DDPG throughout: one critic, a

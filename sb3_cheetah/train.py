@@ -96,6 +96,7 @@ class PaperExperimentManager(ExperimentManager):
         return dict(self.resolved), dict(self.resolved)
 
     def _preprocess_hyperparams(self, hyperparams: dict[str, Any]) -> tuple[dict[str, Any], None, list, None]:
+        # No env wrapper, callbacks or VecEnv wrapper from the entry: config.py refuses the zoo's keys for them.
         self.n_envs = hyperparams["n_envs"]
         self.n_timesteps = hyperparams["n_timesteps"]
         self.env_kwargs = hyperparams.get("env_kwargs") or self.env_kwargs
@@ -376,10 +377,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     interrupt = InterruptFlag().install()
     entry = args.entry or args.env
     manager = PaperExperimentManager(
-        args, args.algo, args.env, args.log_folder, args.tensorboard_log, resolved["n_timesteps"],
-        args.eval_freq, args.eval_episodes, args.save_freq, None, None, None, args.trained_agent,
-        args.optimize_hyperparameters, args.storage, args.study_name, args.n_trials, None, args.n_jobs,
-        args.sampler, args.pruner, None, n_startup_trials=args.n_startup_trials, n_evaluations=args.n_evaluations,
+        args, args.algo, args.env, args.log_folder, tensorboard_log=args.tensorboard_log,
+        n_timesteps=resolved["n_timesteps"], eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes,
+        save_freq=args.save_freq, trained_agent=args.trained_agent,
+        optimize_hyperparameters=args.optimize_hyperparameters, storage=args.storage, study_name=args.study_name,
+        n_trials=args.n_trials, n_jobs=args.n_jobs, sampler=args.sampler, pruner=args.pruner,
+        n_startup_trials=args.n_startup_trials, n_evaluations=args.n_evaluations,
         uuid_str=f"_{os.urandom(4).hex()}" if args.uuid else "", seed=args.seed, log_interval=args.log_interval,
         save_replay_buffer=args.save_replay_buffer, verbose=args.verbose, vec_env_type=args.vec_env,
         n_eval_envs=args.n_eval_envs, device=args.device, config=None,
