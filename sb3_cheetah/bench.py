@@ -45,33 +45,22 @@ import torch as th
 
 from sb3_cheetah.errors import fail
 
-# Per setting: batch size, gradient steps per environment step, hidden layers, learning rate, noise. The paper's
-# best configuration (batch 32), the default entry (batch 64, two gradient steps), the zoo's batch 256, and
-# CleanRL's DDPG (256-256, Adam 3e-4, Gaussian 0.1) at its batch 256 and at 32.
+
+def setting(batch_size: int, gradient_steps: int, net_arch: list[int], learning_rate: float, noise: str) -> dict:
+    """One benchmark setting: batch size, gradient steps per environment step, hidden layers, learning rate, noise
+    (``ou``: the paper's OU θ 1 σ 0.1 dt 1; ``gaussian``: σ 0.1)."""
+    return dict(batch_size=batch_size, gradient_steps=gradient_steps, net_arch=net_arch,
+                learning_rate=learning_rate, noise=noise)  # fmt: skip
+
+
+# The paper's best configuration (batch 32), the default entry (batch 64, two gradient steps), the zoo's batch
+# 256, and CleanRL's DDPG (256-256, Adam 3e-4, Gaussian 0.1) at its batch 256 and at 32.
 SETTINGS: dict[str, dict[str, Any]] = {
-    "paper": {"batch_size": 32, "gradient_steps": 1, "net_arch": [400, 300], "learning_rate": 1e-3, "noise": "ou"},
-    "default": {
-        "batch_size": 64,
-        "gradient_steps": 2,
-        "net_arch": [400, 300],
-        "learning_rate": 1e-3,
-        "noise": "gaussian",
-    },
-    "zoo": {"batch_size": 256, "gradient_steps": 1, "net_arch": [400, 300], "learning_rate": 1e-3, "noise": "ou"},
-    "cleanrl": {
-        "batch_size": 256,
-        "gradient_steps": 1,
-        "net_arch": [256, 256],
-        "learning_rate": 3e-4,
-        "noise": "gaussian",
-    },
-    "cleanrl-32": {
-        "batch_size": 32,
-        "gradient_steps": 1,
-        "net_arch": [256, 256],
-        "learning_rate": 3e-4,
-        "noise": "gaussian",
-    },
+    "paper": setting(32, 1, [400, 300], 1e-3, "ou"),
+    "default": setting(64, 2, [400, 300], 1e-3, "gaussian"),
+    "zoo": setting(256, 1, [400, 300], 1e-3, "ou"),
+    "cleanrl": setting(256, 1, [256, 256], 3e-4, "gaussian"),
+    "cleanrl-32": setting(32, 1, [256, 256], 3e-4, "gaussian"),
 }
 VARIANTS = ("stock", "stock+ftz", "fast", "fast-1t", "cleanrl-torch", "cleanrl-jax")
 PEERS = {"cleanrl-torch": "ddpg_continuous_action.py", "cleanrl-jax": "ddpg_continuous_action_jax.py"}

@@ -21,9 +21,9 @@ import yaml
 
 from sb3_cheetah.config import ConfigError
 from sb3_cheetah.errors import fail
+from sb3_cheetah.shipping import MODELS_DIR
 from sb3_cheetah.video import frame_rate, missing_gl_packages, render_kwargs, write_video
 
-SHIPPED_DIR = Path(__file__).parent / "models"
 GL_HELP = (
     "install Debian's libegl1, libegl-mesa0 and libgl1-mesa-dri for MUJOCO_GL=egl, or libosmesa6 for "
     "MUJOCO_GL=osmesa (allowed MUJOCO_GL values: egl, osmesa, glfw with a display)"
@@ -134,7 +134,7 @@ def resolve_model(args: argparse.Namespace) -> Path:
     found = run_model(Path(args.folder), args.algo, args.env, args.exp_id, args.load_best, args.load_checkpoint)
     if found is not None:
         return found
-    shipped = SHIPPED_DIR / f"{args.entry or args.env}.zip"
+    shipped = MODELS_DIR / f"{args.entry or args.env}.zip"
     if shipped.is_file():
         print(f"No run in {args.folder}/{args.algo}: playing the shipped model {shipped} ({shipped_summary(shipped)})")
         return shipped

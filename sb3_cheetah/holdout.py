@@ -18,7 +18,6 @@ import shutil
 import statistics
 import subprocess
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -29,9 +28,10 @@ from optuna.trial import TrialState
 from scipy import stats
 
 from sb3_cheetah import config as cfg
+from sb3_cheetah import shipping
 from sb3_cheetah.curves import aggregate
 from sb3_cheetah.errors import fail
-from sb3_cheetah.sweep import override, train_command, train_run
+from sb3_cheetah.sweep import override, train_command, train_each
 from sb3_cheetah.tune import CONFIRM_STUDY, NETS, SEARCH_STUDY, UPDATES, describe, entry_of, sample
 
 ENTRIES = {"tuned": "HalfCheetah-v5", "paper": "HalfCheetah-v5-paper"}
@@ -52,21 +52,14 @@ def final_of(folder: Path) -> dict[str, Any] | None:
 def run_holdout(label: str, seeds: list[int], workers: int, out: Path, extra: list[str]) -> int:
     """Train ``ENTRIES[label]`` on each seed (skipping finished ones); the number of seeds that failed."""
 
-    def one(seed: int) -> bool:
+    def job(seed: int) -> tuple[list[str], Path] | None:
         folder = seed_folder(out, label, seed)
         if final_of(folder) is not None:
-            return True
+            return None
         shutil.rmtree(folder, ignore_errors=True)  # an interrupted run starts again from scratch
-        try:
-            _, final = train_run(train_command(ENTRIES[label], {}, seed, folder, extra, -1, 5000), folder)
-        except RuntimeError as error:
-            print(f"{label} seed {seed}: {error}")
-            return False
-        print(f"{label} seed {seed}: final return {final['mean_return']:.1f} ({final['wall_time_s']:.0f} s)")
-        return True
+        return train_command(ENTRIES[label], {}, seed, folder, extra, -1, 5000), folder
 
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        return sum(not ok for ok in pool.map(one, seeds))
+    return train_each(seeds, workers, job, label)
 
 
 def holdout_results(out: Path, label: str) -> dict[int, dict[str, Any]]:
@@ -407,19 +400,11 @@ Optuna's PED-ANOVA importance over the complete trials (with this few trials, a 
 
 def ship(out: Path, label: str, commit: str, models: Path) -> Path:
     """Ship the holdout run of ``label`` whose final return is the lower median (a typical seed, not the best) as
-    ``<models>/<entry>.zip`` (weights; optimizer moments dropped) with its provenance in ``<entry>.yml``."""
-    from sb3_cheetah.algorithm import PaperDDPG
-
+    ``<models>/<entry>.zip`` (weights only) with its provenance in ``<entry>.yml``."""
     runs = holdout_results(out, label)
     ranked = sorted(runs, key=lambda seed: runs[seed]["mean_return"])
     seed = ranked[(len(ranked) - 1) // 2]
     (run,) = seed_folder(out, label, seed).glob("ddpg/HalfCheetah-v5_*")
-    model = PaperDDPG.load(run / "HalfCheetah-v5.zip", device="cpu")
-    for optimizer in (model.actor.optimizer, model.critic.optimizer):
-        optimizer.state.clear()  # replaying needs the weights only
-    entry = ENTRIES[label]
-    target = models / f"{entry}.zip"
-    model.save(target)
     what = {"tuned": "the tuned default (HalfCheetah-v5)", "paper": "the paper's best configuration"}[label]
     provenance = {
         "setting": f"{what}, the lower median of its {len(runs)} holdout seeds",
@@ -430,9 +415,7 @@ def ship(out: Path, label: str, commit: str, models: Path) -> Path:
         "seeds_of_this_entry": {s: round(runs[s]["mean_return"], 1) for s in sorted(runs)},
         "code_version": commit,
     }
-    config = yaml.safe_load((run / "HalfCheetah-v5" / "config.yml").read_text())
-    target.with_suffix(".yml").write_text(yaml.safe_dump({"config": config, "provenance": provenance}))
-    return target
+    return shipping.ship(run, ENTRIES[label], provenance, models)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -463,7 +446,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
     print(write_report(storage, out, Path(args.docs), commit or "unknown"))
     for label in args.ship:
-        print(ship(out, label, commit or "unknown", Path(__file__).parent / "models"))
+        print(ship(out, label, commit or "unknown", shipping.MODELS_DIR))
     return 0
 
 

@@ -20,10 +20,10 @@ from typing import Any
 
 import numpy as np
 import optuna
-import yaml
 from optuna.trial import TrialState
 from scipy import stats
 
+from sb3_cheetah import shipping
 from sb3_cheetah.curves import aggregate
 from sb3_cheetah.errors import fail
 from sb3_cheetah.sweep import EXPERIMENTS_FILE, STUDY_PREFIX, Table, load_tables, trial_curves
@@ -174,29 +174,15 @@ def write_report(storage: str, out: Path, tables: dict[str, Table], names: list[
 
 
 def ship_best(storage: str, table: Table, label: str, models_dir: Path) -> Path:
-    """Copy the best seed's final model of a row into the package, weights only, with its config and provenance.
-
-    The optimizers' moments are dropped (halves the file; training from it restarts Adam's statistics).
-    """
-    from sb3_cheetah.algorithm import PaperDDPG
-
+    """Ship the best seed's final model of a row (weights only) with its configuration and provenance."""
     study = optuna.load_study(study_name=STUDY_PREFIX + table.name, storage=storage)
     trials = [t for t in study.get_trials(states=(TrialState.COMPLETE,)) if t.params["row"] == label]
     best = max(trials, key=lambda t: float(t.value or -math.inf))
     run = Path(best.user_attrs["run"])
-    env_id = run.name.rsplit("_", 1)[0]
-    model = PaperDDPG.load(run / f"{env_id}.zip", device="cpu")
-    model.actor.optimizer.state.clear()
-    model.critic.optimizer.state.clear()
-    models_dir.mkdir(parents=True, exist_ok=True)
-    target = models_dir / f"{env_id}.zip"
-    model.save(target)
-    config = yaml.safe_load((run / env_id / "config.yml").read_text())
     provenance = {"table": table.name, "row": label, "seed": best.params["seed"], "final_mean_return": best.value,
                   "final_returns": best.user_attrs["returns"], "command": best.user_attrs["command"],
                   "seeds_of_this_row": {int(t.params["seed"]): t.value for t in trials}}  # fmt: skip
-    (models_dir / f"{env_id}.yml").write_text(yaml.safe_dump({"provenance": provenance, "config": config}))
-    return target
+    return shipping.ship(run, run.name.rsplit("_", 1)[0], provenance, models_dir)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -220,7 +206,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         table, row = args.ship
         if table not in tables or row not in [r.label for r in tables[table].rows]:
             fail(f"ship={args.ship!r} is invalid: a table and one of its row labels")
-        print(ship_best(args.storage, tables[table], row, Path(__file__).parent / "models"))
+        print(ship_best(args.storage, tables[table], row, shipping.MODELS_DIR))
     return 0
 
 

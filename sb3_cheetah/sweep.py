@@ -30,6 +30,7 @@ import time
 import warnings
 import zipfile
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -213,6 +214,27 @@ def train_run(
             raise RuntimeError(f"training failed ({child.returncode}): {err.read().strip()[-500:]}")
     (run,) = folder.glob("ddpg/HalfCheetah-v5_*")
     return run, json.loads((run / "final_eval.json").read_text())
+
+
+def train_each(seeds: list[int], workers: int, job: Callable[[int], tuple[list[str], Path] | None], label: str) -> int:
+    """Run ``job(seed)``'s training command (in its folder) for each seed, ``workers`` at a time; a seed whose job
+    is None has nothing left to do. Prints each final return; returns the number of seeds that failed."""
+
+    def one(seed: int) -> bool:
+        todo = job(seed)
+        if todo is None:
+            return True
+        cmd, folder = todo
+        try:
+            _, final = train_run(cmd, folder)
+        except RuntimeError as error:
+            print(f"{label} seed {seed}: {error}")
+            return False
+        print(f"{label} seed {seed}: final return {final['mean_return']:.1f} ({final['wall_time_s']:.0f} s)")
+        return True
+
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        return sum(not ok for ok in pool.map(one, seeds))
 
 
 def periodic_evaluations(folder: Path) -> list[tuple[int, float]]:

@@ -18,12 +18,12 @@ from PIL import Image, ImageSequence
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from sb3_cheetah.algorithm import PaperDDPG
-from sb3_cheetah.enjoy import SHIPPED_DIR
+from sb3_cheetah.shipping import MODELS_DIR
 from sb3_cheetah.video import missing_gl_packages, render_kwargs
 
 
 def test_wide_floor_is_drawn_wide_and_changes_no_return() -> None:
-    model = PaperDDPG.load(SHIPPED_DIR / "HalfCheetah-v5-paper.zip", device="cpu")
+    model = PaperDDPG.load(MODELS_DIR / "HalfCheetah-v5-paper.zip", device="cpu")
     returns = []
     for kwargs in ({}, {"xml_file": render_kwargs("HalfCheetah-v5")["xml_file"]}):
         with warnings.catch_warnings():

@@ -1,0 +1,34 @@
+"""Trained models shipped inside the package (``sb3_cheetah/models/``): weights, configuration and provenance."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+MODELS_DIR = Path(__file__).parent / "models"
+
+
+def ship(run: Path, name: str, provenance: dict[str, Any], models: Path = MODELS_DIR) -> Path:
+    """Copy a run's final model to ``<models>/<name>.zip`` and its configuration and provenance to ``<name>.yml``.
+
+    The optimizers' moments are dropped: replaying needs the weights only, and the file is half the size (training
+    on from it restarts Adam's statistics).
+
+    :param run: a run folder of ``python -m sb3_cheetah.train`` (``<env>.zip`` and ``<env>/config.yml`` inside)
+    :param name: the shipped model's name (an entry of ``hyperparams/ddpg.yml``, which ``enjoy --entry`` plays)
+    :param provenance: what the model is and how it was made (seed, returns, command, code version)
+    """
+    from sb3_cheetah.algorithm import PaperDDPG
+
+    env_id = run.name.rsplit("_", 1)[0]
+    model = PaperDDPG.load(run / f"{env_id}.zip", device="cpu")
+    for optimizer in (model.actor.optimizer, model.critic.optimizer):
+        optimizer.state.clear()
+    models.mkdir(parents=True, exist_ok=True)
+    target = models / f"{name}.zip"
+    model.save(target)
+    config = yaml.safe_load((run / env_id / "config.yml").read_text())
+    target.with_suffix(".yml").write_text(yaml.safe_dump({"config": config, "provenance": provenance}))
+    return target

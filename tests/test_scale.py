@@ -1,0 +1,43 @@
+"""The 1M-step tool on a tiny budget: runs, the report's numbers read back from the runs, and the shipped model."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from sb3_cheetah import scale
+from sb3_cheetah.algorithm import PaperDDPG
+
+TINY = ["n_timesteps:1500", "learning_starts:1000", "buffer:{size: 2000}", "num_threads:1"]
+
+
+@pytest.mark.slow
+def test_run_report_and_ship(tmp_path: Path) -> None:
+    out = tmp_path / "sweeps"
+    argv = ["run", "--seeds", "3", "--out", str(out), "--save-freq", "500", "--eval-freq", "500", "-params", *TINY]
+    assert scale.main(argv) == 0
+    run = scale.run_folder(out, 3)
+    assert run is not None and sorted(p.name for p in run.glob("rl_model_*_steps.zip"))  # checkpoints were taken
+    assert scale.main(argv) == 0  # a finished seed is kept, not trained again
+    assert len(list(run.glob("DDPG_*"))) == 1
+    docs, models = tmp_path / "docs", tmp_path / "models"
+    assert scale.main(["report", "--out", str(out), "--docs", str(docs), "--ship", "--models", str(models)]) == 0
+    final = json.loads((run / "final_eval.json").read_text())["mean_return"]
+    text = (docs / "scale.md").read_text()
+    assert f"| 3 | {final:,.0f} |" in text and "CleanRL" in text and "10,374" in text
+    assert (docs / "scale" / "curves.png").stat().st_size > 1000
+    stored = json.loads((docs / "scale" / "results.json").read_text())["3"]
+    assert [p[0] for p in stored["curve"]] == [500, 1000, 1500] and stored["sessions"] == 1
+    assert 0 < stored["seconds"] < 600 and stored["steps_per_s"] > 0
+    shipped = PaperDDPG.load(models / "HalfCheetah-v5-1M.zip", device="cpu")
+    trained = PaperDDPG.load(run / "HalfCheetah-v5.zip", device="cpu")
+    obs = np.zeros((1, 17), dtype=np.float32)
+    np.testing.assert_array_equal(
+        shipped.predict(obs, deterministic=True)[0], trained.predict(obs, deterministic=True)[0]
+    )
+    provenance = yaml.safe_load((models / "HalfCheetah-v5-1M.yml").read_text())["provenance"]
+    assert provenance["seed"] == 3 and provenance["final_mean_return"] == final
