@@ -256,9 +256,8 @@ class PaperDDPG(DDPG):
             return
         # No set_training_mode(True): the MLPs have no dropout or batch norm, and the toggle walks every module.
         self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
-        threads = th.get_num_threads()
         # Other programs started since the start: two threads that wait on each other would cost several-fold.
-        if self._auto_threads and threads > 1 and self._n_updates % 5000 == 0:
+        if self._auto_threads and self._n_updates % 5000 == 0 and (threads := th.get_num_threads()) > 1:
             th.set_num_threads(default_threads(self.batch_size * self.gradient_steps, threads))
         for _ in range(gradient_steps):
             self._n_updates += 1
