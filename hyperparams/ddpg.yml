@@ -1,5 +1,8 @@
 # DDPG hyperparameters, zoo shape: one entry per env id (rl_zoo3's hyperparams/ddpg.yml layout).
 # Read with yaml.safe_load and validated (sb3_cheetah/config.py); nothing here is evaluated as Python.
+# Keys are PaperDDPG's keyword arguments (plus the zoo's n_timesteps, n_envs, env_kwargs, noise_type/noise_std);
+# `noise.type` picks a noise class and its other keys are that class's keyword arguments. A key left out gets the
+# constructor's default.
 #
 # The paper's best configuration (section 6, reward 3873 on HalfCheetah-v2). We run HalfCheetah-v5:
 # same 17-D observation, 6-D action, reward (eq. 10) and 1000-step episodes; v2 needs mujoco-py.
@@ -7,34 +10,32 @@ paper: &paper
   n_timesteps: 50000
   policy: MlpPolicy
   learning_starts: 10000        # "initial random steps" = buffer size (Table 4)
-  buffer:
-    size: 10000                 # Table 1
+  buffer_size: 10000            # Table 1
+  replay_buffer_kwargs:
     timeout_as_terminal: false  # bootstrap through the step-1000 time limit; the paper's code treated it as terminal
   batch_size: 32                # Table 2
   gamma: 0.99                   # section 6.4
   tau: 0.005                    # the paper's rho of eq. (11), Table 5
   train_freq: 1                 # one gradient step per environment step
   gradient_steps: 1
-  optimizer:
-    type: adam                  # section 6.1
-    # The paper does not give learning rates: 1e-3 for both is SB3's DDPG default and the common
-    # choice for 400-300 networks on MuJoCo (TD3 paper's DDPG baseline).
-    actor_lr: 1.0e-3
-    critic_lr: 1.0e-3
+  optimizer: adam               # section 6.1
+  # The paper does not give learning rates: 1e-3 for both networks is SB3's DDPG default and the common choice for
+  # 400-300 networks on MuJoCo (TD3 paper's DDPG baseline). The critic takes learning_rate unless
+  # critic_learning_rate says otherwise.
+  learning_rate: 1.0e-3
   noise:
     type: ornstein-uhlenbeck    # Table 8, theta 1.0, sigma 0.1
     theta: 1.0
     sigma: 0.1
-    mu: 0.0
+    mean: 0.0
     # The paper's code: dt = 1 and Wiener increments drawn from U[0, 1) (section 4.0.1). With theta = 1 this
     # is i.i.d. noise in [0, 0.1): see docs/noise.md. Set increments: gaussian for the textbook process.
     dt: 1.0
     increments: uniform
-  init:
-    type: paper                 # hidden layers U[-1/sqrt(fan_in), +], final layers U[-3e-3, 3e-3] (section 6.1)
-    final_layer_bound: 3.0e-3
   policy_kwargs:
     net_arch: [400, 300]        # the paper's figure 2 does not give sizes; 400-300 is DDPG's original choice
+    init: paper                 # hidden layers U[-1/sqrt(fan_in), +], final layers U[-3e-3, 3e-3] (section 6.1)
+    final_layer_bound: 3.0e-3
 
 # The paper's best configuration, unchanged: the paper's tables use it (hyperparams/experiments.yml).
 HalfCheetah-v5-paper: *paper
@@ -48,17 +49,17 @@ HalfCheetah-v5:
   n_timesteps: 50000
   policy: MlpPolicy
   learning_starts: 5000
-  buffer: {size: 50000, timeout_as_terminal: false}
+  buffer_size: 50000
+  replay_buffer_kwargs: {timeout_as_terminal: false}
   batch_size: 64
   gamma: 0.99
   tau: 0.005
   train_freq: 1
   gradient_steps: 2
-  optimizer: {type: adam, actor_lr: 1.0e-3, critic_lr: 1.0e-3}
-  noise: {type: gaussian, sigma: 0.1, mu: 0.0}
-  init: {type: paper, final_layer_bound: 3.0e-3}
-  policy_kwargs:
-    net_arch: [400, 300]
+  optimizer: adam
+  learning_rate: 1.0e-3
+  noise: {type: gaussian, sigma: 0.1, mean: 0.0}
+  policy_kwargs: {net_arch: [400, 300], init: paper, final_layer_bound: 3.0e-3}
 
 # The 1M-step setting (docs/scale.md): CleanRL's DDPG for MuJoCo (256-256 networks with PyTorch's default init,
 # batch 256, Adam 3e-4 for both networks, Gaussian noise 0.1, 25,000 random steps, a buffer that keeps every step),
@@ -67,22 +68,22 @@ HalfCheetah-v5-1M:
   n_timesteps: 1000000
   policy: MlpPolicy
   learning_starts: 25000
-  buffer: {size: 1000000, timeout_as_terminal: false}
+  buffer_size: 1000000
+  replay_buffer_kwargs: {timeout_as_terminal: false}
   batch_size: 256
   gamma: 0.99
   tau: 0.005
   train_freq: 1
   gradient_steps: 1
-  optimizer: {type: adam, actor_lr: 3.0e-4, critic_lr: 3.0e-4}
-  noise: {type: gaussian, sigma: 0.1, mu: 0.0}
-  init: {type: torch}
-  policy_kwargs:
-    net_arch: [256, 256]
+  optimizer: adam
+  learning_rate: 3.0e-4
+  noise: {type: gaussian, sigma: 0.1, mean: 0.0}
+  policy_kwargs: {net_arch: [256, 256], init: torch}
 
 # Our variant: the textbook OU process (Gaussian increments), everything else the paper's.
 HalfCheetah-v5-gaussian-ou:
   <<: *paper
-  noise: {type: ornstein-uhlenbeck, theta: 1.0, sigma: 0.1, mu: 0.0, dt: 1.0, increments: gaussian}
+  noise: {type: ornstein-uhlenbeck, theta: 1.0, sigma: 0.1, mean: 0.0, dt: 1.0, increments: gaussian}
 
 # rl_zoo3's DDPG defaults for MuJoCo (its hyperparams/ddpg.yml, HalfCheetah-v4 entry), for comparison.
 HalfCheetah-v5-zoo: &zoo
@@ -96,16 +97,16 @@ HalfCheetah-v5-zoo: &zoo
   learning_rate: 1.0e-3
   batch_size: 256
   buffer_size: 1000000
-  init: {type: torch}           # SB3's networks use PyTorch's default init
   policy_kwargs:
     net_arch: [400, 300]
+    init: torch                 # SB3's networks use PyTorch's default init
 
 # Small classic-control entry for tests and quick checks.
 Pendulum-v1:
   n_timesteps: 15000
   policy: MlpPolicy
   learning_starts: 1000
-  buffer: {size: 15000}
+  buffer_size: 15000
   batch_size: 64
   gamma: 0.98
   noise: {type: gaussian, sigma: 0.1}

@@ -5,16 +5,23 @@
 base: HalfCheetah-v5-paper
 
 tables:
+  # The paper's best configuration itself. Every table's row that is this setting (buffer 10,000, batch 32,
+  # 50,000 steps, ...) shows these runs, made once with more seeds (`sweep --best-seeds`, 5 by default).
+  best:
+    title: "The paper's best configuration"
+    rows:
+      - {label: "best", params: {}, paper: 3873}
+
   buffer_size:
     title: "Table 1: replay buffer size"
     rows:
-      - {label: "100", params: {buffer: {size: 100}}, paper: 341}
-      - {label: "1000", params: {buffer: {size: 1000}}, paper: 653}
-      - {label: "5000", params: {buffer: {size: 5000}}, paper: 1953}
-      - {label: "8000", params: {buffer: {size: 8000}}, paper: 3063}
-      - {label: "10000", params: {buffer: {size: 10000}}, paper: 3873}
-      - {label: "20000", params: {buffer: {size: 20000}}, paper: 2419}
-      - {label: "50000", params: {buffer: {size: 50000}}, paper: 919}
+      - {label: "100", params: {buffer_size: 100}, paper: 341}
+      - {label: "1000", params: {buffer_size: 1000}, paper: 653}
+      - {label: "5000", params: {buffer_size: 5000}, paper: 1953}
+      - {label: "8000", params: {buffer_size: 8000}, paper: 3063}
+      - {label: "10000", params: {buffer_size: 10000}, paper: 3873}
+      - {label: "20000", params: {buffer_size: 20000}, paper: 2419}
+      - {label: "50000", params: {buffer_size: 50000}, paper: 919}
 
   batch_size:
     title: "Table 2: batch size"
@@ -73,19 +80,19 @@ tables:
   optimizer:
     title: "Section 6.1: optimizer"
     rows:
-      - {label: "SGD", params: {optimizer: {type: sgd}}, paper: -16}
-      - {label: "RMSProp", params: {optimizer: {type: rmsprop}}, paper: 3263}
-      - {label: "Adam", params: {optimizer: {type: adam}}, paper: 3873}
+      - {label: "SGD", params: {optimizer: sgd}, paper: -16}
+      - {label: "RMSProp", params: {optimizer: rmsprop}, paper: 3263}
+      - {label: "Adam", params: {optimizer: adam}, paper: 3873}
 
   gaussian:
     title: "Table 6: Gaussian noise"
     rows:
-      - {label: "mu 0, sigma 1.0", params: {noise: {type: gaussian, mu: 0.0, sigma: 1.0}}, paper: -16}
-      - {label: "mu 0, sigma 0.1", params: {noise: {type: gaussian, mu: 0.0, sigma: 0.1}}, paper: 2461}
-      - {label: "mu 0, sigma 0.2", params: {noise: {type: gaussian, mu: 0.0, sigma: 0.2}}, paper: 370}
-      - {label: "mu 0, sigma 0.4", params: {noise: {type: gaussian, mu: 0.0, sigma: 0.4}}, paper: 2527}
-      - {label: "mu 0, sigma 0.05", params: {noise: {type: gaussian, mu: 0.0, sigma: 0.05}}, paper: 3398}
-      - {label: "mu 0, sigma 0.01", params: {noise: {type: gaussian, mu: 0.0, sigma: 0.01}}, paper: -296}
+      - {label: "mu 0, sigma 1.0", params: {noise: {type: gaussian, mean: 0.0, sigma: 1.0}}, paper: -16}
+      - {label: "mu 0, sigma 0.1", params: {noise: {type: gaussian, mean: 0.0, sigma: 0.1}}, paper: 2461}
+      - {label: "mu 0, sigma 0.2", params: {noise: {type: gaussian, mean: 0.0, sigma: 0.2}}, paper: 370}
+      - {label: "mu 0, sigma 0.4", params: {noise: {type: gaussian, mean: 0.0, sigma: 0.4}}, paper: 2527}
+      - {label: "mu 0, sigma 0.05", params: {noise: {type: gaussian, mean: 0.0, sigma: 0.05}}, paper: 3398}
+      - {label: "mu 0, sigma 0.01", params: {noise: {type: gaussian, mean: 0.0, sigma: 0.01}}, paper: -296}
 
   adaptive:
     title: "Table 7: adaptive Gaussian noise"
@@ -124,11 +131,49 @@ tables:
   truncation:
     title: "Ours: the step-1000 time limit bootstrapped vs stored as terminal (the paper's code)"
     rows:
-      - {label: "bootstrapped (ours)", params: {buffer: {timeout_as_terminal: false}}}
-      - {label: "terminal (paper)", params: {buffer: {timeout_as_terminal: true}}, paper: 3873}
+      - {label: "bootstrapped (ours)", params: {replay_buffer_kwargs: {timeout_as_terminal: false}}}
+      - {label: "terminal (paper)", params: {replay_buffer_kwargs: {timeout_as_terminal: true}}, paper: 3873}
 
   update_path:
     title: "Ours: the fast update path vs SB3's own update (same algorithm, the fast path's learning check)"
     rows:
       - {label: "fast (default)", params: {fast: true}, paper: 3873}
       - {label: "stock SB3 update", params: {fast: false}}
+
+# The paper's claims (its text), each checked against our runs by `python -m sb3_cheetah.report`: `best` (the row
+# beats every other row of its table), `better` (the first row beats the second) or `not_better` (the first does
+# not beat the second). Rows are [table, label]; the rows compared are the paper's own, fixed before any run.
+claims:
+  - claim: "A 10,000-transition buffer is best"
+    evidence: "Table 1, 6.2: 3,873 at 10,000; 3,063 at 8,000, 2,419 at 20,000"
+    best: [buffer_size, "10000"]
+  - claim: "Batch 32 is best"
+    evidence: "Table 2, 6.3: 3,873 at 32; 2,548 at 16, 569 at 64"
+    best: [batch_size, "32"]
+  - claim: "More than 50,000 steps does not help"
+    evidence: "Table 3, 6.3: 3,892 at 100,000 vs 3,873 at 50,000; 1,256 at 500,000"
+    not_better: [[total_steps, "100000"], [total_steps, "50000"]]
+  - claim: "Initial random steps equal to the buffer size (10,000) are best"
+    evidence: "Table 4, 6.3: 3,873 at 10,000; 3,774 at 8,000, 2,737 at 15,000"
+    best: [random_steps, "10000"]
+  - claim: "γ 0.99 is best"
+    evidence: "6.4: 3,873 at 0.99, 1,555 at 0.9, -85 at 0.3"
+    best: [gamma, "0.99"]
+  - claim: "ρ (our τ) 5e-3 is best"
+    evidence: "Table 5, 6.5: 3,873 at 5e-3; 2,129 at 5e-2, 236 at 5e-4"
+    best: [rho, "5e-3"]
+  - claim: "Adam beats RMSProp"
+    evidence: "6.1: 3,873 vs 3,263"
+    better: [[optimizer, Adam], [optimizer, RMSProp]]
+  - claim: "Adam ≫ SGD"
+    evidence: "6.1: 3,873 vs -16"
+    better: [[optimizer, Adam], [optimizer, SGD]]
+  - claim: "OU θ 1, σ 0.1 beats the best Gaussian noise"
+    evidence: "6.6: 3,873 vs 3,398 (σ 0.05)"
+    better: [[ou, "theta 1.0, sigma 0.1, 50k"], [gaussian, "mu 0, sigma 0.05"]]
+  - claim: "OU θ 1, σ 0.1 beats the best adaptive Gaussian noise"
+    evidence: "6.6: 3,873 vs 2,885 (0 to 0.2)"
+    better: [[ou, "theta 1.0, sigma 0.1, 50k"], [adaptive, "0-0.2, d 50k, 50k"]]
+  - claim: "Decaying the noise (adaptive) does not beat constant Gaussian noise"
+    evidence: "6.6: best adaptive 2,885 vs best Gaussian 3,398"
+    not_better: [[adaptive, "0-0.2, d 50k, 50k"], [gaussian, "mu 0, sigma 0.05"]]

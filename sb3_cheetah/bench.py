@@ -49,8 +49,13 @@ from sb3_cheetah.errors import fail
 def setting(batch_size: int, gradient_steps: int, net_arch: list[int], learning_rate: float, noise: str) -> dict:
     """One benchmark setting: batch size, gradient steps per environment step, hidden layers, learning rate, noise
     (``ou``: the paper's OU θ 1 σ 0.1 dt 1; ``gaussian``: σ 0.1)."""
-    return dict(batch_size=batch_size, gradient_steps=gradient_steps, net_arch=net_arch,
-                learning_rate=learning_rate, noise=noise)  # fmt: skip
+    return dict(
+        batch_size=batch_size,
+        gradient_steps=gradient_steps,
+        net_arch=net_arch,
+        learning_rate=learning_rate,
+        noise=noise,
+    )
 
 
 # The paper's best configuration (batch 32), the default entry (batch 64, two gradient steps), the zoo's batch

@@ -1,9 +1,19 @@
-"""Hyperparameter files: zoo-shaped YAML, validated before anything is created, turned into ``PaperDDPG`` kwargs.
+"""Hyperparameter files: zoo-shaped YAML whose keys are ``PaperDDPG``'s keyword arguments, checked by one schema.
 
-A file maps env ids (or any entry name, e.g. ``HalfCheetah-v5-zoo``) to an entry. Entries are plain data read
-with :func:`yaml.safe_load`; names (noise, optimizer, init) are looked up in explicit registries and nothing is
-ever evaluated, so a hyperparameter file cannot run code. Every error is a :class:`ConfigError` whose message is
-one line naming the key, the value and what is allowed.
+A file maps env ids (or any entry name, e.g. ``HalfCheetah-v5-paper``) to an entry, as rl_zoo3's
+``hyperparams/ddpg.yml`` does. An entry's keys are the keyword names of :class:`~sb3_cheetah.PaperDDPG`
+(``buffer_size``, ``learning_rate``, ``critic_learning_rate``, ``optimizer``, ``replay_buffer_kwargs``,
+``policy_kwargs`` with ``net_arch``, ``init``, ``final_layer_bound``, ``optimizer_kwargs``), plus the zoo's
+``n_timesteps``, ``n_envs``, ``env_kwargs`` and ``noise_type``/``noise_std``. ``noise`` is a mapping whose ``type``
+picks a class from :data:`~sb3_cheetah.noise.NOISE_CLASSES` and whose other keys are that class's keyword
+arguments. A setting an entry leaves out gets the constructor's default: the schema reads its defaults from the
+constructors' signatures, so there is one default per setting.
+
+The schema is a set of pydantic models (strict types, ``extra="forbid"``): a well-kept library already does the
+type and range checks, the discriminated union for ``noise.type`` and the error locations, where a hand-written
+checker would be a second validation library to maintain. Every error becomes a :class:`ConfigError` whose
+message is one line naming the YAML key, the value and what is allowed. Files are read with
+:func:`yaml.safe_load` and names are looked up in explicit registries: nothing is ever evaluated.
 """
 
 from __future__ import annotations
@@ -11,21 +21,29 @@ from __future__ import annotations
 import copy
 import inspect
 import itertools
-import math
+import re
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
+from pydantic import BaseModel, ConfigDict, Field, PlainValidator, ValidationError
 from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.utils import LinearSchedule
 
-from sb3_cheetah.noise import INCREMENTS, NOISE_CLASSES, AdaptiveGaussianNoise, GaussianNoise, OrnsteinUhlenbeckNoise
-from sb3_cheetah.policies import INIT_SCHEMES, OPTIMIZERS
+from sb3_cheetah.algorithm import PaperDDPG
+from sb3_cheetah.buffers import FIFOReplayBuffer
+from sb3_cheetah.noise import NOISE_CLASSES, AdaptiveGaussianNoise, GaussianNoise, OrnsteinUhlenbeckNoise
+from sb3_cheetah.policies import OPTIMIZERS, PaperPolicy
 
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 DEFAULT_FILE = HYPERPARAMS_DIR / "ddpg.yml"
 REFERENCE_FILE = HYPERPARAMS_DIR / "holdout.yml"
+
+
+class ConfigError(ValueError):
+    """A bad setting: ``str(error)`` is the one line shown to the user."""
 
 
 def reference_returns(entry: str) -> dict[str, Any] | None:
@@ -37,119 +55,137 @@ def reference_returns(entry: str) -> dict[str, Any] | None:
     return found if isinstance(found, dict) and found.get("returns") else None
 
 
-class ConfigError(ValueError):
-    """A bad setting: ``str(error)`` is the one line shown to the user."""
+# ---------------------------------------------------------------- the schema
+def default(function: Callable[..., Any], name: str) -> Any:
+    """The default of keyword ``name`` in ``function``'s signature: the schema's defaults are the constructors'."""
+    return inspect.signature(function).parameters[name].default
 
 
-# ---------------------------------------------------------------- checks on one value
-Check = Callable[[str, Any], Any]
+ALGORITHM = PaperDDPG.__init__
+Strict = ConfigDict(extra="forbid", strict=True)
+PositiveInt = Annotated[int, Field(ge=1)]
+Number = Annotated[float, Field(allow_inf_nan=False)]
+NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+LINEAR = re.compile(r"lin_(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
 
 
-def _fail(key: str, value: Any, allowed: str) -> ConfigError:
-    return ConfigError(f"{key}={value!r} is invalid: {allowed}")
-
-
-def integer(low: int) -> Check:
-    def check(key: str, value: Any) -> int:
-        ok = isinstance(value, int) and not isinstance(value, bool)
-        if isinstance(value, float) and value.is_integer():  # YAML 1e4 is a float
-            value, ok = int(value), True
-        if not ok or value < low:
-            raise _fail(key, value, f"an integer >= {low}")
-        return int(value)
-
-    return check
-
-
-def number(low: float, high: float, low_open: bool = False, high_open: bool = False) -> Check:
-    def check(key: str, value: Any) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise _fail(key, value, "a number")
-        too_low = value <= low if low_open else value < low
-        too_high = value >= high if high_open else value > high
-        if too_low or too_high:
-            interval = f"{'(' if low_open else '['}{low}, {high}{')' if high_open else ']'}"
-            raise _fail(key, value, f"a number in {interval}")
-        return float(value)
-
-    return check
-
-
-def number_or_list(low: float) -> Check:
-    """A number ≥ low, or a list of them (one per action dimension)."""
-
-    def check(key: str, value: Any) -> float | list[float]:
-        if isinstance(value, list):
-            return [number(low, math.inf)(key, v) for v in value]
-        return number(low, math.inf)(key, value)
-
-    return check
-
-
-def boolean(key: str, value: Any) -> bool:
-    if not isinstance(value, bool):
-        raise _fail(key, value, "true or false")
-    return value
-
-
-def choice(*allowed: str) -> Check:
-    def check(key: str, value: Any) -> str:
-        if value not in allowed:
-            raise _fail(key, value, f"one of {', '.join(allowed)}")
-        return str(value)
-
-    return check
-
-
-def learning_rate(key: str, value: Any) -> float | str:
-    """A positive number, or the zoo's ``lin_<initial>`` linear schedule."""
-    if isinstance(value, str) and value.startswith("lin_"):
-        try:
-            initial = float(value[4:])
-        except ValueError:
-            raise _fail(key, value, "a number > 0 or 'lin_<number>'") from None
-        number(0, math.inf, low_open=True)(key, initial)
+def _rate(value: Any) -> float | str:
+    """A learning rate: a number > 0, or the zoo's linear schedule ``lin_<initial>`` (to 0 at the end)."""
+    if isinstance(value, str) and LINEAR.fullmatch(value):
         return value
-    return number(0, math.inf, low_open=True)(key, value)
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and 0 < value < float("inf"):
+        return float(value)
+    raise ValueError("a number > 0 or 'lin_<number>'")
 
 
-def train_freq(key: str, value: Any) -> int | list[Any]:
-    if isinstance(value, list):
-        if len(value) != 2 or value[1] not in ("step", "episode"):
-            raise _fail(key, value, "an integer >= 1 or [n, 'step' | 'episode']")
-        return [integer(1)(key, value[0]), value[1]]
-    return integer(1)(key, value)
+Rate = Annotated[float | str, PlainValidator(_rate)]
 
 
-def gradient_steps(key: str, value: Any) -> int:
-    steps = integer(-1)(key, value)
-    if steps == 0:
-        raise _fail(key, value, "an integer >= 1, or -1 (as many as env steps)")
-    return steps
+class OUNoiseSpec(BaseModel):
+    """:class:`~sb3_cheetah.noise.OrnsteinUhlenbeckNoise`'s keywords (a list: one value per action dimension)."""
+
+    model_config = Strict
+    type: Literal["ornstein-uhlenbeck"]
+    mean: Number | list[Number] = default(OrnsteinUhlenbeckNoise, "mean")
+    sigma: NonNegative | list[NonNegative] = default(OrnsteinUhlenbeckNoise, "sigma")
+    theta: NonNegative = default(OrnsteinUhlenbeckNoise, "theta")
+    dt: Positive = default(OrnsteinUhlenbeckNoise, "dt")
+    initial_noise: Number | list[Number] | None = default(OrnsteinUhlenbeckNoise, "initial_noise")
+    increments: Literal["gaussian", "uniform"] = default(OrnsteinUhlenbeckNoise, "increments")
 
 
-def net_arch(key: str, value: Any) -> list[int] | dict[str, list[int]]:
-    def sizes(k: str, v: Any) -> list[int]:
-        if not isinstance(v, list) or not v:
-            raise _fail(k, v, "a non-empty list of layer sizes, e.g. [400, 300]")
-        return [integer(1)(k, size) for size in v]
+class GaussianNoiseSpec(BaseModel):
+    """:class:`~sb3_cheetah.noise.GaussianNoise`'s keywords."""
 
-    if isinstance(value, dict):
-        unknown = set(value) - {"pi", "qf"}
-        if unknown or not value:
-            raise _fail(key, value, "a list of sizes or a mapping with keys pi and qf")
-        return {k: sizes(f"{key}.{k}", v) for k, v in value.items()}
-    return sizes(key, value)
+    model_config = Strict
+    type: Literal["gaussian"]
+    mean: Number | list[Number] = default(GaussianNoise, "mean")
+    sigma: NonNegative | list[NonNegative] = default(GaussianNoise, "sigma")
 
 
-def mapping(schema: dict[str, Check]) -> Callable[[str, Any], dict[str, Any]]:
-    def check(key: str, value: Any) -> dict[str, Any]:
-        if not isinstance(value, dict):
-            raise _fail(key, value, f"a mapping with keys {', '.join(schema)}")
-        return validate_mapping(value, schema, key)
+class AdaptiveNoiseSpec(BaseModel):
+    """:class:`~sb3_cheetah.noise.AdaptiveGaussianNoise`'s keywords."""
 
-    return check
+    model_config = Strict
+    type: Literal["adaptive-gaussian"]
+    sigma_max: NonNegative = default(AdaptiveGaussianNoise, "sigma_max")
+    sigma_min: NonNegative = default(AdaptiveGaussianNoise, "sigma_min")
+    decay_period: PositiveInt = default(AdaptiveGaussianNoise, "decay_period")
+    mean: Number | list[Number] = default(AdaptiveGaussianNoise, "mean")
 
+
+NoiseSpec = Annotated[OUNoiseSpec | GaussianNoiseSpec | AdaptiveNoiseSpec, Field(discriminator="type")]
+NOISE_SPECS: dict[str, type[BaseModel]] = {
+    "ornstein-uhlenbeck": OUNoiseSpec,
+    "gaussian": GaussianNoiseSpec,
+    "adaptive-gaussian": AdaptiveNoiseSpec,
+}
+
+
+class NetArch(BaseModel):
+    """Separate sizes for the actor (``pi``) and the critic (``qf``)."""
+
+    model_config = Strict
+    pi: Annotated[list[PositiveInt], Field(min_length=1)]
+    qf: Annotated[list[PositiveInt], Field(min_length=1)]
+
+
+class PolicyKwargs(BaseModel):
+    """:class:`~sb3_cheetah.policies.PaperPolicy`'s keywords."""
+
+    model_config = Strict
+    net_arch: Annotated[list[PositiveInt], Field(min_length=1)] | NetArch | None = None
+    init: Literal["paper", "torch"] = default(PaperPolicy.__init__, "init")
+    final_layer_bound: Positive = default(PaperPolicy.__init__, "final_layer_bound")
+    optimizer_kwargs: dict[str, bool | Number | tuple[Number, Number]] | None = None
+
+
+class BufferKwargs(BaseModel):
+    """:class:`~sb3_cheetah.buffers.FIFOReplayBuffer`'s keywords."""
+
+    model_config = Strict
+    timeout_as_terminal: bool = default(FIFOReplayBuffer.__init__, "timeout_as_terminal")
+
+
+class Entry(BaseModel):
+    """One entry: :class:`~sb3_cheetah.PaperDDPG`'s keywords and the zoo's run keys."""
+
+    model_config = Strict
+    n_timesteps: PositiveInt | None = None
+    n_envs: PositiveInt = 1
+    env_kwargs: dict[str, Any] = {}  # the zoo's enjoy updates its own with it
+    policy: Literal["MlpPolicy"] = default(ALGORITHM, "policy")
+    learning_rate: Rate = default(ALGORITHM, "learning_rate")
+    critic_learning_rate: Rate | None = default(ALGORITHM, "critic_learning_rate")
+    optimizer: Literal[tuple(OPTIMIZERS)] = default(ALGORITHM, "optimizer")  # type: ignore[valid-type]
+    buffer_size: PositiveInt = default(ALGORITHM, "buffer_size")
+    replay_buffer_kwargs: BufferKwargs = BufferKwargs()
+    optimize_memory_usage: bool = default(ALGORITHM, "optimize_memory_usage")
+    learning_starts: Annotated[int, Field(ge=0)] = default(ALGORITHM, "learning_starts")
+    batch_size: PositiveInt = default(ALGORITHM, "batch_size")
+    tau: Annotated[float, Field(gt=0, le=1)] = default(ALGORITHM, "tau")
+    gamma: Annotated[float, Field(ge=0, le=1)] = default(ALGORITHM, "gamma")
+    # A list is accepted for the pair (YAML has no tuples); gradient_steps -1: as many as environment steps.
+    train_freq: PositiveInt | Annotated[tuple[PositiveInt, Literal["step", "episode"]], Field(strict=False)] = default(
+        ALGORITHM, "train_freq"
+    )
+    gradient_steps: Annotated[int, Field(ge=1)] | Literal[-1] = default(ALGORITHM, "gradient_steps")
+    noise: NoiseSpec | None = None
+    noise_type: Literal["normal", "ornstein-uhlenbeck"] | None = None  # the zoo's keys, turned into noise
+    noise_std: NonNegative | None = None
+    policy_kwargs: PolicyKwargs = PolicyKwargs()
+    fast: bool = default(ALGORITHM, "fast")
+    num_threads: PositiveInt | None = default(ALGORITHM, "num_threads")
+
+
+# Where an unknown key is reported, the keys allowed there.
+SECTIONS: dict[str, type[BaseModel]] = {
+    "": Entry,
+    "policy_kwargs": PolicyKwargs,
+    "replay_buffer_kwargs": BufferKwargs,
+    "policy_kwargs.net_arch": NetArch,
+}
 
 # rl_zoo3 keys that name Python objects or image pipelines. They are refused rather than dropped: the zoo builds
 # them from strings, which this package never turns into code.
@@ -162,164 +198,80 @@ ZOO_KEYS_REFUSED = {
 }
 
 
-def validate_mapping(values: dict[str, Any], schema: dict[str, Check], prefix: str = "") -> dict[str, Any]:
-    """Check each key of ``values`` against ``schema``; an unknown key is an error."""
-    out: dict[str, Any] = {}
-    for key, value in values.items():
-        name = f"{prefix}.{key}" if prefix else str(key)
-        if not prefix and key in ZOO_KEYS_REFUSED:
-            raise ConfigError(f"{name}={value!r} is not supported: {ZOO_KEYS_REFUSED[key]}")
-        if key not in schema:
-            raise ConfigError(f"{name}={value!r} is not a known setting: allowed keys are {', '.join(schema)}")
-        out[key] = schema[key](name, value)
-    return out
+def one_line(error: ValidationError, data: dict[str, Any]) -> ConfigError:
+    """pydantic's first error as ``key=value is invalid: what is allowed`` (the key as written in the YAML)."""
+    errors = error.errors(include_url=False)
+    # A union reports one error per member: the one that got deepest into the value says most (a list's item).
+    first = max(errors, key=lambda e: len(_data_path(e["loc"], data)[0]))
+    path, node = _data_path(first["loc"], data)
+    key = _key(path)
+    if first["type"] == "extra_forbidden":
+        parent = _key(path[:-1])
+        section = NOISE_SPECS[data["noise"]["type"]] if parent == "noise" else SECTIONS[parent]
+        allowed = ", ".join(name for name in section.model_fields if name != "type")
+        return ConfigError(f"{key}={node!r} is not a known setting: allowed keys are {allowed}")
+    if first["type"] in ("union_tag_invalid", "union_tag_not_found"):  # the noise's type
+        tags = ", ".join(NOISE_SPECS)
+        if first["type"] == "union_tag_not_found":
+            return ConfigError(f"{key}.type is missing: one of {tags}")
+        return ConfigError(f"{key}.type={first['ctx']['tag']!r} is invalid: must be one of {tags}")
+    # The members that failed at the same place: say them all.
+    reasons = [_reason(e) for e in errors if _data_path(e["loc"], data)[0] == path]
+    return ConfigError(f"{key}={node!r} is invalid: must be {' or '.join(dict.fromkeys(reasons))}")
 
 
-# ---------------------------------------------------------------- the schema of one entry
-NOISE_SCHEMAS: dict[str, dict[str, Check]] = {
-    "ornstein-uhlenbeck": {
-        "mu": number_or_list(-math.inf),
-        "sigma": number_or_list(0.0),
-        "theta": number(0, math.inf),
-        "dt": number(0, math.inf, low_open=True),
-        "initial": number_or_list(-math.inf),
-        "increments": choice(*INCREMENTS),
-    },
-    "gaussian": {"mu": number_or_list(-math.inf), "sigma": number_or_list(0.0)},
-    "adaptive-gaussian": {
-        "mu": number_or_list(-math.inf),
-        "sigma_max": number(0, math.inf),
-        "sigma_min": number(0, math.inf),
-        "decay_period": integer(1),
-    },
-}
-assert set(NOISE_SCHEMAS) == set(NOISE_CLASSES)
-
-# What a noise mapping leaves out: the constructors' defaults (sb3_cheetah.noise), so YAML and Python users get the
-# same noise from the same words. The paper's OU (uniform increments, section 4.0.1) is stated where it is used.
-NOISE_DEFAULTS: dict[str, dict[str, Any]] = {
-    "ornstein-uhlenbeck": {"mu": 0.0, "sigma": 0.1, "theta": 1.0, "dt": 1.0, "initial": 0.0, "increments": "gaussian"},
-    "gaussian": {"mu": 0.0, "sigma": 0.1},
-    "adaptive-gaussian": {"mu": 0.0, "sigma_max": 0.2, "sigma_min": 0.0, "decay_period": 50_000},
-}
+def _data_path(loc: tuple[int | str, ...], data: Any) -> tuple[list[int | str], Any]:
+    """The part of a pydantic error location that indexes the data (no union member names), and the value there."""
+    path: list[int | str] = []
+    for part in loc:
+        if (isinstance(data, dict) and part in data) or (isinstance(data, list) and isinstance(part, int)):
+            data = data[part]  # type: ignore[index]
+            path.append(part)
+    return path, data
 
 
-def noise_spec(key: str, value: Any) -> dict[str, Any] | None:
-    if value is None or value == "none":
-        return None
-    if not isinstance(value, dict) or "type" not in value:
-        raise _fail(key, value, f"null or a mapping with 'type' one of {', '.join(NOISE_SCHEMAS)}")
-    kind = choice(*NOISE_SCHEMAS)(f"{key}.type", value["type"])
-    params = validate_mapping({k: v for k, v in value.items() if k != "type"}, NOISE_SCHEMAS[kind], key)
-    spec = {"type": kind, **NOISE_DEFAULTS[kind], **params}
-    if kind == "adaptive-gaussian" and spec["sigma_min"] > spec["sigma_max"]:
-        raise ConfigError(
-            f"{key}.sigma_min={spec['sigma_min']!r} is invalid: must be <= {key}.sigma_max={spec['sigma_max']!r}"
-        )
-    return spec
+def _key(path: list[int | str]) -> str:
+    """``['noise', 'sigma', 1]`` as ``noise.sigma[1]``."""
+    return "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in path).removeprefix(".")
 
 
-OPTIMIZER_SCHEMA: dict[str, Check] = {
-    "type": choice(*OPTIMIZERS),
-    "actor_lr": learning_rate,
-    "critic_lr": learning_rate,
-    "kwargs": lambda key, value: optimizer_kwargs(key, value),
-}
-# Keywords of the torch optimizers that are not hyperparameters (set by us, or implementation switches).
-NOT_HYPERPARAMETERS = ("params", "lr", "foreach", "maximize", "capturable", "differentiable", "fused")
+def _reason(error: Any) -> str:
+    """pydantic's message as what is allowed ("Input should be a valid integer" -> "a valid integer")."""
+    if error["type"] == "missing":
+        return f"a mapping with {error['loc'][-1]}"
+    message = str(error["msg"])
+    for prefix in ("Input should be ", "Value error, "):
+        message = message.removeprefix(prefix)
+    return message
 
 
-def optimizer_kwargs(key: str, value: Any) -> dict[str, Any]:
-    """Extra optimizer keywords: a mapping of numbers, booleans or pairs (checked per optimizer in resolve)."""
-    if not isinstance(value, dict):
-        raise _fail(key, value, "a mapping of optimizer keywords, e.g. {weight_decay: 0.0001}")
-    for k, v in value.items():
-        pair = isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) for x in v)
-        if not (isinstance(v, (bool, int, float)) or pair):
-            raise _fail(f"{key}.{k}", v, "a number, true/false or a pair of numbers")
-    return dict(value)
+def validate(raw: dict[str, Any]) -> Entry:
+    """Check an entry against the schema (refusing the zoo's keys that name Python objects)."""
+    for key, value in raw.items():
+        if key in ZOO_KEYS_REFUSED:
+            raise ConfigError(f"{key}={value!r} is not supported: {ZOO_KEYS_REFUSED[key]}")
+    try:
+        return Entry.model_validate(raw)
+    except ValidationError as error:
+        raise one_line(error, raw) from None
 
 
-def optimizer_keywords(name: str) -> list[str]:
-    """The hyperparameter keywords the torch optimizer registered as ``name`` takes (from its signature)."""
-    params = inspect.signature(OPTIMIZERS[name]).parameters
-    return [p for p in params if p not in NOT_HYPERPARAMETERS]
-
-
-INIT_SCHEMA: dict[str, Check] = {
-    "type": choice(*INIT_SCHEMES),
-    "final_layer_bound": number(0, math.inf, low_open=True),
-}
-BUFFER_SCHEMA: dict[str, Check] = {"size": integer(1), "timeout_as_terminal": boolean}
-POLICY_KWARGS_SCHEMA: dict[str, Check] = {"net_arch": net_arch}
-
-ENTRY_SCHEMA: dict[str, Check] = {
-    "n_timesteps": integer(1),
-    "policy": choice("MlpPolicy"),
-    "n_envs": integer(1),
-    "learning_starts": integer(0),
-    "buffer": mapping(BUFFER_SCHEMA),
-    "buffer_size": integer(1),  # the zoo's flat key, same as buffer.size
-    "batch_size": integer(1),
-    "gamma": number(0, 1),
-    "tau": number(0, 1, low_open=True),
-    "train_freq": train_freq,
-    "gradient_steps": gradient_steps,
-    "learning_rate": learning_rate,  # the zoo's key: both networks, unless optimizer says otherwise
-    "optimizer": mapping(OPTIMIZER_SCHEMA),
-    "noise": noise_spec,
-    "noise_type": choice("normal", "ornstein-uhlenbeck"),  # the zoo's keys
-    "noise_std": number(0, math.inf),
-    "init": mapping(INIT_SCHEMA),
-    "policy_kwargs": mapping(POLICY_KWARGS_SCHEMA),
-    "fast": boolean,
-    "num_threads": integer(1),
-    "env_kwargs": lambda key, value: mapping({})(key, value) if value else {},
-}
-
-# The paper's best configuration (section 6): what an entry does not say.
-PAPER_DEFAULTS: dict[str, Any] = {
-    "policy": "MlpPolicy",
-    "n_envs": 1,
-    "learning_starts": 10_000,
-    "buffer": {"size": 10_000, "timeout_as_terminal": False},
-    "batch_size": 32,
-    "gamma": 0.99,
-    "tau": 0.005,
-    "train_freq": 1,
-    "gradient_steps": 1,
-    "optimizer": {"type": "adam", "actor_lr": 1e-3, "critic_lr": 1e-3},
-    "noise": {
-        "type": "ornstein-uhlenbeck",
-        **{"mu": 0.0, "sigma": 0.1, "theta": 1.0, "dt": 1.0, "initial": 0.0, "increments": "uniform"},
-    },
-    "init": {"type": "paper", "final_layer_bound": 3e-3},
-    "policy_kwargs": {"net_arch": [400, 300]},
-    "fast": True,
-}
-
-
-MERGED_MAPPINGS = ("buffer", "optimizer", "init", "policy_kwargs")
+# ---------------------------------------------------------------- entries, overrides and their meaning
+MERGED_MAPPINGS = ("replay_buffer_kwargs", "policy_kwargs")
 
 
 def merge(entry: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
     """``entry`` updated by ``-params`` overrides.
 
-    Overrides of ``buffer``, ``optimizer``, ``init`` and ``policy_kwargs`` update those mappings key by key;
-    ``noise`` is replaced whole. An override also replaces what it aliases in the entry, so
-    ``-params noise_type:normal noise_std:0.1`` beats the entry's ``noise`` and ``buffer_size:5000`` its
-    ``buffer.size``.
+    ``policy_kwargs`` and ``replay_buffer_kwargs`` are updated key by key; ``noise`` is replaced whole, and the
+    zoo's ``noise_type``/``noise_std`` replace an entry's ``noise`` (and the other way round).
     """
     merged = dict(entry)
-    if "noise_type" in overrides or "noise_std" in overrides:
+    if {"noise_type", "noise_std"} & set(overrides):
         merged.pop("noise", None)
     if "noise" in overrides:
         merged.pop("noise_type", None)
         merged.pop("noise_std", None)
-    if "buffer_size" in overrides and isinstance(merged.get("buffer"), dict):
-        merged["buffer"] = {k: v for k, v in merged["buffer"].items() if k != "size"}
-    if isinstance(overrides.get("buffer"), dict) and "size" in overrides["buffer"]:
-        merged.pop("buffer_size", None)
     for key, value in overrides.items():
         if key in MERGED_MAPPINGS and isinstance(value, dict) and isinstance(merged.get(key), dict):
             merged[key] = {**merged[key], **value}
@@ -328,6 +280,134 @@ def merge(entry: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
     return merged
 
 
+def zoo_noise(noise_type: str, noise_std: float) -> dict[str, Any]:
+    """The zoo's ``noise_type``/``noise_std`` as a ``noise`` mapping: SB3's noises (OU θ 0.15, dt 0.01)."""
+    if noise_type == "normal":
+        return {"type": "gaussian", "mean": 0.0, "sigma": noise_std}
+    return {"type": "ornstein-uhlenbeck", "mean": 0.0, "sigma": noise_std, "theta": 0.15, "dt": 0.01}
+
+
+def resolve(
+    entry: dict[str, Any], overrides: dict[str, Any] | None = None, n_timesteps: int | None = None
+) -> dict[str, Any]:
+    """Validate an entry (plus ``-params`` overrides and ``-n``) and fill in the constructors' defaults.
+
+    The result is the effective configuration written to ``config.yml``: every setting explicit, the zoo's
+    ``noise_type``/``noise_std`` turned into ``noise``.
+    """
+    raw = merge(entry, overrides or {})
+    if n_timesteps is not None:
+        raw["n_timesteps"] = n_timesteps
+    checked = validate(raw)
+    if checked.n_timesteps is None:
+        raise ConfigError("n_timesteps is missing: give it in the entry or with -n")
+    if (checked.noise_type is None) != (checked.noise_std is None):
+        missing = "noise_std" if checked.noise_std is None else "noise_type"
+        raise ConfigError(f"{missing} is missing: noise_type and noise_std go together")
+    if checked.noise_type is not None and checked.noise_std is not None:
+        if "noise" in raw:
+            raise ConfigError(f"noise_type={checked.noise_type!r} is invalid: give either noise or noise_type")
+        checked.noise = validate({"noise": zoo_noise(checked.noise_type, checked.noise_std)}).noise
+    config = checked.model_dump(exclude={"noise_type", "noise_std"})
+    if isinstance(config["train_freq"], tuple):  # plain YAML in config.yml
+        config["train_freq"] = list(config["train_freq"])
+    _check_relations(config)
+    return config
+
+
+def optimizer_keywords(name: str) -> list[str]:
+    """The hyperparameter keywords the torch optimizer registered as ``name`` takes (from its signature)."""
+    switches = ("params", "lr", "foreach", "maximize", "capturable", "differentiable", "fused")
+    return [p for p in inspect.signature(OPTIMIZERS[name]).parameters if p not in switches]
+
+
+def _check_relations(config: dict[str, Any]) -> None:
+    """Checks between settings, which no single value's type can say."""
+    allowed = optimizer_keywords(config["optimizer"])
+    for k, v in (config["policy_kwargs"]["optimizer_kwargs"] or {}).items():
+        if k not in allowed:
+            takes = f"{config['optimizer']} takes {', '.join(allowed)}"
+            raise ConfigError(f"policy_kwargs.optimizer_kwargs.{k}={v!r} is invalid: {takes}")
+    batch, size = config["batch_size"], config["buffer_size"]
+    if batch > size:
+        raise ConfigError(f"batch_size={batch} is invalid: must be <= buffer_size ({size})")
+    if config["learning_starts"] > config["n_timesteps"]:
+        raise ConfigError(
+            f"learning_starts={config['learning_starts']} is invalid: must be <= n_timesteps ({config['n_timesteps']})"
+        )
+    noise = config["noise"] or {}
+    if noise.get("type") == "adaptive-gaussian" and noise["sigma_min"] > noise["sigma_max"]:
+        raise ConfigError(
+            f"noise.sigma_min={noise['sigma_min']!r} is invalid: must be <= noise.sigma_max={noise['sigma_max']!r}"
+        )
+
+
+def check_against_env(config: dict[str, Any], obs_dim: int, n_actions: int, available: int | None) -> None:
+    """Checks that need the environment's sizes: noise vectors per action dimension, memory of buffer + networks.
+
+    :param available: bytes of memory available (None: not known, not checked)
+    """
+    noise = config["noise"] or {}
+    for key in ("mean", "sigma", "initial_noise"):
+        value = noise.get(key)
+        if isinstance(value, list) and len(value) != n_actions:
+            allowed = f"a number or a list of {n_actions} numbers (one per action dimension)"
+            raise ConfigError(f"noise.{key}={value!r} is invalid: {allowed}")
+    arch = config["policy_kwargs"]["net_arch"] or [400, 300]
+    pi, qf = (arch["pi"], arch["qf"]) if isinstance(arch, dict) else (arch, arch)
+
+    def weights(sizes: list[int]) -> int:
+        return sum((a + 1) * b for a, b in itertools.pairwise(sizes))
+
+    # Online and target weights, gradients and two optimizer moments: five float32 copies of each network.
+    networks = 5 * 4 * (weights([obs_dim, *pi, n_actions]) + weights([obs_dim + n_actions, *qf, 1]))
+    buffer = 4 * (2 * obs_dim + n_actions + 3) * config["buffer_size"]
+    if available is not None and networks + buffer > available:
+        raise ConfigError(
+            f"buffer_size={config['buffer_size']} with policy_kwargs.net_arch={arch} is invalid: needs "
+            f"{(networks + buffer) / 2**30:.2f} GiB (buffer {buffer / 2**30:.2f}, networks {networks / 2**30:.2f}) "
+            f"but {available / 2**30:.2f} GiB of memory is available"
+        )
+
+
+# ---------------------------------------------------------------- from configuration to objects
+def make_noise(spec: dict[str, Any] | None, n_actions: int) -> ActionNoise | None:
+    """The noise of a resolved ``noise`` mapping for ``n_actions`` dimensions (seeded later by the model)."""
+    if spec is None:
+        return None
+    vectors = ("mean", "sigma", "initial_noise")  # a number, or one per action dimension
+    kwargs: dict[str, Any] = {k: np.asarray(v) if k in vectors and v is not None else v for k, v in spec.items()}
+    noise_class: Callable[..., ActionNoise] = NOISE_CLASSES[kwargs.pop("type")]
+    return noise_class(**kwargs, shape=(n_actions,))
+
+
+def schedule(value: float | str) -> float | Callable[[float], float]:
+    """A learning rate: constant, or the zoo's ``lin_<initial>``, SB3's linear schedule from it to 0."""
+    if isinstance(value, str):
+        return LinearSchedule(start=float(value.removeprefix("lin_")), end=0.0, end_fraction=1.0)
+    return value
+
+
+def model_kwargs(config: dict[str, Any], n_actions: int) -> dict[str, Any]:
+    """``PaperDDPG`` keyword arguments for a resolved configuration: its keys, less the zoo's run keys."""
+    kwargs = {k: v for k, v in config.items() if k not in ("n_timesteps", "n_envs", "env_kwargs", "noise")}
+    kwargs["learning_rate"] = schedule(config["learning_rate"])
+    if config["critic_learning_rate"] is not None:
+        kwargs["critic_learning_rate"] = schedule(config["critic_learning_rate"])
+    train_freq = config["train_freq"]
+    kwargs["train_freq"] = tuple(train_freq) if isinstance(train_freq, list) else train_freq
+    policy_kwargs = {k: v for k, v in config["policy_kwargs"].items() if v is not None}
+    net_arch = policy_kwargs.get("net_arch")
+    policy_kwargs["optimizer_kwargs"] = dict(config["policy_kwargs"]["optimizer_kwargs"] or {})
+    if isinstance(net_arch, dict):
+        policy_kwargs["net_arch"] = dict(net_arch)
+    kwargs["policy_kwargs"] = policy_kwargs
+    kwargs["replay_buffer_kwargs"] = dict(config["replay_buffer_kwargs"])
+    kwargs["action_noise"] = make_noise(config["noise"], n_actions)
+    return kwargs
+
+
+# ---------------------------------------------------------------- files and -params
 def load_file(path: str | Path) -> dict[str, Any]:
     """Read a hyperparameter file with ``yaml.safe_load``; a missing or non-YAML file is a :class:`ConfigError`."""
     path = Path(path)
@@ -345,6 +425,7 @@ def load_file(path: str | Path) -> dict[str, Any]:
 
 
 def select_entry(data: dict[str, Any], name: str, path: str | Path) -> dict[str, Any]:
+    """The entry ``name`` of a loaded file (or its ``default`` entry), as a copy."""
     if name in data:
         entry = data[name]
     elif "default" in data:
@@ -355,153 +436,6 @@ def select_entry(data: dict[str, Any], name: str, path: str | Path) -> dict[str,
     if not isinstance(entry, dict):
         raise ConfigError(f"{name}={entry!r} is invalid: an entry must be a mapping of hyperparameters")
     return copy.deepcopy(entry)
-
-
-def resolve(
-    entry: dict[str, Any], overrides: dict[str, Any] | None = None, n_timesteps: int | None = None
-) -> dict[str, Any]:
-    """Validate an entry (plus ``-params`` overrides and ``-n``) and fill in the paper's defaults.
-
-    The result is the effective configuration written to ``config.yml``: every setting explicit, the zoo's
-    aliases (``buffer_size``, ``learning_rate``, ``noise_type``/``noise_std``) folded into our mappings.
-    """
-    raw = merge(entry, overrides or {})
-    checked = validate_mapping(raw, ENTRY_SCHEMA)
-    if n_timesteps is not None:
-        checked["n_timesteps"] = integer(1)("n_timesteps", n_timesteps)
-    if "n_timesteps" not in checked:
-        raise ConfigError("n_timesteps is missing: give it in the entry or with -n")
-
-    config: dict[str, Any] = copy.deepcopy(PAPER_DEFAULTS)
-    for key in ("buffer", "optimizer", "init", "policy_kwargs"):
-        config[key].update(checked.pop(key, {}))
-    if "buffer_size" in checked:
-        if "size" in raw.get("buffer", {}):
-            raise ConfigError(f"buffer_size={raw['buffer_size']!r} is invalid: give either buffer_size or buffer.size")
-        config["buffer"]["size"] = checked.pop("buffer_size")
-    if "learning_rate" in checked:
-        lr = checked.pop("learning_rate")
-        for k in ("actor_lr", "critic_lr"):
-            if k not in raw.get("optimizer", {}):
-                config["optimizer"][k] = lr
-    if "noise_type" in checked or "noise_std" in checked:
-        if "noise" in raw:
-            raise ConfigError(f"noise_type={raw.get('noise_type')!r} is invalid: give either noise or noise_type")
-        checked["noise"] = zoo_noise(checked.pop("noise_type", None), checked.pop("noise_std", None))
-    config.update(checked)
-    _check_relations(config)
-    return config
-
-
-def zoo_noise(noise_type: str | None, noise_std: float | None) -> dict[str, Any]:
-    """The zoo's ``noise_type``/``noise_std`` as our mapping (SB3's noises: OU θ = 0.15, dt = 0.01, Gaussian ΔW)."""
-    if noise_type is None or noise_std is None:
-        missing = "noise_std" if noise_std is None else "noise_type"
-        raise ConfigError(f"{missing} is missing: noise_type and noise_std go together")
-    if noise_type == "normal":
-        return {"type": "gaussian", "mu": 0.0, "sigma": noise_std}
-    return {"type": "ornstein-uhlenbeck", "mu": 0.0, "sigma": noise_std, "theta": 0.15, "dt": 0.01, "initial": 0.0,
-            "increments": "gaussian"}  # fmt: skip
-
-
-def _check_relations(config: dict[str, Any]) -> None:
-    optimizer = config["optimizer"]
-    allowed = optimizer_keywords(optimizer["type"])
-    for k, v in optimizer.get("kwargs", {}).items():
-        if k not in allowed:
-            raise ConfigError(f"optimizer.kwargs.{k}={v!r} is invalid: {optimizer['type']} takes {', '.join(allowed)}")
-    size, batch = config["buffer"]["size"], config["batch_size"]
-    if batch > size:
-        raise ConfigError(f"batch_size={batch} is invalid: must be <= buffer size ({size})")
-    if config["learning_starts"] > config["n_timesteps"]:
-        raise ConfigError(
-            f"learning_starts={config['learning_starts']} is invalid: must be <= n_timesteps ({config['n_timesteps']})"
-        )
-
-
-def check_against_env(config: dict[str, Any], obs_dim: int, n_actions: int, available: int | None) -> None:
-    """Checks that need the environment's sizes: noise vectors per action dimension, memory of buffer + networks.
-
-    :param available: bytes of memory available (None: not known, not checked)
-    """
-    noise = config["noise"] or {}
-    for key in ("mu", "sigma", "initial"):
-        value = noise.get(key)
-        if isinstance(value, list) and len(value) != n_actions:
-            raise _fail(f"noise.{key}", value, f"a number or a list of {n_actions} numbers (one per action dimension)")
-    arch = config["policy_kwargs"]["net_arch"]
-    pi, qf = (arch["pi"], arch["qf"]) if isinstance(arch, dict) else (arch, arch)
-
-    def weights(sizes: list[int]) -> int:
-        return sum((a + 1) * b for a, b in itertools.pairwise(sizes))
-
-    # Online and target weights, gradients and two optimizer moments: five float32 copies of each network.
-    networks = 5 * 4 * (weights([obs_dim, *pi, n_actions]) + weights([obs_dim + n_actions, *qf, 1]))
-    buffer = 4 * (2 * obs_dim + n_actions + 3) * config["buffer"]["size"]
-    if available is not None and networks + buffer > available:
-        raise ConfigError(
-            f"buffer.size={config['buffer']['size']} with policy_kwargs.net_arch={arch} is invalid: needs "
-            f"{(networks + buffer) / 2**30:.2f} GiB (buffer {buffer / 2**30:.2f}, networks {networks / 2**30:.2f}) "
-            f"but {available / 2**30:.2f} GiB of memory is available"
-        )
-
-
-# ---------------------------------------------------------------- from configuration to objects
-def make_noise(spec: dict[str, Any] | None, n_actions: int) -> ActionNoise | None:
-    """Build the noise of a resolved ``noise`` mapping for ``n_actions`` dimensions (seeded later by the model)."""
-    if spec is None:
-        return None
-    shape = (n_actions,)
-    kind = spec["type"]
-    if kind == "ornstein-uhlenbeck":
-        return OrnsteinUhlenbeckNoise(
-            mean=np.asarray(spec["mu"]), sigma=np.asarray(spec["sigma"]), theta=spec["theta"], dt=spec["dt"],
-            initial_noise=np.asarray(spec["initial"]), increments=spec["increments"], shape=shape,
-        )  # fmt: skip
-    if kind == "gaussian":
-        return GaussianNoise(mean=np.asarray(spec["mu"]), sigma=np.asarray(spec["sigma"]), shape=shape)
-    return AdaptiveGaussianNoise(
-        sigma_max=spec["sigma_max"], sigma_min=spec["sigma_min"], decay_period=spec["decay_period"],
-        mean=np.asarray(spec["mu"]), shape=shape,
-    )  # fmt: skip
-
-
-def schedule(value: float | str) -> float | Callable[[float], float]:
-    """A learning rate: constant, or the zoo's ``lin_<initial>`` (linear in the remaining progress)."""
-    if isinstance(value, str):
-        initial = float(value[4:])
-        return lambda progress_remaining: progress_remaining * initial
-    return value
-
-
-def model_kwargs(config: dict[str, Any], n_actions: int) -> dict[str, Any]:
-    """``PaperDDPG`` keyword arguments for a resolved configuration."""
-    optimizer = config["optimizer"]
-    policy_kwargs = {
-        "net_arch": config["policy_kwargs"]["net_arch"],
-        "init": config["init"]["type"],
-        "final_layer_bound": config["init"]["final_layer_bound"],
-        "optimizer_kwargs": dict(optimizer.get("kwargs", {})),
-    }
-    train_freq = config["train_freq"]
-    return {
-        "policy": config["policy"],
-        "learning_rate": schedule(optimizer["actor_lr"]),
-        "critic_learning_rate": schedule(optimizer["critic_lr"]),
-        "optimizer": optimizer["type"],
-        "buffer_size": config["buffer"]["size"],
-        "replay_buffer_kwargs": {"timeout_as_terminal": config["buffer"]["timeout_as_terminal"]},
-        "learning_starts": config["learning_starts"],
-        "batch_size": config["batch_size"],
-        "tau": config["tau"],
-        "gamma": config["gamma"],
-        "train_freq": tuple(train_freq) if isinstance(train_freq, list) else train_freq,
-        "gradient_steps": config["gradient_steps"],
-        "action_noise": make_noise(config["noise"], n_actions),
-        "policy_kwargs": policy_kwargs,
-        "fast": config["fast"],
-        "num_threads": config.get("num_threads"),
-    }
 
 
 def parse_override(text: str) -> tuple[str, Any]:

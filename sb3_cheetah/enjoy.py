@@ -176,8 +176,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         missing = missing_gl_packages(backend)
         sys.unraisablehook = lambda _: None  # the half-built viewer's __del__ would print a traceback at exit
         if missing:
-            fail(f"MUJOCO_GL={backend!r}: off-screen rendering needs {', '.join(missing)} "
-                 f"(Debian: apt-get install {' '.join(missing)})")  # fmt: skip
+            fail(
+                f"MUJOCO_GL={backend!r}: off-screen rendering needs {', '.join(missing)} "
+                f"(Debian: apt-get install {' '.join(missing)})"
+            )
         fail(f"MUJOCO_GL={backend!r}: off-screen rendering failed ({type(error).__name__}); {GL_HELP}")
     model = PaperDDPG.load(path, device="cpu")
     print(f"Playing {path}")

@@ -16,7 +16,6 @@ import json
 import math
 import shutil
 import statistics
-import subprocess
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -31,6 +30,7 @@ from sb3_cheetah import config as cfg
 from sb3_cheetah import shipping
 from sb3_cheetah.curves import aggregate
 from sb3_cheetah.errors import fail
+from sb3_cheetah.stats import t_interval
 from sb3_cheetah.sweep import override, train_command, train_each
 from sb3_cheetah.tune import CONFIRM_STUDY, NETS, SEARCH_STUDY, UPDATES, describe, entry_of, sample
 
@@ -76,13 +76,6 @@ def holdout_results(out: Path, label: str) -> dict[int, dict[str, Any]]:
     return results
 
 
-def t_interval(values: list[float]) -> float:
-    """Half-width of the 95% Student-t interval of the mean (nan below two values)."""
-    if len(values) < 2:
-        return math.nan
-    return float(stats.t.ppf(0.975, len(values) - 1) * statistics.stdev(values) / math.sqrt(len(values)))
-
-
 def plot_trials(search: optuna.Study, path: Path) -> None:
     import matplotlib
 
@@ -90,12 +83,15 @@ def plot_trials(search: optuna.Study, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 3.6))
-    for state, color, label in ((TrialState.COMPLETE, "tab:blue", "complete (mean over tuning seeds)"),
-                                (TrialState.PRUNED, "tab:gray", "pruned (last periodic evaluation)")):  # fmt: skip
+    for state, color, label in (
+        (TrialState.COMPLETE, "tab:blue", "complete (mean over tuning seeds)"),
+        (TrialState.PRUNED, "tab:gray", "pruned (last periodic evaluation)"),
+    ):
         trials = search.get_trials(deepcopy=False, states=(state,))
         shown = [t for t in trials if t.value is not None or t.intermediate_values]
-        values = [float(t.value if t.value is not None else t.intermediate_values[max(t.intermediate_values)])
-                  for t in shown]  # fmt: skip
+        values = [
+            float(t.value if t.value is not None else t.intermediate_values[max(t.intermediate_values)]) for t in shown
+        ]
         numbers = [t.number for t in shown]
         ax.scatter(numbers, values, c=color, label=label, s=22)
     ax.axhline(3873, color="tab:red", lw=1, ls="--", label="paper, 1 run (v2): 3,873")
@@ -106,16 +102,16 @@ def plot_trials(search: optuna.Study, path: Path) -> None:
     plt.close(fig)
 
 
-def plot_importance(importance: dict[str, float], path: Path) -> None:
+def plot_importance(importance: dict[str, float], path: Path, title: str = "Which settings mattered") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     names = list(importance)[::-1]
-    fig, ax = plt.subplots(figsize=(6, 3.6))
+    fig, ax = plt.subplots(figsize=(6, max(3.6, 0.35 * len(names) + 1.2)))
     ax.barh(names, [importance[n] for n in names], color="tab:blue")
-    ax.set(xlabel="importance (PED-ANOVA)", title="Which settings mattered")
+    ax.set(xlabel="importance (PED-ANOVA)", title=title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -137,8 +133,11 @@ def plot_holdout(results: dict[str, dict[int, dict[str, Any]]], path: Path) -> N
         name = ENTRIES.get(label, "search trial")
         ax.plot(band.steps, band.mean, color=color, label=f"{label} ({name}), {band.seeds} seeds")
         ax.fill_between(band.steps, band.low, band.high, color=color, alpha=0.2)
-    ax.set(xlabel="environment steps", ylabel="evaluation return (5 episodes)",
-           title="Holdout seeds: periodic evaluations, mean and min–max band")  # fmt: skip
+    ax.set(
+        xlabel="environment steps",
+        ylabel="evaluation return (5 episodes)",
+        title="Holdout seeds: periodic evaluations, mean and min–max band",
+    )
     ax.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -152,8 +151,10 @@ def trial_rows(search: optuna.Study, confirm: dict[int, list[float]]) -> list[st
             continue
         returns = [*t.user_attrs.get("returns", []), *confirm.get(t.number, [])]
         value = f"{t.value:,.0f}" if t.value is not None else "pruned"
-        rows.append(f"| {t.number} | {t.state.name.lower()} | {describe(t.params)} | "
-                    f"{', '.join(f'{r:,.0f}' for r in returns) or '–'} | {value} |")  # fmt: skip
+        rows.append(
+            f"| {t.number} | {t.state.name.lower()} | {describe(t.params)} | "
+            f"{', '.join(f'{r:,.0f}' for r in returns) or '–'} | {value} |"
+        )
     return rows
 
 
@@ -165,8 +166,11 @@ def verdict_text(results: dict[str, dict[int, dict[str, Any]]]) -> str:
     if not tuned or not paper:
         return ""
     mean, worst = statistics.fmean(tuned), min(tuned)
-    wins = sum(t > p for s, t in ((s, results["tuned"][s]["mean_return"]) for s in results["tuned"])
-               for p in [results["paper"].get(s, {}).get("mean_return", math.inf)])  # fmt: skip
+    wins = sum(
+        t > p
+        for s, t in ((s, results["tuned"][s]["mean_return"]) for s in results["tuned"])
+        for p in [results["paper"].get(s, {}).get("mean_return", math.inf)]
+    )
     welch = stats.ttest_ind(tuned, paper, equal_var=False)
 
     def mark(ok: bool) -> str:
@@ -183,7 +187,8 @@ def verdict_text(results: dict[str, dict[int, dict[str, Any]]]) -> str:
 
 def default_trial(search: optuna.Study) -> int:
     """The search trial whose setting the ``HalfCheetah-v5`` entry is (compared as resolved configurations)."""
-    target = cfg.resolve(cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), ENTRIES["tuned"], cfg.DEFAULT_FILE))
+    entry = cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), ENTRIES["tuned"], cfg.DEFAULT_FILE)
+    target = cfg.resolve(entry)
     for trial in search.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
         if cfg.resolve(entry_of(trial.params)) == target:
             return trial.number
@@ -257,12 +262,18 @@ def write_report(storage: str, out: Path, docs: Path, commit: str) -> Path:
             summary.append("–")
             continue
         minutes = statistics.fmean(r["wall_time_s"] for r in runs.values()) / 60
-        summary.append(f"**{statistics.fmean(values):,.0f} ± {t_interval(values):,.0f}** (worst {min(values):,.0f}; "
-                       f"{minutes:.1f} min per run, two at a time)")  # fmt: skip
+        summary.append(
+            f"**{statistics.fmean(values):,.0f} ± {t_interval(values):,.0f}** (worst {min(values):,.0f}; "
+            f"{minutes:.1f} min per run, two at a time)"
+        )
         rounded = [round(v, 1) for v in values]
         if label in ENTRIES:
-            holdout[ENTRIES[label]] = {"n_timesteps": 50_000, "seeds": sorted(runs), "returns": rounded,
-                                       "commit": commit}  # fmt: skip
+            holdout[ENTRIES[label]] = {
+                "n_timesteps": 50_000,
+                "seeds": sorted(runs),
+                "returns": rounded,
+                "commit": commit,
+            }
     lines.append("| mean ± 95% CI | " + " | ".join(summary) + " |")
     finished = list(out.glob("tune/*/trial_*/seed_*/ddpg/*/final_eval.json"))
     run_s = sum(json.loads(p.read_text())["wall_time_s"] for p in finished)
@@ -286,23 +297,39 @@ def write_report(storage: str, out: Path, docs: Path, commit: str) -> Path:
     )
     verdict = verdict_text(results)
     unfinished = search.get_trials(deepcopy=False, states=(TrialState.FAIL, TrialState.RUNNING))
-    stopped = (f", {len(unfinished)} not finished (killed, or stopped when the search was ended to leave time for "
-               "the holdout runs)") if unfinished else ""  # fmt: skip
+    stopped = (
+        (
+            f", {len(unfinished)} not finished (killed, or stopped when the search was ended to leave time for "
+            "the holdout runs)"
+        )
+        if unfinished
+        else ""
+    )
     confirm_trials = optuna.load_study(study_name=CONFIRM_STUDY, storage=storage).trials if confirm else []
     extra_seeds = sorted({s for t in confirm_trials for s in t.user_attrs.get("seeds", [])})
     confirm_seeds = (
         f" (the {len(confirm)} best settings then also on {', '.join(map(str, extra_seeds))})" if confirm else ""
     )
     text = TEMPLATE.format(
-        stopped=stopped, confirm_seeds=confirm_seeds, verdict=verdict,
+        stopped=stopped,
+        confirm_seeds=confirm_seeds,
+        verdict=verdict,
         runner_up=runner_up_text(search, confirm, number, results),
         n_enqueued=sum("fixed_params" in t.system_attrs for t in search.get_trials(deepcopy=False)),
         n_started=len([t for t in search.get_trials(deepcopy=False) if t.datetime_start is not None]),
-        commit=commit, n_complete=len(complete), n_pruned=len(search.get_trials(states=(TrialState.PRUNED,))),
-        runs_done=len(finished), hours=run_s / 3600, space=space, trials="\n".join(trial_rows(search, confirm)),
-        number=number, returns=", ".join(f"{r:,.0f}" for r in returns), entry=entry, holdout="\n".join(lines),
+        commit=commit,
+        n_complete=len(complete),
+        n_pruned=len(search.get_trials(states=(TrialState.PRUNED,))),
+        runs_done=len(finished),
+        hours=run_s / 3600,
+        space=space,
+        trials="\n".join(trial_rows(search, confirm)),
+        number=number,
+        returns=", ".join(f"{r:,.0f}" for r in returns),
+        entry=entry,
+        holdout="\n".join(lines),
         importance="\n".join(f"| {k} | {v:.2f} |" for k, v in importance.items()),
-    )  # fmt: skip
+    )
     path = docs / "tuning.md"
     path.write_text(text)
     reference = yaml.safe_dump(holdout, sort_keys=True, default_flow_style=None)
@@ -443,10 +470,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return fail(f"workers={args.workers} is invalid: an integer >= 1")
         return 1 if run_holdout(args.label, args.seeds, args.workers, out, args.hyperparams) else 0
     storage = args.storage or f"sqlite:///{out / 'sweeps.db'}"
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
-    print(write_report(storage, out, Path(args.docs), commit or "unknown"))
+    commit = shipping.code_version()
+    print(write_report(storage, out, Path(args.docs), commit))
     for label in args.ship:
-        print(ship(out, label, commit or "unknown", shipping.MODELS_DIR))
+        print(ship(out, label, commit, shipping.MODELS_DIR))
     return 0
 
 

@@ -25,12 +25,17 @@ from sb3_cheetah.errors import fail
 
 # Figure name -> (title, y label, [(panel title, TensorBoard tag), ...]): panels drawn side by side.
 FIGURES: dict[str, tuple[str, str, list[tuple[str, str]]]] = {
-    "reward": ("Return", "episode return (sum of rewards, eq. 10)",
-               [("training episodes (with exploration noise)", "rollout/episode_return"),
-                ("periodic evaluation (deterministic)", "eval/mean_reward")]),
+    "reward": (
+        "Return",
+        "episode return (sum of rewards, eq. 10)",
+        [
+            ("training episodes (with exploration noise)", "rollout/episode_return"),
+            ("periodic evaluation (deterministic)", "eval/mean_reward"),
+        ],
+    ),
     "actor_loss": ("Actor loss", "actor loss  −Q(s, μ(s))  (eq. 5)", [("", "train/actor_loss")]),
     "critic_loss": ("Critic loss", "critic loss  (mean squared Bellman error, eq. 4)", [("", "train/critic_loss")]),
-}  # fmt: skip
+}
 # Settings that differ between runs without making them different experiments.
 NOT_A_SETTING = ("num_threads",)
 
@@ -69,8 +74,10 @@ def group_runs(runs: list[Path]) -> dict[str, list[Path]]:
         config = configs[group[0]]
         # Short names (the last part of the key unless that is ambiguous), only the settings this group has.
         lasts = [k.rsplit(".", 1)[-1] for k in differing]
-        short = {k: last if lasts.count(last) == 1 and last not in ("type", "size") else k
-                 for k, last in zip(differing, lasts, strict=True)}  # fmt: skip
+        short = {
+            k: last if lasts.count(last) == 1 and last not in ("type", "size") else k
+            for k, last in zip(differing, lasts, strict=True)
+        }
         parts = [f"{short[k]}={config[k]}" for k in differing if k in config]
         label = textwrap.fill(", ".join(parts), 70) if parts else group[0].name.rsplit("_", 1)[0]
         labelled[label] = group
@@ -122,8 +129,14 @@ def plot(runs: list[Path], out: Path, window: int = 1) -> dict[str, dict[str, di
                 seeds = f"{len(members)} seed{'s' if len(members) > 1 else ''}"
                 (line,) = ax.plot(curve["steps"], smooth(curve["mean"], width), label=f"{label} ({seeds})", lw=1.4)
                 if "min" in curve:
-                    ax.fill_between(curve["steps"], smooth(curve["min"], width), smooth(curve["max"], width),
-                                    alpha=0.2, color=line.get_color(), lw=0)  # fmt: skip
+                    ax.fill_between(
+                        curve["steps"],
+                        smooth(curve["min"], width),
+                        smooth(curve["max"], width),
+                        alpha=0.2,
+                        color=line.get_color(),
+                        lw=0,
+                    )
             ax.set_title(panel_title, fontsize=10)
             ax.set_xlabel("environment steps")
             ax.grid(alpha=0.3)

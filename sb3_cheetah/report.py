@@ -1,9 +1,12 @@
-"""``python -m sb3_cheetah.report``: finished sweeps → ``docs/reproduction.md``, a PNG per table, CSV and JSON.
+"""``python -m sb3_cheetah.report``: finished sweeps → ``docs/reproduction.md``, figures, CSV and JSON.
 
-Per table: the paper's single-run value | our mean ± 95% confidence interval (Student t over seeds) | the
-per-seed values | the number of runs. Figures: our mean with its CI as error bars and the paper's value marked;
-learning curves (episode return, actor loss, critic loss against steps: mean and min–max band over seeds) for the
-best row of each noise table, like the paper's Figures 3–4.
+Per table: the paper's single-run value | our mean ± 95% Student-t interval | the interquartile mean with its
+95% stratified-bootstrap interval and the probability that a run of the row beats a run of the paper's best
+configuration, with its interval (both from rliable, :mod:`sb3_cheetah.stats`) | the per-seed values | runs |
+steps. A row that is the paper's best configuration shows the runs of the ``best`` table (one setting, run once
+with more seeds). Then: a verdict on each of the paper's claims (``claims`` in ``experiments.yml``), which
+settings matter over all runs (Optuna's PED-ANOVA importance), a figure per table (the paper's value, our per-seed
+dots and interval) and learning curves per row (mean and min–max band over seeds).
 """
 
 from __future__ import annotations
@@ -14,23 +17,37 @@ import json
 import math
 import statistics
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import optuna
+import yaml
 from optuna.trial import TrialState
-from scipy import stats
 
 from sb3_cheetah import shipping
 from sb3_cheetah.curves import aggregate
 from sb3_cheetah.errors import fail
-from sb3_cheetah.sweep import EXPERIMENTS_FILE, STUDY_PREFIX, Table, load_tables, trial_curves
+from sb3_cheetah.holdout import plot_importance
+from sb3_cheetah.stats import Interval, iqm, probability_of_improvement, t_interval
+from sb3_cheetah.sweep import (
+    BEST,
+    EXPERIMENTS_FILE,
+    STUDY_PREFIX,
+    Table,
+    effective,
+    load_tables,
+    shared_rows,
+    trial_curves,
+)
 
 NOISE_TABLES = ("ou", "gaussian", "adaptive")
-CURVE_PANELS = (("rollout/episode_return", "episode return"), ("train/actor_loss", "actor loss"),
-                ("train/critic_loss", "critic loss"))  # fmt: skip
+CURVE_PANELS = (
+    ("rollout/episode_return", "episode return"),
+    ("train/actor_loss", "actor loss"),
+    ("train/critic_loss", "critic loss"),
+)
 
 
 @dataclass
@@ -40,6 +57,9 @@ class RowResult:
     values: list[float]  # final mean return of each seed, in seed order
     seeds: list[int]
     curves: list[dict[str, list[list[float]]]]
+    steps: set[int] = field(default_factory=set)  # the runs' total environment steps
+    codes: set[str] = field(default_factory=set)  # code versions that made the runs
+    shared: bool = False  # the paper's best configuration: the best table's runs
 
     @property
     def mean(self) -> float:
@@ -47,14 +67,16 @@ class RowResult:
 
     @property
     def ci95(self) -> float:
-        """Half-width of the 95% Student-t confidence interval of the mean (nan below two seeds)."""
-        n = len(self.values)
-        if n < 2:
-            return math.nan
-        return float(stats.t.ppf(0.975, n - 1) * statistics.stdev(self.values) / math.sqrt(n))
+        return t_interval(self.values)
 
 
-def collect(storage: str, table: Table) -> list[RowResult] | None:
+def budget(trial: optuna.trial.FrozenTrial, default: int | None) -> int | None:
+    """The run's total steps: ``-n`` in its command, else the row's own (None: not known)."""
+    words = str(trial.user_attrs.get("command", "")).split()
+    return int(words[words.index("-n") + 1]) if "-n" in words else default
+
+
+def collect(storage: str, table: Table, steps: dict[str, int]) -> list[RowResult] | None:
     """The completed trials of a table's study, one value per row × seed (None when there is no study)."""
     try:
         study = optuna.load_study(study_name=STUDY_PREFIX + table.name, storage=storage)
@@ -66,9 +88,17 @@ def collect(storage: str, table: Table) -> list[RowResult] | None:
     results = []
     for row in table.rows:
         trials = sorted(((seed, t) for (label, seed), t in done.items() if label == row.label), key=lambda x: x[0])
-        values = [float(t.value or 0.0) for _, t in trials]
-        curves = [trial_curves(t) for _, t in trials]
-        results.append(RowResult(row.label, row.paper, values, [s for s, _ in trials], curves))
+        results.append(
+            RowResult(
+                row.label,
+                row.paper,
+                [float(t.value or 0.0) for _, t in trials],
+                [s for s, _ in trials],
+                [trial_curves(t) for _, t in trials],
+                {n for _, t in trials if (n := budget(t, steps.get(row.label))) is not None},
+                {str(t.user_attrs.get("code", "unknown")) for _, t in trials},
+            )
+        )
     return results
 
 
@@ -76,22 +106,161 @@ def fmt(x: float | None, digits: int = 0) -> str:
     return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:,.{digits}f}"
 
 
-def markdown_table(table: Table, rows: list[RowResult]) -> str:
-    lines = [f"### {table.title}", "", "| setting | paper (v2, 1 run) | ours: mean ± 95% CI | per seed | runs |",
-             "|---|---|---|---|---|"]  # fmt: skip
+def interval_text(found: Interval | None, digits: int = 0) -> str:
+    return "–" if found is None else found.text(digits)
+
+
+def markdown_table(table: Table, rows: list[RowResult], best: RowResult | None) -> str:
+    lines = [
+        f"### {table.title}",
+        "",
+        "| setting | paper (v2, 1 run) | ours: mean ± 95% CI | IQM [95% CI] | P(beats best) [95% CI] | per seed | runs "
+        "| steps |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
+        label = f"{r.label} (best configuration: shared runs)" if r.shared else r.label
         ours = "not run" if not r.values else f"{fmt(r.mean)} ± {fmt(r.ci95)}"
+        beats = "–" if r.shared or best is None else interval_text(probability_of_improvement(r.values, best.values), 2)
         per_seed = ", ".join(f"{v:,.0f}" for v in r.values) or "–"
-        lines.append(f"| {r.label} | {fmt(r.paper)} | {ours} | {per_seed} | {len(r.values)} |")
+        steps = ", ".join(f"{s:,}" for s in sorted(r.steps)) or "–"
+        lines.append(
+            f"| {label} | {fmt(r.paper)} | {ours} | {interval_text(iqm(r.values))} | {beats} | {per_seed} "
+            f"| {len(r.values)} | {steps} |"
+        )
     return "\n".join(lines)
 
 
-def plot_table(table: Table, rows: list[RowResult], path: Path) -> None:
+# ---------------------------------------------------------------- the paper's claims
+def verdict(kind: str, first: RowResult, others: list[RowResult]) -> tuple[str, str]:
+    """A claim's verdict and what it rests on.
+
+    ``best``: supported when the row beats each other row of its table (the 95% interval of P(row beats other)
+    above 0.5 for every one); contradicted when some other row beats it (the interval of P(other beats row)
+    above 0.5). ``better``: supported when P(first beats second) is above 0.5 with 95% confidence,
+    contradicted when below. ``not_better``: contradicted when P(first beats second) is above 0.5 with 95%
+    confidence, supported when its estimate is at most 0.5 and its interval reaches below 0.5. Otherwise: not
+    resolved at this number of seeds.
+    """
+    ran = [o for o in others if len(o.values) >= 2]
+    if len(first.values) < 2 or not ran:
+        return "not run", "fewer than two seeds"
+    pairs = {o.label: probability_of_improvement(first.values, o.values) for o in ran}
+    shown = "; ".join(f"P(beats {label}) {p.text(2)}" for label, p in pairs.items() if p is not None)
+    lows = [p.low for p in pairs.values() if p is not None]
+    highs = [p.high for p in pairs.values() if p is not None]
+    points = [p.value for p in pairs.values() if p is not None]
+    if kind == "best":
+        if min(lows) > 0.5:
+            return "supported", shown
+        beaten = [label for label, p in pairs.items() if p is not None and p.high < 0.5]
+        return ("contradicted", f"beaten by {', '.join(beaten)}; {shown}") if beaten else ("not resolved", shown)
+    if kind == "better":
+        if lows[0] > 0.5:
+            return "supported", shown
+        return ("contradicted", shown) if highs[0] < 0.5 else ("not resolved", shown)
+    if lows[0] > 0.5:
+        return "contradicted", shown
+    return ("supported", shown) if points[0] <= 0.5 else ("not resolved", shown)
+
+
+def claims_table(claims: list[dict[str, Any]], results: dict[str, list[RowResult]]) -> str:
+    lines = [
+        "| claim | the paper's evidence | ours | verdict |",
+        "|---|---|---|---|",
+    ]
+
+    def row(ref: list[str]) -> RowResult | None:
+        return next((r for r in results.get(ref[0], []) if r.label == ref[1]), None)
+
+    for claim in claims:
+        kind = next(k for k in ("best", "better", "not_better") if k in claim)
+        refs = [claim[kind]] if kind == "best" else claim[kind]
+        first = row(refs[0])
+        others = [r for r in results.get(refs[0][0], []) if r.label != refs[0][1]] if kind == "best" else []
+        if kind != "best":
+            second = row(refs[1])
+            others = [second] if second is not None else []
+        if first is None:
+            lines.append(f"| {claim['claim']} | {claim['evidence']} | not run | not run |")
+            continue
+        found, basis = verdict(kind, first, others)
+        ours = f"{first.label}: IQM {interval_text(iqm(first.values))}; {basis}"
+        lines.append(f"| {claim['claim']} | {claim['evidence']} | {ours} | **{found}** |")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------- which settings matter
+IMPORTANCE_KEYS = {
+    "buffer_size": "buffer size",
+    "batch_size": "batch size",
+    "n_timesteps": "total steps",
+    "learning_starts": "random steps",
+    "gamma": "γ",
+    "tau": "τ (ρ)",
+    "optimizer": "optimizer",
+    "noise": "noise type",
+    "noise_scale": "noise σ",
+    "timeout_as_terminal": "time limit as terminal",
+    "fast": "fast update",
+}
+
+
+def setting_of(config: dict[str, Any]) -> dict[str, Any]:
+    """A run's configuration as the parameters of the importance analysis."""
+    noise = config["noise"] or {}
+    return {
+        "buffer_size": float(config["buffer_size"]),
+        "batch_size": float(config["batch_size"]),
+        "n_timesteps": float(config["n_timesteps"]),
+        "learning_starts": float(config["learning_starts"]),
+        "gamma": float(config["gamma"]),
+        "tau": float(config["tau"]),
+        "optimizer": config["optimizer"],
+        "noise": f"{noise.get('type', 'none')}/{noise.get('increments', '')}".rstrip("/"),
+        "noise_scale": float(noise.get("sigma", noise.get("sigma_max", 0.0))),
+        "timeout_as_terminal": str(config["replay_buffer_kwargs"]["timeout_as_terminal"]),
+        "fast": str(config["fast"]),
+    }
+
+
+def importance(base: str, tables: dict[str, Table], results: dict[str, list[RowResult]]) -> dict[str, float]:
+    """PED-ANOVA importance of each setting for the final return, over every run of the study (each once)."""
+    runs: dict[tuple[str, int], tuple[dict[str, Any], float]] = {}
+    for name, rows in results.items():
+        for r in rows:
+            setting = setting_of(effective(base, tables[name].row(r.label).params))
+            key = json.dumps(setting, sort_keys=True)
+            for seed, value in zip(r.seeds, r.values, strict=True):
+                runs[(key, seed)] = (setting, value)
+    if len(runs) < 4:
+        return {}
+    study = optuna.create_study(direction="maximize")
+    distributions: dict[str, optuna.distributions.BaseDistribution] = {}
+    for key in IMPORTANCE_KEYS:
+        seen = sorted({setting[key] for setting, _ in runs.values()}, key=str)
+        if isinstance(seen[0], float):
+            distributions[key] = optuna.distributions.FloatDistribution(min(seen), max(seen) + 1e-12)
+        else:
+            distributions[key] = optuna.distributions.CategoricalDistribution(seen)
+    for setting, value in runs.values():
+        study.add_trial(optuna.trial.create_trial(params=setting, distributions=distributions, value=value))
+    found = optuna.importance.get_param_importances(study, evaluator=optuna.importance.PedAnovaImportanceEvaluator())
+    return {IMPORTANCE_KEYS[k]: v for k, v in found.items()}
+
+
+# ---------------------------------------------------------------- figures
+def _pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def plot_table(table: Table, rows: list[RowResult], path: Path) -> None:
+    plt = _pyplot()
     x = np.arange(len(rows))
     fig, ax = plt.subplots(figsize=(max(5.0, 0.9 * len(rows) + 2), 3.6))
     means = [r.mean for r in rows]
@@ -111,66 +280,147 @@ def plot_table(table: Table, rows: list[RowResult], path: Path) -> None:
     plt.close(fig)
 
 
-def plot_curves(best: list[tuple[str, RowResult]], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(len(CURVE_PANELS), 1, figsize=(7, 7.5), sharex=True)
-    for name, row in best:
-        for ax, (tag, ylabel) in zip(axes, CURVE_PANELS, strict=True):
+def plot_curves(lines: list[tuple[str, RowResult]], path: Path, title: str, panels: tuple = CURVE_PANELS) -> None:
+    """Learning curves of some rows: mean and min–max band over seeds, one panel per scalar."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(panels), 1, figsize=(7, 2.5 * len(panels)), sharex=True, squeeze=False)
+    for name, row in lines:
+        for ax, (tag, ylabel) in zip(axes[:, 0], panels, strict=True):
             band = aggregate([c.get(tag, []) for c in row.curves])
             if band is None:
                 continue
-            (line,) = ax.plot(band.steps, band.mean, label=f"{name}: {row.label} ({len(row.values)} seeds)")
+            (line,) = ax.plot(band.steps, band.mean, label=f"{name} ({len(row.values)} seeds)")
             ax.fill_between(band.steps, band.low, band.high, alpha=0.2, color=line.get_color())
             ax.set_ylabel(ylabel)
             ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("environment steps")
-    axes[0].legend(fontsize=7)
-    axes[0].set_title("Best setting of each noise: mean and min–max over seeds (cf. the paper's Figure 4)", fontsize=9)
+    axes[-1, 0].set_xlabel("environment steps")
+    axes[0, 0].legend(fontsize=7)
+    axes[0, 0].set_title(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def write_report(storage: str, out: Path, tables: dict[str, Table], names: list[str], notes: str = "") -> Path:
+# ---------------------------------------------------------------- the report
+def gather(
+    storage: str, tables: dict[str, Table], names: list[str], base: str | None
+) -> tuple[dict[str, list[RowResult]], RowResult | None]:
+    """Each table's rows, with the best configuration's shared runs in the rows that are it."""
+    shared = shared_rows(base, tables) if base and BEST in tables else {}
+    steps = {}
+    results: dict[str, list[RowResult]] = {}
+    best_rows = collect(storage, tables[BEST], {}) if BEST in tables else None
+    best = best_rows[0] if best_rows and best_rows[0].values else None
+    for name in names:
+        if base:
+            steps = {r.label: int(effective(base, r.params)["n_timesteps"]) for r in tables[name].rows}
+        rows = collect(storage, tables[name], steps)
+        if rows is None and shared.get(name) is None:
+            continue
+        rows = rows or [RowResult(r.label, r.paper, [], [], []) for r in tables[name].rows]
+        for i, r in enumerate(rows):
+            if shared.get(name) == r.label and best is not None:
+                rows[i] = RowResult(r.label, r.paper, best.values, best.seeds, best.curves, best.steps, best.codes)
+                rows[i].shared = True
+        results[name] = rows
+    return results, best
+
+
+def write_report(
+    storage: str,
+    out: Path,
+    tables: dict[str, Table],
+    names: list[str],
+    notes: str = "",
+    base: str | None = None,
+    claims: list[dict[str, Any]] | None = None,
+) -> Path:
     """Write ``reproduction.md`` (+ PNGs, CSV, JSON under ``reproduction/``) into ``out``; returns the .md."""
     figures = out / "reproduction"
     figures.mkdir(parents=True, exist_ok=True)
+    results, best = gather(storage, tables, names, base)
     sections: list[str] = []
-    summary: dict[str, list[dict[str, Any]]] = {}
-    best: list[tuple[str, RowResult]] = []
+    noise_best: list[tuple[str, RowResult]] = []
     for name in names:
-        rows = collect(storage, tables[name])
+        rows = results.get(name)
         if rows is None or not any(r.values for r in rows):
             sections.append(f"### {tables[name].title}\n\nNot run.")
             continue
         plot_table(tables[name], rows, figures / f"{name}.png")
-        sections.append(markdown_table(tables[name], rows) + f"\n\n![{name}](reproduction/{name}.png)")
-        summary[name] = [{"label": r.label, "paper": r.paper, "mean": r.mean, "ci95": r.ci95, "seeds": r.seeds,
-                          "values": r.values} for r in rows]  # fmt: skip
+        ran = [(r.label, r) for r in rows if r.values]
+        plot_curves(
+            ran, figures / f"{name}-curves.png", f"{tables[name].title}: mean and min–max over seeds", CURVE_PANELS[:1]
+        )
+        sections.append(
+            markdown_table(tables[name], rows, best)
+            + f"\n\n![{name}](reproduction/{name}.png)\n\n![{name} curves](reproduction/{name}-curves.png)"
+        )
         if name in NOISE_TABLES:
-            ran = [r for r in rows if r.values]
-            best.append((name, max(ran, key=lambda r: r.mean)))
-    if best:
-        plot_curves(best, figures / "curves.png")
-        sections.append("### Learning curves\n\n![curves](reproduction/curves.png)")
+            top = max((r for _, r in ran), key=lambda r: r.mean)
+            noise_best.append((f"{name}: {top.label}", top))
+    if noise_best:
+        title = "Best setting of each noise: mean and min–max over seeds (cf. the paper's Figure 4)"
+        plot_curves(noise_best, figures / "curves.png", title)
+        sections.append("### Learning curves of the best setting of each noise\n\n![curves](reproduction/curves.png)")
+    front: list[str] = []
+    codes = sorted({c for rows in results.values() for r in rows for c in r.codes})
+    runs = {(name, r.label, s) for name, rows in results.items() for r in rows if not r.shared for s in r.seeds}
+    front.append(
+        f"Runs: {len(runs) + (len(best.values) if best else 0)}, made by code version "
+        f"{', '.join(f'`{c}`' for c in codes) or '–'}."
+    )
+    if claims:
+        front.append("## The paper's claims\n\n" + claims_table(claims, results))
+    if base:
+        found = importance(base, tables, results)
+        if found:
+            plot_importance(found, figures / "importance.png", "Which settings matter: every run of the study")
+            front.append(
+                "## Which settings matter\n\nOptuna's PED-ANOVA importance of each setting for the final return, over "
+                "every run of the study (each setting × seed once):\n\n![importance](reproduction/importance.png)"
+            )
+    write_data(results, figures)
+    md = out / "reproduction.md"
+    header = (
+        "# Reproduction of the paper's tables\n\nGenerated by `python -m sb3_cheetah.report` from the sweeps "
+        "in the Optuna storage. Paper values are single runs on HalfCheetah-v2; ours are the final "
+        "deterministic return (mean of 10 episodes) of each seed on HalfCheetah-v5.\n"
+    )
+    body = "\n\n".join([*front, "## The tables", *sections])
+    md.write_text(header + (f"\n{notes}\n" if notes else "") + "\n" + body + "\n")
+    return md
+
+
+def write_data(results: dict[str, list[RowResult]], figures: Path) -> None:
+    """``summary.json`` and ``summary.csv``: every row's per-seed values and statistics."""
+    summary: dict[str, list[dict[str, Any]]] = {
+        name: [
+            {
+                "label": r.label,
+                "paper": r.paper,
+                "mean": r.mean,
+                "ci95": r.ci95,
+                "seeds": r.seeds,
+                "values": r.values,
+                "steps": sorted(r.steps),
+                "code": sorted(r.codes),
+                "shared_best": r.shared,
+            }
+            for r in rows
+        ]
+        for name, rows in results.items()
+    }
     with (figures / "summary.csv").open("w", newline="") as f:
         writer = csv.writer(f)
-        writer.writerow(["table", "setting", "paper", "mean", "ci95", "n", "values"])
+        writer.writerow(["table", "setting", "paper", "mean", "ci95", "n", "values", "steps", "code"])
         for name, rows_ in summary.items():
             for r in rows_:
-                writer.writerow([name, r["label"], r["paper"], r["mean"], r["ci95"], len(r["values"]),
-                                 " ".join(f"{v:.2f}" for v in r["values"])])  # fmt: skip
+                values = " ".join(f"{v:.2f}" for v in r["values"])
+                steps, code = " ".join(map(str, r["steps"])), " ".join(r["code"])
+                writer.writerow(
+                    [name, r["label"], r["paper"], r["mean"], r["ci95"], len(r["values"]), values, steps, code]
+                )
     (figures / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True))
-    md = out / "reproduction.md"
-    header = ("# Reproduction of the paper's tables\n\nGenerated by `python -m sb3_cheetah.report` from the sweeps "
-              "in the Optuna storage. Paper values are single runs on HalfCheetah-v2; ours are the final "
-              "deterministic return (mean of 10 episodes) of each seed on HalfCheetah-v5.\n")  # fmt: skip
-    md.write_text(header + (f"\n{notes}\n" if notes else "") + "\n" + "\n\n".join(sections) + "\n")
-    return md
 
 
 def ship_best(storage: str, table: Table, label: str, models_dir: Path) -> Path:
@@ -179,9 +429,16 @@ def ship_best(storage: str, table: Table, label: str, models_dir: Path) -> Path:
     trials = [t for t in study.get_trials(states=(TrialState.COMPLETE,)) if t.params["row"] == label]
     best = max(trials, key=lambda t: float(t.value or -math.inf))
     run = Path(best.user_attrs["run"])
-    provenance = {"table": table.name, "row": label, "seed": best.params["seed"], "final_mean_return": best.value,
-                  "final_returns": best.user_attrs["returns"], "command": best.user_attrs["command"],
-                  "seeds_of_this_row": {int(t.params["seed"]): t.value for t in trials}}  # fmt: skip
+    provenance = {
+        "table": table.name,
+        "row": label,
+        "seed": best.params["seed"],
+        "final_mean_return": best.value,
+        "final_returns": best.user_attrs["returns"],
+        "command": best.user_attrs["command"],
+        "code_version": best.user_attrs.get("code", "unknown"),
+        "seeds_of_this_row": {int(t.params["seed"]): t.value for t in trials},
+    }
     return shipping.ship(run, run.name.rsplit("_", 1)[0], provenance, models_dir)
 
 
@@ -192,16 +449,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--experiments", default=str(EXPERIMENTS_FILE))
     parser.add_argument("--table", action="append", help="tables to include (default: all)")
     parser.add_argument("--notes", default=None, help="a Markdown file inserted after the header")
-    parser.add_argument("--ship", nargs=2, metavar=("TABLE", "ROW"), default=None,
-                        help="also copy the best seed's model of TABLE/ROW into sb3_cheetah/models/")  # fmt: skip
+    parser.add_argument(
+        "--ship",
+        nargs=2,
+        metavar=("TABLE", "ROW"),
+        default=None,
+        help="also copy the best seed's model of TABLE/ROW into sb3_cheetah/models/",
+    )
     args = parser.parse_args(argv)
-    _, tables = load_tables(Path(args.experiments))
-    names = args.table or list(tables)
+    base, tables = load_tables(Path(args.experiments))
+    claims = yaml.safe_load(Path(args.experiments).read_text()).get("claims", [])
+    names = args.table or [n for n in tables if n != BEST]
     unknown = [n for n in names if n not in tables]
     if unknown:
         fail(f"table={unknown[0]!r} is invalid: one of {', '.join(tables)}")
     notes = Path(args.notes).read_text() if args.notes else ""
-    print(write_report(args.storage, Path(args.out), tables, names, notes))
+    print(write_report(args.storage, Path(args.out), tables, names, notes, base, claims))
     if args.ship:
         table, row = args.ship
         if table not in tables or row not in [r.label for r in tables[table].rows]:

@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import subprocess
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -23,7 +22,7 @@ import numpy as np
 from sb3_cheetah import shipping
 from sb3_cheetah.curves import aggregate, session_number
 from sb3_cheetah.errors import fail
-from sb3_cheetah.holdout import t_interval
+from sb3_cheetah.stats import t_interval
 from sb3_cheetah.sweep import train_each
 
 ENTRY = "HalfCheetah-v5-1M"
@@ -57,10 +56,30 @@ def train_command(out: Path, seed: int, save_freq: int, eval_freq: int, extra: l
     if run is not None:
         return [sys.executable, "-m", "sb3_cheetah.train", "--resume", str(run)]
     params = ["-params", *extra] if extra else []
-    fixed = ["--algo", "ddpg", "--env", "HalfCheetah-v5", "--entry", ENTRY, "--eval-episodes", "5",
-             "--final-eval-episodes", "10", "--verbose", "0"]  # fmt: skip
-    per_run = ["--seed", str(seed), "-f", str(seed_folder(out, seed)), "--save-freq", str(save_freq),
-               "--eval-freq", str(eval_freq)]  # fmt: skip
+    fixed = [
+        "--algo",
+        "ddpg",
+        "--env",
+        "HalfCheetah-v5",
+        "--entry",
+        ENTRY,
+        "--eval-episodes",
+        "5",
+        "--final-eval-episodes",
+        "10",
+        "--verbose",
+        "0",
+    ]
+    per_run = [
+        "--seed",
+        str(seed),
+        "-f",
+        str(seed_folder(out, seed)),
+        "--save-freq",
+        str(save_freq),
+        "--eval-freq",
+        str(eval_freq),
+    ]
     return [sys.executable, "-m", "sb3_cheetah.train", *fixed, *per_run, *params]
 
 
@@ -105,9 +124,15 @@ def results(out: Path) -> dict[int, dict[str, Any]]:
         with np.load(run / "evaluations.npz") as data:
             curve = list(zip(data["timesteps"].tolist(), data["results"].mean(axis=1).tolist(), strict=True))
         seconds, steps = sessions_time(run)
-        found[seed] = {"final": final["mean_return"], "returns": final["returns"], "curve": curve,
-                       "seconds": seconds, "steps_per_s": steps / seconds if seconds else float("nan"),
-                       "sessions": len(list(run.glob("DDPG_*"))), "run": str(run)}  # fmt: skip
+        found[seed] = {
+            "final": final["mean_return"],
+            "returns": final["returns"],
+            "curve": curve,
+            "seconds": seconds,
+            "steps_per_s": steps / seconds if seconds else float("nan"),
+            "sessions": len(list(run.glob("DDPG_*"))),
+            "run": str(run),
+        }
     return found
 
 
@@ -124,8 +149,11 @@ def plot(runs: dict[int, dict[str, Any]], path: Path) -> None:
         ax.fill_between(band.steps, band.low, band.high, alpha=0.2, color=line.get_color())
     for (who, value, _), style in zip(REFERENCES, ("--", ":", "-.", (0, (1, 3))), strict=True):
         ax.axhline(value, color="gray", ls=style, lw=1, label=f"{who}: {value:,}")
-    ax.set(xlabel="environment steps", ylabel="evaluation return (5 episodes)",
-           title="HalfCheetah-v5, 1M steps: periodic evaluations, mean and min–max over seeds")  # fmt: skip
+    ax.set(
+        xlabel="environment steps",
+        ylabel="evaluation return (5 episodes)",
+        title="HalfCheetah-v5, 1M steps: periodic evaluations, mean and min–max over seeds",
+    )
     ax.legend(fontsize=7, loc="lower right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -137,16 +165,22 @@ def write_report(out: Path, docs: Path, commit: str) -> Path:
     runs = results(out)
     (docs / "scale").mkdir(parents=True, exist_ok=True)
     plot(runs, docs / "scale" / "curves.png")
-    rows = ["| seed | final return (10 episodes) | best periodic evaluation | training time | steps/s | sessions |",
-            "|---|---|---|---|---|---|"]  # fmt: skip
+    rows = [
+        "| seed | final return (10 episodes) | best periodic evaluation | training time | steps/s | sessions |",
+        "|---|---|---|---|---|---|",
+    ]
     for seed, r in sorted(runs.items()):
         best_step, best = max(r["curve"], key=lambda p: p[1])
-        rows.append(f"| {seed} | {r['final']:,.0f} | {best:,.0f} at {best_step:,} | {r['seconds'] / 60:.0f} min | "
-                    f"{r['steps_per_s']:.0f} | {r['sessions']} |")  # fmt: skip
+        rows.append(
+            f"| {seed} | {r['final']:,.0f} | {best:,.0f} at {best_step:,} | {r['seconds'] / 60:.0f} min | "
+            f"{r['steps_per_s']:.0f} | {r['sessions']} |"
+        )
     finals = [r["final"] for r in runs.values()]
     if finals:
-        rows.append(f"| mean ± 95% CI | **{statistics.fmean(finals):,.0f} ± {t_interval(finals):,.0f}** "
-                    f"(worst {min(finals):,.0f}) | | | | |")  # fmt: skip
+        rows.append(
+            f"| mean ± 95% CI | **{statistics.fmean(finals):,.0f} ± {t_interval(finals):,.0f}** "
+            f"(worst {min(finals):,.0f}) | | | | |"
+        )
     references = "\n".join(f"| {who} | {value:,} | {what} |" for who, value, what in REFERENCES)
     text = TEMPLATE.format(commit=commit, table="\n".join(rows), references=references, n=len(runs))
     (docs / "scale" / "results.json").write_text(json.dumps(runs, indent=1))
@@ -220,17 +254,21 @@ def main(argv: Sequence[str] | None = None) -> int:
                 fail(f"{key}={getattr(args, key)} is invalid: an integer >= 1")
         failed = run_seeds(out, args.seeds, args.workers, args.save_freq, args.eval_freq, args.hyperparams)
         return 1 if failed else 0
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
-    print(write_report(out, Path(args.docs), commit or "unknown"))
+    commit = shipping.code_version()
+    print(write_report(out, Path(args.docs), commit))
     if args.ship:
         runs = results(out)
         if not runs:
             fail(f"out={str(out)!r} is invalid: no finished 1M-step run in {out / 'scale'}")
         seed = max(runs, key=lambda s: runs[s]["final"])
-        provenance = {"setting": f"the {ENTRY} entry, the best of {len(runs)} seeds", "seed": seed,
-                      "final_mean_return": runs[seed]["final"], "final_returns": runs[seed]["returns"],
-                      "seeds_of_this_entry": {s: round(r["final"], 1) for s, r in sorted(runs.items())},
-                      "code_version": commit or "unknown"}  # fmt: skip
+        provenance = {
+            "setting": f"the {ENTRY} entry, the best of {len(runs)} seeds",
+            "seed": seed,
+            "final_mean_return": runs[seed]["final"],
+            "final_returns": runs[seed]["returns"],
+            "seeds_of_this_entry": {s: round(r["final"], 1) for s, r in sorted(runs.items())},
+            "code_version": commit,
+        }
         print(shipping.ship(Path(runs[seed]["run"]), ENTRY, provenance, Path(args.models)))
     return 0
 

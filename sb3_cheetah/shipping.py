@@ -2,12 +2,29 @@
 
 from __future__ import annotations
 
+import subprocess
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 MODELS_DIR = Path(__file__).parent / "models"
+
+
+def code_version() -> str:
+    """The package's git commit (short), with ``-dirty`` when its code or hyperparameters have uncommitted changes;
+    ``unknown`` outside a git checkout."""
+    root = Path(__file__).parent.parent
+
+    def git(*args: str) -> str:
+        done = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True)
+        return done.stdout.strip() if done.returncode == 0 else ""
+
+    commit = git("rev-parse", "--short", "HEAD")
+    if not commit:
+        return "unknown"
+    changed = git("status", "--porcelain", "--untracked-files=no", "--", "sb3_cheetah", "hyperparams")
+    return f"{commit}-dirty" if changed else commit
 
 
 def ship(run: Path, name: str, provenance: dict[str, Any], models: Path = MODELS_DIR) -> Path:

@@ -21,6 +21,7 @@ import contextlib
 import ctypes
 import json
 import os
+import shlex
 import signal
 import socket
 import subprocess
@@ -41,12 +42,18 @@ import yaml
 from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback, fail_stale_trials
 from optuna.trial import TrialState
 
+from sb3_cheetah import config as cfg
+from sb3_cheetah import shipping
 from sb3_cheetah.config import HYPERPARAMS_DIR, ConfigError
 from sb3_cheetah.curves import read_scalars
 from sb3_cheetah.errors import fail
 
 EXPERIMENTS_FILE = HYPERPARAMS_DIR / "experiments.yml"
 STUDY_PREFIX = "sb3_cheetah-"
+BEST = "best"  # the table of the paper's best configuration (experiments.yml), whose runs other tables share
+# Environment steps per second of one run, two runs with one torch thread each on a 2-core machine, random steps
+# and evaluations included (docs/benchmarks.md): what --plan's CPU-hours assume unless --rate says otherwise.
+PLAN_STEPS_PER_S = 250.0
 # Heartbeats, stale-trial retries and fail_stale_trials are marked experimental by Optuna; we rely on them on purpose.
 warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
 CURVE_TAGS = ("rollout/episode_return", "train/actor_loss", "train/critic_loss", "eval/mean_reward")
@@ -80,6 +87,26 @@ def load_tables(path: Path = EXPERIMENTS_FILE) -> tuple[str, dict[str, Table]]:
         rows = tuple(Row(str(r["label"]), r.get("params", {}), r.get("paper")) for r in spec["rows"])
         tables[name] = Table(name, spec["title"], rows)
     return data["base"], tables
+
+
+def effective(base: str, params: dict[str, Any]) -> dict[str, Any]:
+    """The resolved configuration of a row: the base entry of ``ddpg.yml`` changed by the row's settings."""
+    return cfg.resolve(cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), base, cfg.DEFAULT_FILE), params)
+
+
+def shared_rows(base: str, tables: dict[str, Table]) -> dict[str, str]:
+    """Table name → the label of its row that is the base configuration itself (the paper's best).
+
+    Those rows are one setting: they are run once, in the ``best`` table's study (with more seeds), and every
+    table shows those runs, instead of each table running its own copy.
+    """
+    target = effective(base, {})
+    return {
+        name: row.label
+        for name, table in tables.items()
+        for row in table.rows
+        if name != BEST and effective(base, row.params) == target
+    }
 
 
 def storage_for(url: str, heartbeat: int, grace: int) -> RDBStorage:
@@ -117,7 +144,7 @@ def open_study(storage: RDBStorage, table: Table, seeds: int, rows: list[str] | 
         if "row" in params:
             by_point.setdefault((params["row"], params["seed"]), set()).add(trial.state)
     live = {TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING}
-    for row in rows or space["row"]:
+    for row in space["row"] if rows is None else rows:
         for seed in space["seed"]:
             if not by_point.get((row, seed), set()) & live:
                 study.enqueue_trial({"row": row, "seed": seed}, user_attrs={"enqueued": True})
@@ -169,9 +196,9 @@ def train_command(
 ) -> list[str]:
     """The ``python -m sb3_cheetah.train`` command of one run: ``entry`` changed by ``params`` (after ``extra``)."""
     items = [override(k, v) for k, v in params.items() if not (n_timesteps > 0 and k == "n_timesteps")]
-    cmd = [sys.executable, "-m", "sb3_cheetah.train", "--algo", "ddpg", "--env", "HalfCheetah-v5",
-           "--entry", entry, "-f", str(folder), "--seed", str(seed), "--verbose", "0",
-           "--eval-freq", str(eval_freq), "--final-eval-episodes", "10"]  # fmt: skip
+    cmd = [sys.executable, "-m", "sb3_cheetah.train", *shlex.split("--algo ddpg --env HalfCheetah-v5 --entry"), entry]
+    cmd += ["-f", str(folder), "--seed", str(seed), "--verbose", "0", "--eval-freq", str(eval_freq)]
+    cmd += ["--final-eval-episodes", "10"]
     if n_timesteps > 0:
         cmd += ["-n", str(n_timesteps)]
     if extra or items:
@@ -278,6 +305,7 @@ class Objective:
         cmd = self.command(row, int(seed), folder)
         trial.set_user_attr("command", " ".join(cmd))
         trial.set_user_attr("host", socket.gethostname())
+        trial.set_user_attr("code", shipping.code_version())
         run, final = train_run(cmd, folder, study=trial.study)
         trial.set_user_attr("label", f"{self.table.title}: {row.label}")
         trial.set_user_attr("final_return", round(float(final["mean_return"]), 1))
@@ -310,6 +338,9 @@ def build_parser() -> argparse.ArgumentParser:
     which.add_argument("--table", action="append", help="a table of experiments.yml (repeatable)")
     which.add_argument("--tables", choices=["all"], help="every table")
     p.add_argument("--seeds", type=int, default=3, help="seeds per row (0 .. N-1)")
+    p.add_argument("--best-seeds", type=int, default=5, help="seeds of the paper's best configuration (shared rows)")
+    p.add_argument("--plan", action="store_true", help="print the runs and their cost, start nothing")
+    p.add_argument("--rate", type=float, default=PLAN_STEPS_PER_S, help="steps/s of one run, for --plan")
     p.add_argument("--rows", nargs="+", default=None, help="run only these rows (labels) of a single table")
     p.add_argument("--workers", type=int, default=1, help="local worker processes")
     p.add_argument("--storage", default=None, help="Optuna storage URL (default: sqlite:///<out>/sweeps.db)")
@@ -329,8 +360,6 @@ def open_storage(args: argparse.Namespace) -> tuple[Path, str, RDBStorage]:
 
     :raises ConfigError: for a bad ``-params`` item (before anything is created)
     """
-    from sb3_cheetah import config as cfg
-
     for item in args.hyperparams:
         cfg.parse_override(item)
     out = Path(args.out)
@@ -340,11 +369,34 @@ def open_storage(args: argparse.Namespace) -> tuple[Path, str, RDBStorage]:
     return out, url, storage_for(url, args.heartbeat, args.grace)
 
 
+Work = list[tuple[str, list[str], int]]  # (table, rows to run, seeds)
+
+
+def plan(base: str, tables: dict[str, Table], work_list: Work, args: argparse.Namespace) -> str:
+    """The runs a sweep command makes (after sharing the best configuration) and what they cost."""
+    lines = ["| table | rows | seeds | runs | environment steps |", "|---|---|---|---|---|"]
+    runs = steps = 0
+    for name, rows, seeds in work_list:
+        row_steps = (effective(base, tables[name].row(r).params)["n_timesteps"] for r in rows)
+        budgets = [args.n_timesteps if args.n_timesteps > 0 else n for n in row_steps]
+        runs, steps = runs + seeds * len(rows), steps + seeds * sum(budgets)
+        lines.append(f"| {name} | {len(rows)} | {seeds} | {seeds * len(rows)} | {seeds * sum(budgets):,} |")
+    hours = steps / args.rate / 3600
+    lines += [
+        "",
+        f"{runs} runs, {steps:,} environment steps: about {hours:.1f} CPU-hours at {args.rate:.0f} steps/s per run "
+        f"(one torch thread each). On one 2-core machine with --workers 2: about {hours / 2:.1f} hours. Split "
+        "over machines by running the same command with the same PostgreSQL --storage on each "
+        f"(M machines × W workers: about {hours:.1f} / (M·W) hours).",
+    ]
+    return "\n".join(lines)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     base, tables = load_tables(Path(args.experiments))
     names = list(tables) if args.tables == "all" else args.table
-    for key in ("seeds", "workers", "heartbeat", "grace"):
+    for key in ("seeds", "best_seeds", "workers", "heartbeat", "grace"):
         if getattr(args, key) < 1:
             return fail(f"{key}={getattr(args, key)} is invalid: an integer >= 1")
     unknown = [n for n in names if n not in tables]
@@ -356,25 +408,40 @@ def main(argv: Sequence[str] | None = None) -> int:
         if len(names) != 1 or bad:
             what = f"rows={bad[0]!r}" if bad else f"rows={args.rows!r}"
             return fail(f"{what} is invalid: rows of one table, one of {', '.join(map(repr, labels))}")
+    try:  # without a best table in the file, every row runs in its own table
+        shared = shared_rows(base, tables) if BEST in tables else {}
+    except ConfigError as error:
+        return fail(str(error))
+    # (table, rows to run, seeds): a table's row that is the best configuration runs in the best table instead.
+    work_list: Work = []
+    for name in names:
+        rows = args.rows if args.rows is not None else [r.label for r in tables[name].rows]
+        if (name == BEST or shared.get(name) in rows) and BEST not in [w[0] for w in work_list]:
+            work_list.insert(0, (BEST, [r.label for r in tables[BEST].rows], max(args.seeds, args.best_seeds)))
+        if name != BEST:
+            work_list.append((name, [r for r in rows if r != shared.get(name)], args.seeds))
+    if args.plan:
+        print(plan(base, tables, work_list, args))
+        return 0
     try:
         out, url, storage = open_storage(args)
     except ConfigError as error:
         return fail(str(error))
 
     if not args.worker:
-        for name in names:  # create or repair once, before any worker starts
-            open_study(storage, tables[name], args.seeds, args.rows)
+        for name, rows, seeds in work_list:  # create or repair once, before any worker starts
+            open_study(storage, tables[name], seeds, rows)
     if args.workers > 1 and not args.worker:
         child = [a for a in (argv if argv is not None else sys.argv[1:]) if a != "--worker"]
         cmd = [sys.executable, "-m", "sb3_cheetah.sweep", *child, "--workers", "1", "--worker"]
         procs = [subprocess.Popen(cmd) for _ in range(args.workers)]
         return max(p.wait() for p in procs)
     status = 0
-    for name in names:
+    for name, _, seeds in work_list:
         table = tables[name]
-        sampler = optuna.samplers.GridSampler(grid(table, args.seeds), seed=0)
+        sampler = optuna.samplers.GridSampler(grid(table, seeds), seed=0)
         study = optuna.load_study(study_name=STUDY_PREFIX + name, storage=storage, sampler=sampler)
-        objective = Objective(table, args.seeds, base, out / "runs", args.hyperparams, args.n_timesteps, args.eval_freq)
+        objective = Objective(table, seeds, base, out / "runs", args.hyperparams, args.n_timesteps, args.eval_freq)
         work(study, objective, poll=min(args.heartbeat, 5))
         states = point_states(study)
         done = sum(TrialState.COMPLETE in s for s in states.values())

@@ -249,9 +249,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 def check_args(args: argparse.Namespace) -> None:
     """Command-line checks that need no file: raise :class:`UsageError` with one line."""
-    positive = {"eval_episodes": args.eval_episodes, "final_eval_episodes": args.final_eval_episodes,
-                "video_length": args.video_length,
-                "n_eval_envs": args.n_eval_envs, "n_trials": args.n_trials, "n_jobs": args.n_jobs}  # fmt: skip
+    positive = {
+        "eval_episodes": args.eval_episodes,
+        "final_eval_episodes": args.final_eval_episodes,
+        "video_length": args.video_length,
+        "n_eval_envs": args.n_eval_envs,
+        "n_trials": args.n_trials,
+        "n_jobs": args.n_jobs,
+    }
     for key, value in positive.items():
         if value < 1:
             raise UsageError(f"{key}={value} is invalid: an integer >= 1")
@@ -377,18 +382,40 @@ def main(argv: Sequence[str] | None = None) -> int:
     interrupt = InterruptFlag().install()
     entry = args.entry or args.env
     manager = PaperExperimentManager(
-        args, args.algo, args.env, args.log_folder, tensorboard_log=args.tensorboard_log,
-        n_timesteps=resolved["n_timesteps"], eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes,
-        save_freq=args.save_freq, trained_agent=args.trained_agent,
-        optimize_hyperparameters=args.optimize_hyperparameters, storage=args.storage, study_name=args.study_name,
-        n_trials=args.n_trials, n_jobs=args.n_jobs, sampler=args.sampler, pruner=args.pruner,
-        n_startup_trials=args.n_startup_trials, n_evaluations=args.n_evaluations,
-        uuid_str=f"_{os.urandom(4).hex()}" if args.uuid else "", seed=args.seed, log_interval=args.log_interval,
-        save_replay_buffer=args.save_replay_buffer, verbose=args.verbose, vec_env_type=args.vec_env,
-        n_eval_envs=args.n_eval_envs, device=args.device, config=None,
-        show_progress=args.progress or sys.stdout.isatty(), resolved=resolved,
-        resume_dir=Path(args.resume) if args.resume else None, interrupt=interrupt, entry=entry,
-    )  # fmt: skip
+        args,
+        args.algo,
+        args.env,
+        args.log_folder,
+        tensorboard_log=args.tensorboard_log,
+        n_timesteps=resolved["n_timesteps"],
+        eval_freq=args.eval_freq,
+        n_eval_episodes=args.eval_episodes,
+        save_freq=args.save_freq,
+        trained_agent=args.trained_agent,
+        optimize_hyperparameters=args.optimize_hyperparameters,
+        storage=args.storage,
+        study_name=args.study_name,
+        n_trials=args.n_trials,
+        n_jobs=args.n_jobs,
+        sampler=args.sampler,
+        pruner=args.pruner,
+        n_startup_trials=args.n_startup_trials,
+        n_evaluations=args.n_evaluations,
+        uuid_str=f"_{os.urandom(4).hex()}" if args.uuid else "",
+        seed=args.seed,
+        log_interval=args.log_interval,
+        save_replay_buffer=args.save_replay_buffer,
+        verbose=args.verbose,
+        vec_env_type=args.vec_env,
+        n_eval_envs=args.n_eval_envs,
+        device=args.device,
+        config=None,
+        show_progress=args.progress or sys.stdout.isatty(),
+        resolved=resolved,
+        resume_dir=Path(args.resume) if args.resume else None,
+        interrupt=interrupt,
+        entry=entry,
+    )
     return run(manager, args)
 
 

@@ -49,9 +49,16 @@ NETS = {"256-256": [256, 256], "400-300": [400, 300]}
 # found more updates on small batches better than fewer on large ones, so small batches with 2–4 updates were
 # added to the space after trial 10.
 UPDATES = {
-    "32x1": (32, 1), "64x1": (64, 1), "128x1": (128, 1), "256x1": (256, 1), "64x2": (64, 2), "128x2": (128, 2),
-    "32x2": (32, 2), "32x3": (32, 3), "32x4": (32, 4),
-}  # fmt: skip
+    "32x1": (32, 1),
+    "64x1": (64, 1),
+    "128x1": (128, 1),
+    "256x1": (256, 1),
+    "64x2": (64, 2),
+    "128x2": (128, 2),
+    "32x2": (32, 2),
+    "32x3": (32, 3),
+    "32x4": (32, 4),
+}
 NOISES = ("ornstein-uhlenbeck", "gaussian", "adaptive-gaussian")
 
 
@@ -59,10 +66,10 @@ def noise(kind: str, scale: float) -> dict[str, Any]:
     """The paper's three noises at one scale: OU θ = 1, dt = 1 with uniform increments (section 4.0.1, Table 8),
     Gaussian σ (Table 6), adaptive Gaussian from σ_max = scale to 0 over 50,000 steps (eq. 9, Table 7)."""
     if kind == "ornstein-uhlenbeck":
-        return {"type": kind, "theta": 1.0, "sigma": scale, "mu": 0.0, "dt": 1.0, "increments": "uniform"}
+        return {"type": kind, "theta": 1.0, "sigma": scale, "mean": 0.0, "dt": 1.0, "increments": "uniform"}
     if kind == "gaussian":
-        return {"type": kind, "sigma": scale, "mu": 0.0}
-    return {"type": kind, "sigma_max": scale, "sigma_min": 0.0, "decay_period": 50_000, "mu": 0.0}
+        return {"type": kind, "sigma": scale, "mean": 0.0}
+    return {"type": kind, "sigma_max": scale, "sigma_min": 0.0, "decay_period": 50_000, "mean": 0.0}
 
 
 def sample(trial: optuna.Trial) -> dict[str, Any]:
@@ -71,37 +78,47 @@ def sample(trial: optuna.Trial) -> dict[str, Any]:
     kind = str(trial.suggest_categorical("noise", list(NOISES)))
     scale = trial.suggest_float("noise_scale", 0.05, 0.4, log=True)
     return {
-        "buffer": {"size": trial.suggest_categorical("buffer_size", [10_000, 25_000, 50_000])},
+        "buffer_size": trial.suggest_categorical("buffer_size", [10_000, 25_000, 50_000]),
         "learning_starts": trial.suggest_categorical("learning_starts", [1_000, 2_500, 5_000, 10_000]),
         "batch_size": batch,
         "gradient_steps": steps,
-        "optimizer": {
-            "actor_lr": trial.suggest_float("actor_lr", 1e-4, 3e-3, log=True),
-            "critic_lr": trial.suggest_float("critic_lr", 1e-4, 3e-3, log=True),
-        },
+        "learning_rate": trial.suggest_float("actor_lr", 1e-4, 3e-3, log=True),
+        "critic_learning_rate": trial.suggest_float("critic_lr", 1e-4, 3e-3, log=True),
         "tau": trial.suggest_float("tau", 1e-3, 5e-2, log=True),
         "gamma": trial.suggest_categorical("gamma", [0.95, 0.98, 0.99, 0.995]),
         "noise": noise(kind, scale),
-        "policy_kwargs": {"net_arch": NETS[str(trial.suggest_categorical("net_arch", list(NETS)))]},
-        "init": {"type": trial.suggest_categorical("init", ["paper", "torch"])},
+        "policy_kwargs": {
+            "net_arch": NETS[str(trial.suggest_categorical("net_arch", list(NETS)))],
+            "init": trial.suggest_categorical("init", ["paper", "torch"]),
+        },
     }
 
 
 def describe(params: dict[str, Any]) -> str:
     """A trial's setting in a few words."""
     batch, steps = UPDATES[params["update"]]
-    return (f"{params['net_arch']}, batch {batch} × {steps} step(s), buffer {params['buffer_size']:,}, "
-            f"random {params['learning_starts']:,}, lr {params['actor_lr']:.1e}/{params['critic_lr']:.1e}, "
-            f"τ {params['tau']:.4f}, γ {params['gamma']}, {params['noise']} {params['noise_scale']:.3f}, "
-            f"init {params['init']}")  # fmt: skip
+    return (
+        f"{params['net_arch']}, batch {batch} × {steps} step(s), buffer {params['buffer_size']:,}, "
+        f"random {params['learning_starts']:,}, lr {params['actor_lr']:.1e}/{params['critic_lr']:.1e}, "
+        f"τ {params['tau']:.4f}, γ {params['gamma']}, {params['noise']} {params['noise_scale']:.3f}, "
+        f"init {params['init']}"
+    )
 
 
 # Known settings tried first: the paper's best configuration and common DDPG choices for MuJoCo.
 PAPER_POINT: dict[str, Any] = {
-    "update": "32x1", "noise": "ornstein-uhlenbeck", "noise_scale": 0.1, "buffer_size": 10_000,
-    "learning_starts": 10_000, "actor_lr": 1e-3, "critic_lr": 1e-3, "tau": 0.005, "gamma": 0.99,
-    "net_arch": "400-300", "init": "paper",
-}  # fmt: skip
+    "update": "32x1",
+    "noise": "ornstein-uhlenbeck",
+    "noise_scale": 0.1,
+    "buffer_size": 10_000,
+    "learning_starts": 10_000,
+    "actor_lr": 1e-3,
+    "critic_lr": 1e-3,
+    "tau": 0.005,
+    "gamma": 0.99,
+    "net_arch": "400-300",
+    "init": "paper",
+}
 GAUSSIAN_POINT: dict[str, Any] = {**PAPER_POINT, "noise": "gaussian", "buffer_size": 50_000, "learning_starts": 5_000}
 STARTING_POINTS: list[dict[str, Any]] = [
     PAPER_POINT,
@@ -198,9 +215,14 @@ def copy_first_study(first: optuna.Study, study: optuna.Study) -> None:
             continue  # one still running there is lost; one that failed before sampling has nothing to copy
         distributions = {**t.distributions, "update": update}
         copy = optuna.trial.create_trial(
-            state=t.state, value=t.value, params=t.params, distributions=distributions, user_attrs=t.user_attrs,
-            system_attrs=t.system_attrs, intermediate_values=t.intermediate_values,
-        )  # fmt: skip
+            state=t.state,
+            value=t.value,
+            params=t.params,
+            distributions=distributions,
+            user_attrs=t.user_attrs,
+            system_attrs=t.system_attrs,
+            intermediate_values=t.intermediate_values,
+        )
         study.add_trial(copy)
 
 
@@ -247,7 +269,10 @@ def best_setting(storage: str | optuna.storages.BaseStorage) -> tuple[dict[str, 
 def entry_of(params: dict[str, Any]) -> dict[str, Any]:
     """A ``ddpg.yml`` entry for a trial's parameters: the paper's entry changed by the sampled overrides."""
     paper = cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), BASE_ENTRY, cfg.DEFAULT_FILE)
-    return cfg.merge(paper, sample(optuna.trial.FixedTrial(params)))  # type: ignore[arg-type]
+    entry = cfg.merge(paper, sample(optuna.trial.FixedTrial(params)))  # type: ignore[arg-type]
+    if entry["critic_learning_rate"] == entry["learning_rate"]:
+        del entry["critic_learning_rate"]  # the critic takes learning_rate by default
+    return entry
 
 
 def build_parser() -> argparse.ArgumentParser:

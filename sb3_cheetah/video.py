@@ -39,8 +39,10 @@ def library_dirs() -> list[Path]:
     """Where the dynamic loader looks for system libraries (LD_LIBRARY_PATH first)."""
     extra = [Path(p) for p in os.environ.get("LD_LIBRARY_PATH", "").split(":") if p]
     machine = os.uname().machine
-    return [*extra, *(Path(p) for p in (f"/usr/lib/{machine}-linux-gnu", f"/lib/{machine}-linux-gnu",
-                                        "/usr/lib64", "/usr/lib"))]  # fmt: skip
+    return [
+        *extra,
+        *(Path(p) for p in (f"/usr/lib/{machine}-linux-gnu", f"/lib/{machine}-linux-gnu", "/usr/lib64", "/usr/lib")),
+    ]
 
 
 def missing_gl_packages(backend: str, dirs: list[Path] | None = None) -> list[str]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -25,9 +26,9 @@ from sb3_cheetah.plot import smooth
 @pytest.fixture(scope="module")
 def run(tmp_path_factory) -> Path:
     tmp = tmp_path_factory.mktemp("enjoy")
-    cmd = [sys.executable, "-m", "sb3_cheetah.train", "--algo", "ddpg", "-f", str(tmp / "logs"), "-n", "2000",
-           "-params", "learning_starts:500", "--eval-freq", "1000", "--eval-episodes", "1", "--save-freq", "1000",
-           "--final-eval-episodes", "1", "--seed", "0", "--verbose", "0"]  # fmt: skip
+    cmd = [sys.executable, "-m", "sb3_cheetah.train", "--algo", "ddpg", "-f", str(tmp / "logs"), "-n", "2000"]
+    cmd += shlex.split("-params learning_starts:500 --eval-freq 1000 --eval-episodes 1 --save-freq 1000")
+    cmd += shlex.split("--final-eval-episodes 1 --seed 0 --verbose 0")
     subprocess.run(cmd, check=True, capture_output=True, cwd=tmp)
     return tmp / "logs" / "ddpg" / "HalfCheetah-v5_1"
 
@@ -40,8 +41,26 @@ def enjoy(*args: str, env: dict[str, str] | None = None) -> subprocess.Completed
 @pytest.mark.slow
 def test_enjoy_returns_equal_independent_evaluation(run: Path, capsys) -> None:
     folder = str(run.parent.parent)
-    assert enjoy_main(["--algo", "ddpg", "--env", "HalfCheetah-v5", "-f", folder, "--exp-id", "1", "--no-render",
-                       "-n", "2000", "--seed", "3"]) == 0  # fmt: skip
+    assert (
+        enjoy_main(
+            [
+                "--algo",
+                "ddpg",
+                "--env",
+                "HalfCheetah-v5",
+                "-f",
+                folder,
+                "--exp-id",
+                "1",
+                "--no-render",
+                "-n",
+                "2000",
+                "--seed",
+                "3",
+            ]
+        )
+        == 0
+    )
     printed = [float(x) for x in re.findall(r"Episode \d+: return (-?[\d.]+), length 1000", capsys.readouterr().out)]
     model = PaperDDPG.load(run / "HalfCheetah-v5.zip", device="cpu")
     env = make_vec_env("HalfCheetah-v5", n_envs=1, seed=3)
@@ -83,8 +102,9 @@ def test_record_video_decodes_to_frames(run: Path, tmp_path: Path, name: str, fr
 
 
 def test_bad_gl_backend_is_one_line_exit_2(run: Path, tmp_path: Path) -> None:
-    result = enjoy("-f", str(run.parent.parent), "-n", "10", "--record", str(tmp_path / "x.mp4"),
-                   env={"MUJOCO_GL": "nonsense"})  # fmt: skip
+    result = enjoy(
+        "-f", str(run.parent.parent), "-n", "10", "--record", str(tmp_path / "x.mp4"), env={"MUJOCO_GL": "nonsense"}
+    )
     assert result.returncode == 2, result.stderr
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "MUJOCO_GL='nonsense'" in lines[0] and "libegl1" in lines[0]
@@ -126,9 +146,14 @@ def test_shipped_model_plays_a_trained_cheetah(tmp_path: Path, entry: list[str],
 
 @pytest.mark.slow
 def test_the_zoos_enjoy_replays_our_run(run: Path) -> None:
-    cmd = [sys.executable, "-m", "rl_zoo3.enjoy", "--algo", "ddpg", "--env", "HalfCheetah-v5", "-f",
-           str(run.parent.parent), "--gym-packages", "sb3_cheetah.zoo", "--no-render", "-n", "1000",
-           "--seed", "3"]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "rl_zoo3.enjoy",
+        *shlex.split("--algo ddpg --env HalfCheetah-v5 -f"),
+        str(run.parent.parent),
+    ]
+    cmd += shlex.split("--gym-packages sb3_cheetah.zoo --no-render -n 1000 --seed 3")
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]
     (zoo_return,) = (float(x) for x in re.findall(r"Episode Reward: (-?[\d.]+)", result.stdout))
@@ -141,8 +166,8 @@ def test_the_zoos_enjoy_replays_our_run(run: Path) -> None:
 
 @pytest.mark.slow
 def test_the_zoos_plot_train_reads_our_run(run: Path, tmp_path: Path) -> None:
-    cmd = [sys.executable, "-m", "rl_zoo3.plots.plot_train", "--algo", "ddpg", "--env", "HalfCheetah-v5", "-f",
-           str(run.parent.parent), "-x", "steps", "-y", "reward"]  # fmt: skip
+    cmd = [sys.executable, "-m", "rl_zoo3.plots.plot_train", *shlex.split("--algo ddpg --env HalfCheetah-v5")]
+    cmd += ["-f", str(run.parent.parent), *shlex.split("-x steps -y reward")]
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env={**os.environ, "MPLBACKEND": "Agg"})
     assert result.returncode == 0, result.stderr[-2000:]
 

@@ -98,8 +98,14 @@ def test_fast_sampler_matches_sb3s_samples_on_terminal_and_truncated_transitions
     kinds = [(False, False), (True, True), (False, False), (True, False), (False, False), (True, True)]
     for slot, (done, truncated) in enumerate(kinds):
         obs = np.full((1, 3), float(slot))
-        buffer.add(obs, obs + 0.5, np.full((1, 2), slot / 10), np.array([slot]), np.array([done]),
-                   [{"TimeLimit.truncated": truncated}])  # fmt: skip
+        buffer.add(
+            obs,
+            obs + 0.5,
+            np.full((1, 2), slot / 10),
+            np.array([slot]),
+            np.array([done]),
+            [{"TimeLimit.truncated": truncated}],
+        )
     batch = BufferSampler(seed=0, device=th.device("cpu")).sample(buffer, 3000)
     slots = batch.observations[:, 0].long().numpy()
     assert set(slots) == set(range(len(kinds)))  # every filled slot, never an empty one (obs 0 with reward 0)
@@ -111,8 +117,14 @@ def test_fast_sampler_matches_sb3s_samples_on_terminal_and_truncated_transitions
     np.testing.assert_array_equal(batch.not_done.numpy(), 1.0 - reference.dones.numpy())
     # and what that means: a truncation bootstraps unless it is stored as terminal; a terminal never does
     not_done = {int(s): float(n) for s, n in zip(slots, batch.not_done[:, 0], strict=True)}
-    assert not_done == {0: 1.0, 1: 0.0 if timeout_as_terminal else 1.0, 2: 1.0, 3: 0.0, 4: 1.0,
-                        5: 0.0 if timeout_as_terminal else 1.0}  # fmt: skip
+    assert not_done == {
+        0: 1.0,
+        1: 0.0 if timeout_as_terminal else 1.0,
+        2: 1.0,
+        3: 0.0,
+        4: 1.0,
+        5: 0.0 if timeout_as_terminal else 1.0,
+    }
 
 
 def test_flush_denormals_reaches_torch_worker_threads() -> None:

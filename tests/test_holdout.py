@@ -17,11 +17,15 @@ def test_run_trains_each_seed_once(tmp_path: Path) -> None:
     assert holdout.run_holdout("paper", [4, 5], 2, tmp_path, TINY) == 0
     results = holdout.holdout_results(tmp_path, "paper")
     assert sorted(results) == [4, 5] and all(len(r["returns"]) == 10 for r in results.values())
-    stamp = {s: next(holdout.seed_folder(tmp_path, "paper", s).glob("ddpg/*/final_eval.json")).stat().st_mtime
-             for s in (4, 5)}  # fmt: skip
+    stamp = {
+        s: next(holdout.seed_folder(tmp_path, "paper", s).glob("ddpg/*/final_eval.json")).stat().st_mtime
+        for s in (4, 5)
+    }
     assert holdout.run_holdout("paper", [4, 5], 2, tmp_path, TINY) == 0  # finished seeds are kept
-    again = {s: next(holdout.seed_folder(tmp_path, "paper", s).glob("ddpg/*/final_eval.json")).stat().st_mtime
-             for s in (4, 5)}  # fmt: skip
+    again = {
+        s: next(holdout.seed_folder(tmp_path, "paper", s).glob("ddpg/*/final_eval.json")).stat().st_mtime
+        for s in (4, 5)
+    }
     assert again == stamp
 
 

@@ -131,8 +131,13 @@ def test_two_envs_get_two_different_noise_streams() -> None:
 
     from sb3_cheetah import PaperDDPG
 
-    model = PaperDDPG("MlpPolicy", make_vec_env("Pendulum-v1", n_envs=2, seed=0), learning_starts=10,
-                      action_noise=OrnsteinUhlenbeckNoise(sigma=0.1, increments="gaussian"), seed=3)  # fmt: skip
+    model = PaperDDPG(
+        "MlpPolicy",
+        make_vec_env("Pendulum-v1", n_envs=2, seed=0),
+        learning_starts=10,
+        action_noise=OrnsteinUhlenbeckNoise(sigma=0.1, increments="gaussian"),
+        seed=3,
+    )
     model.learn(20)
     noise = model.action_noise
     assert isinstance(noise, VectorizedActionNoise)

@@ -9,6 +9,7 @@ of the matrix products depends on the CPU's kernels); the thread count must not 
 from __future__ import annotations
 
 import json
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -25,9 +26,9 @@ PINNED_PERIODIC = [[-0.81918], [-598.785613], [-1120.10589]]
 @pytest.mark.slow
 @pytest.mark.parametrize("threads", [[], ["num_threads:1"]], ids=["default-threads", "one-thread"])
 def test_paper_entry_returns_are_pinned(tmp_path: Path, threads: list[str]) -> None:
-    cmd = [sys.executable, "-m", "sb3_cheetah.train", "--algo", "ddpg", "--entry", "HalfCheetah-v5-paper",
-           "-n", "3000", "-params", "learning_starts:1000", *threads, "--seed", "7", "--eval-freq", "1000",
-           "--eval-episodes", "1", "--final-eval-episodes", "2", "--verbose", "0", "-f", str(tmp_path)]  # fmt: skip
+    cmd = [sys.executable, "-m", "sb3_cheetah.train", *shlex.split("--algo ddpg --entry HalfCheetah-v5-paper -n 3000")]
+    cmd += ["-params", "learning_starts:1000", *threads, "--seed", "7", "--eval-freq", "1000", "--eval-episodes", "1"]
+    cmd += ["--final-eval-episodes", "2", "--verbose", "0", "-f", str(tmp_path)]
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     run = tmp_path / "ddpg" / "HalfCheetah-v5_1"

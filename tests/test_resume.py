@@ -16,9 +16,27 @@ from sb3_cheetah.algorithm import PaperDDPG
 from sb3_cheetah.checkpoints import buffer_path, checkpoint_steps, model_path
 
 # Pendulum: 200-step episodes, so a 3,000-step run has 15 of them; a checkpoint and an evaluation every 500 steps.
-RUN_ARGS = ["--env", "Pendulum-v1", "-n", "3000", "-params", "learning_starts:500", "num_threads:1",
-            "--save-freq", "500", "--eval-freq", "500", "--eval-episodes", "1", "--final-eval-episodes", "2",
-            "--seed", "3", "--verbose", "0"]  # fmt: skip
+RUN_ARGS = [
+    "--env",
+    "Pendulum-v1",
+    "-n",
+    "3000",
+    "-params",
+    "learning_starts:500",
+    "num_threads:1",
+    "--save-freq",
+    "500",
+    "--eval-freq",
+    "500",
+    "--eval-episodes",
+    "1",
+    "--final-eval-episodes",
+    "2",
+    "--seed",
+    "3",
+    "--verbose",
+    "0",
+]
 
 
 def train(tmp: Path, *args: str) -> subprocess.Popen:

@@ -33,8 +33,9 @@ def pendulum(normalize: bool) -> Any:
 
 
 def trained(cls: type[PaperDDPG], normalize: bool, **kwargs: Any) -> PaperDDPG:
-    settings: dict[str, Any] = dict(learning_starts=250, batch_size=16, buffer_size=500, seed=5,
-                                    policy_kwargs={"net_arch": [16, 16]})  # fmt: skip
+    settings: dict[str, Any] = dict(
+        learning_starts=250, batch_size=16, buffer_size=500, seed=5, policy_kwargs={"net_arch": [16, 16]}
+    )
     settings.update(kwargs)
     return cls("MlpPolicy", pendulum(normalize), **settings).learn(STEPS)
 

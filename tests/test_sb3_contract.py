@@ -95,10 +95,15 @@ def test_dict_observations_multi_input_policy(tmp_path: Path) -> None:
 def test_her_replay_buffer() -> None:
     env = BitFlippingEnv(n_bits=4, continuous=True, max_steps=4)
     model = PaperDDPG(
-        "MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
+        "MultiInputPolicy",
+        env,
+        replay_buffer_class=HerReplayBuffer,
         replay_buffer_kwargs={"n_sampled_goal": 2, "goal_selection_strategy": "future"},
-        learning_starts=40, batch_size=8, buffer_size=500, seed=0,
-    )  # fmt: skip
+        learning_starts=40,
+        batch_size=8,
+        buffer_size=500,
+        seed=0,
+    )
     short(model, 100)
     assert isinstance(model.replay_buffer, HerReplayBuffer) and model.replay_buffer.size() > 0
 

@@ -12,7 +12,7 @@ import yaml
 from sb3_cheetah import scale
 from sb3_cheetah.algorithm import PaperDDPG
 
-TINY = ["n_timesteps:1500", "learning_starts:1000", "buffer:{size: 2000}", "num_threads:1"]
+TINY = ["n_timesteps:1500", "learning_starts:1000", "buffer_size:2000", "num_threads:1"]
 
 
 @pytest.mark.slow

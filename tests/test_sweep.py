@@ -33,9 +33,27 @@ BUDGET = ["-n", "1100", "-params", "learning_starts:100", "--eval-freq", "0"]
 def sweep_cmd(tmp: Path, storage: str, *extra: str) -> list[str]:
     experiments = tmp / "experiments.yml"
     experiments.write_text(TINY)
-    return [sys.executable, "-m", "sb3_cheetah.sweep", "--experiments", str(experiments), "--table", "tiny",
-            "--seeds", "2", "--storage", storage, "--out", str(tmp / "sweeps"), "--heartbeat", "1", "--grace", "3",
-            *BUDGET, *extra]  # fmt: skip
+    return [
+        sys.executable,
+        "-m",
+        "sb3_cheetah.sweep",
+        "--experiments",
+        str(experiments),
+        "--table",
+        "tiny",
+        "--seeds",
+        "2",
+        "--storage",
+        storage,
+        "--out",
+        str(tmp / "sweeps"),
+        "--heartbeat",
+        "1",
+        "--grace",
+        "3",
+        *BUDGET,
+        *extra,
+    ]
 
 
 def trials_of(storage: str) -> list[optuna.trial.FrozenTrial]:
@@ -125,8 +143,11 @@ def dashboard_shows_readable_trials(storage: str, trials: list[optuna.trial.Froz
     and no learning-curve blobs among the attributes it lists (they stay in the database for the report)."""
     port = free_port()
     dashboard = str(Path(sys.executable).parent / "optuna-dashboard")  # the command pip installed
-    server = subprocess.Popen([dashboard, storage, "--host", "127.0.0.1", "--port", str(port)],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    server = subprocess.Popen(
+        [dashboard, storage, "--host", "127.0.0.1", "--port", str(port)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         base = f"http://127.0.0.1:{port}/api/studies"
         wait_for(lambda: _get(base) is not None, timeout=60)
@@ -170,13 +191,21 @@ def test_report_numbers_equal_their_per_seed_values(tmp_path: Path) -> None:
     storage = f"sqlite:///{tmp_path / 'r.db'}"
     study = optuna.create_study(study_name=STUDY_PREFIX + "t", storage=storage, direction="maximize")
     values = {"a": [100.0, 250.0, 175.0], "b": [-20.0, 40.0]}
-    dist = {"row": optuna.distributions.CategoricalDistribution(["a", "b"]),
-            "seed": optuna.distributions.CategoricalDistribution([0, 1, 2])}  # fmt: skip
+    dist = {
+        "row": optuna.distributions.CategoricalDistribution(["a", "b"]),
+        "seed": optuna.distributions.CategoricalDistribution([0, 1, 2]),
+    }
     for label, vals in values.items():
         for seed, v in enumerate(vals):
             curve = [[1000.0 * i, v * i / 3] for i in range(1, 4)]
-            study.add_trial(create_trial(params={"row": label, "seed": seed}, distributions=dist, value=v,
-                                         user_attrs={"curves": {"rollout/episode_return": curve}}))  # fmt: skip
+            study.add_trial(
+                create_trial(
+                    params={"row": label, "seed": seed},
+                    distributions=dist,
+                    value=v,
+                    user_attrs={"curves": {"rollout/episode_return": curve}},
+                )
+            )
     table = Table("t", "Test table", (Row("a", {}, 3873.0), Row("b", {}, None), Row("c", {}, 5.0)))
     md = write_report(storage, tmp_path, {"t": table}, ["t"]).read_text()
     summary = json.loads((tmp_path / "reproduction" / "summary.json").read_text())["t"]
@@ -186,6 +215,7 @@ def test_report_numbers_equal_their_per_seed_values(tmp_path: Path) -> None:
         assert row["values"] == values[row["label"]]
         assert row["mean"] == pytest.approx(mean) and row["ci95"] == pytest.approx(ci, abs=0.01)
         assert f"| {row['label']} |" in md and f"{mean:,.0f} ± {ci:,.0f}" in md
-    assert "| a | 3,873 | 175 ± 186 | 100, 250, 175 | 3 |" in md
-    assert "| c | 5 | not run | – | 0 |" in md
+    # IQM of three values is their mean (nothing is trimmed); no best configuration here, so no P(beats best).
+    assert "| a | 3,873 | 175 ± 186 | 175 [" in md and "] | – | 100, 250, 175 | 3 | – |" in md
+    assert "| c | 5 | not run | – | – | – | 0 | – |" in md
     assert (tmp_path / "reproduction" / "t.png").is_file()

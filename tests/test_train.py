@@ -44,17 +44,28 @@ def test_default_command_writes_zoo_layout_and_tensorboard(tmp_path: Path) -> No
         assert (run / name).is_file(), name
     config = yaml.safe_load((run / "HalfCheetah-v5" / "config.yml").read_text())
     # The default entry is the tuned setting, every key explicit in config.yml.
-    assert config["noise"] == {"type": "gaussian", "sigma": 0.1, "mu": 0.0}
-    assert (config["buffer"]["size"], config["batch_size"], config["learning_starts"]) == (50_000, 64, 1000)
-    assert config["gradient_steps"] == 2
-    assert config["n_timesteps"] == 2500 and config["tau"] == 0.005 and config["optimizer"]["type"] == "adam"
+    assert config["noise"] == {"type": "gaussian", "sigma": 0.1, "mean": 0.0}
+    assert (config["buffer_size"], config["batch_size"], config["learning_starts"]) == (50_000, 64, 1000)
+    assert config["gradient_steps"] == 2 and config["replay_buffer_kwargs"] == {"timeout_as_terminal": False}
+    assert config["n_timesteps"] == 2500 and config["tau"] == 0.005 and config["optimizer"] == "adam"
+    # What the entry leaves out is the constructor's default, written out: the critic takes the actor's rate.
+    assert config["critic_learning_rate"] is None and config["optimize_memory_usage"] is False
     args = yaml.safe_load((run / "HalfCheetah-v5" / "args.yml").read_text())
     assert args["seed"] == 0 and args["env"] == "HalfCheetah-v5"
 
     acc = events(run)
     scalars = set(acc.Tags()["scalars"])
-    expected = {"rollout/ep_rew_mean", "rollout/episode_return", "train/actor_loss", "train/critic_loss",
-                "train/q_mean", "noise/sigma", "eval/mean_reward", "time/fps", "eval/final_mean_reward"}  # fmt: skip
+    expected = {
+        "rollout/ep_rew_mean",
+        "rollout/episode_return",
+        "train/actor_loss",
+        "train/critic_loss",
+        "train/q_mean",
+        "noise/sigma",
+        "eval/mean_reward",
+        "time/fps",
+        "eval/final_mean_reward",
+    }
     assert expected <= scalars
     assert [e.step for e in acc.Scalars("rollout/episode_return")] == [1000, 2000]  # env steps, one per episode
     assert [e.step for e in acc.Scalars("eval/mean_reward")] == [1000, 2000]
@@ -77,19 +88,37 @@ def write(tmp: Path, name: str, text: str) -> str:
 
 
 BAD_INPUTS = [
-    (["-params", "buffer_size:0"], "buffer_size=0"),
-    (["-params", "batch_size:60000"], "batch_size=60000"),
+    (["-params", "buffer_size:0"], "buffer_size=0 is invalid: must be greater than or equal to 1"),
+    (["-params", "batch_size:60000"], "batch_size=60000 is invalid: must be <= buffer_size (50000)"),
     (["-params", "learning_starts:60000"], "learning_starts=60000"),
-    (["-params", "tau:0"], "tau=0"),
+    (["-params", "tau:0"], "tau=0 is invalid: must be greater than 0"),
     (["-params", "tau:1.5"], "tau=1.5"),
-    (["-params", "gamma:1.2"], "gamma=1.2"),
-    (["-params", "noise:{type: gaussian, sigma: -0.1}"], "noise.sigma=-0.1"),
+    (["-params", "gamma:1.2"], "gamma=1.2 is invalid: must be less than or equal to 1"),
+    (["-params", "buffer_size:1.0e+4"], "buffer_size=10000.0 is invalid: must be a valid integer"),
+    (["-params", "noise:{type: gaussian, sigma: -0.1}"], "noise.sigma=-0.1 is invalid: must be greater than or equal"),
+    (["-params", "noise:{type: gaussian, sigma: [0.1, -1]}"], "noise.sigma[1]=-1 is invalid"),
+    (
+        ["-params", "noise:{type: gaussian, mu: 0.1}"],
+        "noise.mu=0.1 is not a known setting: allowed keys are mean, sigma",
+    ),
     (["-params", "noise:{type: adaptive-gaussian, sigma_max: 0.1, sigma_min: 0.3}"], "noise.sigma_min=0.3"),
     (["-params", "noise:{type: adaptive-gaussian, decay_period: 0}"], "noise.decay_period=0"),
-    (["-params", "noise:{type: laplace}"], "noise.type='laplace'"),
-    (["-params", "optimizer:{type: adamax}"], "optimizer.type='adamax'"),
-    (["-params", "batch_size:big"], "batch_size='big'"),
-    (["-params", "lerning_rate:0.1"], "lerning_rate=0.1"),
+    (["-params", "noise:{type: laplace}"], "noise.type='laplace' is invalid: must be one of ornstein-uhlenbeck, "),
+    (["-params", "noise:{sigma: 0.1}"], "noise.type is missing"),
+    (["-params", "noise_type:normal"], "noise_std is missing: noise_type and noise_std go together"),
+    (["-params", "optimizer:adamax"], "optimizer='adamax' is invalid: must be 'adam', 'rmsprop' or 'sgd'"),
+    (["-params", "learning_rate:lin_x"], "learning_rate='lin_x' is invalid: must be a number > 0 or 'lin_<number>'"),
+    (["-params", "train_freq:[1, epoch]"], "train_freq[1]='epoch' is invalid: must be 'step' or 'episode'"),
+    (["-params", "gradient_steps:0"], "gradient_steps=0 is invalid: must be greater than or equal to 1 or -1"),
+    (["-params", "batch_size:big"], "batch_size='big' is invalid: must be a valid integer"),
+    (["-params", "fast:1"], "fast=1 is invalid: must be a valid boolean"),
+    (["-params", "lerning_rate:0.1"], "lerning_rate=0.1 is not a known setting: allowed keys are n_timesteps"),
+    (
+        ["-params", "policy_kwargs:{nett: [64]}"],
+        "policy_kwargs.nett=[64] is not a known setting: allowed keys are net_",
+    ),
+    (["-params", "policy_kwargs:{net_arch: [64, 0]}"], "policy_kwargs.net_arch[1]=0 is invalid"),
+    (["-params", "policy_kwargs:{net_arch: {pi: [64]}}"], "policy_kwargs.net_arch={'pi': [64]} is invalid"),
     (["-params", "policy_kwargs:dict(net_arch=[64])"], "policy_kwargs="),
     (["--env", "HalfCheetah-v9"], "env='HalfCheetah-v9'"),
     (["-conf", "missing.yml"], "conf_file="),
@@ -98,15 +127,21 @@ BAD_INPUTS = [
     (["--eval-episodes", "0"], "eval_episodes=0"),
     (["--device", "tpu"], "device='tpu'"),
     # Settings that pass the per-key checks but could not be built:
-    (["-params", "optimizer:{kwargs: {momentum: 0.9}}"], "optimizer.kwargs.momentum=0.9 is invalid: adam takes"),
-    (["-params", "optimizer:{type: sgd, kwargs: {betas: [0.9, 0.99]}}"], "optimizer.kwargs.betas="),
-    (["-params", "optimizer:{type: sgd, kwargs: {nesterov: true}}"], "could not be built: ValueError: Nesterov"),
-    (["-params", "buffer_size:100000000000"], "buffer.size=100000000000 with policy_kwargs.net_arch="),
+    (
+        ["-params", "policy_kwargs:{optimizer_kwargs: {momentum: 0.9}}"],
+        "policy_kwargs.optimizer_kwargs.momentum=0.9 is invalid: adam takes",
+    ),
+    (["-params", "optimizer:sgd", "policy_kwargs:{optimizer_kwargs: {betas: [0.9, 0.99]}}"], "optimizer_kwargs.betas="),
+    (
+        ["-params", "optimizer:sgd", "policy_kwargs:{optimizer_kwargs: {nesterov: true}}"],
+        "could not be built: ValueError: Nesterov",
+    ),
+    (["-params", "buffer_size:100000000000"], "buffer_size=100000000000 with policy_kwargs.net_arch="),
     (
         ["-params", "noise:{type: gaussian, sigma: [0.1, 0.2]}"],
         "noise.sigma=[0.1, 0.2] is invalid: a number or a list of 6",
     ),
-    (["-params", "noise:{type: ornstein-uhlenbeck, mu: [0, 0, 0, 0, 0, 0, 0]}"], "noise.mu="),
+    (["-params", "noise:{type: ornstein-uhlenbeck, mean: [0, 0, 0, 0, 0, 0, 0]}"], "noise.mean="),
     (["-params", "policy_kwargs:{net_arch: [100000000, 100000000]}"], "net_arch=[100000000, 100000000] is invalid"),
     (["-params", "policy_kwargs:{net_arch: {pi: [64], qf: [1000000, 100000]}}"], "is invalid: needs"),
     # The zoo's keys that name Python objects: refused, not silently dropped.
@@ -135,7 +170,7 @@ def test_bad_input_one_line_exit_2_no_folder(tmp_path: Path, capsys, argv: list[
 def test_bad_input_as_a_user_sees_it(tmp_path: Path) -> None:
     result = train_cli(tmp_path, "-params", "gamma:-1")
     assert result.returncode == 2
-    assert result.stderr.strip().splitlines() == ["error: gamma=-1 is invalid: a number in [0, 1]"]
+    assert result.stderr.strip().splitlines() == ["error: gamma=-1 is invalid: must be greater than or equal to 0"]
     assert not (tmp_path / "logs").exists()
 
 
@@ -181,8 +216,12 @@ def test_same_seed_same_returns(tmp_path: Path) -> None:
         result = train_cli(tmp_path / name, "-n", "1500", "-params", "learning_starts:500", "--seed", "5", *QUICK)
         assert result.returncode == 0, result.stderr
         run = tmp_path / name / "logs" / "ddpg" / "HalfCheetah-v5_1"
-        returns.append((json.loads((run / "final_eval.json").read_text())["returns"],
-                        np.load(run / "evaluations.npz")["results"].tolist()))  # fmt: skip
+        returns.append(
+            (
+                json.loads((run / "final_eval.json").read_text())["returns"],
+                np.load(run / "evaluations.npz")["results"].tolist(),
+            )
+        )
     assert returns[0] == returns[1]
 
 
@@ -195,10 +234,33 @@ def test_optimize_gives_the_sampled_learning_rate_to_both_networks(tmp_path: Pat
         rates.append((self.actor.optimizer.param_groups[0]["lr"], self.critic.optimizer.param_groups[0]["lr"]))
 
     monkeypatch.setattr(PaperDDPG, "_setup_model", record)
-    argv = ["--algo", "ddpg", "--env", "Pendulum-v1", "-f", str(tmp_path / "logs"), "-optimize", "--n-trials", "1",
-            "-n", "300", "-params", "learning_starts:100", "--n-evaluations", "1", "--eval-episodes", "1",
-            "--sampler", "random", "--seed", "3", "--storage", f"sqlite:///{tmp_path / 'study.db'}",
-            "--study-name", "lr"]  # fmt: skip
+    argv = [
+        "--algo",
+        "ddpg",
+        "--env",
+        "Pendulum-v1",
+        "-f",
+        str(tmp_path / "logs"),
+        "-optimize",
+        "--n-trials",
+        "1",
+        "-n",
+        "300",
+        "-params",
+        "learning_starts:100",
+        "--n-evaluations",
+        "1",
+        "--eval-episodes",
+        "1",
+        "--sampler",
+        "random",
+        "--seed",
+        "3",
+        "--storage",
+        f"sqlite:///{tmp_path / 'study.db'}",
+        "--study-name",
+        "lr",
+    ]
     main(argv)
     import optuna
 

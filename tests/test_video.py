@@ -46,9 +46,26 @@ def test_wide_floor_is_drawn_wide_and_changes_no_return() -> None:
 
 @pytest.mark.slow
 def test_training_videos_in_tensorboard_and_mp4_change_no_number(tmp_path: Path) -> None:
-    base = [sys.executable, "-m", "sb3_cheetah.train", "-n", "2000", "-params", "learning_starts:500",
-            "num_threads:1", "--eval-freq", "1000", "--eval-episodes", "1", "--final-eval-episodes", "1",
-            "--seed", "1", "--verbose", "0"]  # fmt: skip
+    base = [
+        sys.executable,
+        "-m",
+        "sb3_cheetah.train",
+        "-n",
+        "2000",
+        "-params",
+        "learning_starts:500",
+        "num_threads:1",
+        "--eval-freq",
+        "1000",
+        "--eval-episodes",
+        "1",
+        "--final-eval-episodes",
+        "1",
+        "--seed",
+        "1",
+        "--verbose",
+        "0",
+    ]
     env = {**os.environ, "MUJOCO_GL": "egl"}
     finals = []
     for name, extra in (("plain", []), ("video", ["--video-freq", "1000", "--video-length", "200"])):
@@ -56,8 +73,12 @@ def test_training_videos_in_tensorboard_and_mp4_change_no_number(tmp_path: Path)
         result = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
         assert result.returncode == 0, result.stderr[-2000:]
         run = tmp_path / name / "ddpg" / "HalfCheetah-v5_1"
-        finals.append((json.loads((run / "final_eval.json").read_text())["returns"],
-                       np.load(run / "evaluations.npz")["results"].tolist()))  # fmt: skip
+        finals.append(
+            (
+                json.loads((run / "final_eval.json").read_text())["returns"],
+                np.load(run / "evaluations.npz")["results"].tolist(),
+            )
+        )
     assert finals[0] == finals[1]  # the rendering env is separate: training numbers are the same
 
     run = tmp_path / "video" / "ddpg" / "HalfCheetah-v5_1"
@@ -88,8 +109,19 @@ def test_gl_probe_names_the_missing_package(tmp_path: Path) -> None:
 def test_record_without_a_dri_driver_is_one_line_naming_it(tmp_path: Path) -> None:
     # Mesa's EGL finds no software driver in an empty LIBGL_DRIVERS_PATH: as if libgl1-mesa-dri were missing.
     (tmp_path / "dri").mkdir()
-    cmd = [sys.executable, "-m", "sb3_cheetah.enjoy", "--entry", "HalfCheetah-v5-paper", "-f", str(tmp_path / "none"),
-           "-n", "10", "--record", str(tmp_path / "x.mp4")]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "sb3_cheetah.enjoy",
+        "--entry",
+        "HalfCheetah-v5-paper",
+        "-f",
+        str(tmp_path / "none"),
+        "-n",
+        "10",
+        "--record",
+        str(tmp_path / "x.mp4"),
+    ]
     env = {**os.environ, "MUJOCO_GL": "egl", "LIBGL_DRIVERS_PATH": str(tmp_path / "dri")}
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
     assert result.returncode == 2

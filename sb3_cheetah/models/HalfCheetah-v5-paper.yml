@@ -1,39 +1,39 @@
 config:
   batch_size: 32
-  buffer:
-    size: 10000
-    timeout_as_terminal: false
+  buffer_size: 10000
+  critic_learning_rate: null
+  env_kwargs: null
   fast: true
   gamma: 0.99
   gradient_steps: 1
-  init:
-    final_layer_bound: 0.003
-    type: paper
+  learning_rate: 0.001
   learning_starts: 10000
   n_envs: 1
   n_timesteps: 50000
   noise:
     dt: 1.0
     increments: uniform
-    initial: 0.0
-    mu: 0.0
+    initial_noise: null
+    mean: 0.0
     sigma: 0.1
     theta: 1.0
     type: ornstein-uhlenbeck
   num_threads: 1
-  optimizer:
-    actor_lr: 0.001
-    critic_lr: 0.001
-    type: adam
+  optimize_memory_usage: false
+  optimizer: adam
   policy: MlpPolicy
   policy_kwargs:
+    final_layer_bound: 0.003
+    init: paper
     net_arch:
     - 400
     - 300
+    optimizer_kwargs: null
+  replay_buffer_kwargs:
+    timeout_as_terminal: false
   tau: 0.005
   train_freq: 1
 provenance:
-  setting: the paper's best configuration (--entry HalfCheetah-v5-paper)
   command: '/work/main/.venv/bin/python -m sb3_cheetah.train --algo ddpg --env HalfCheetah-v5
     --entry HalfCheetah-v5 -f sweeps/runs/ou/theta_1.0__sigma_0.1__50k/seed_1/trial_1
     --seed 1 --verbose 0 --eval-freq 5000 --final-eval-episodes 10 -params num_threads:1
@@ -58,4 +58,5 @@ provenance:
     2: 1756.1035820000002
     3: 2156.2301664
     4: 670.8014239000001
+  setting: the paper's best configuration (--entry HalfCheetah-v5-paper)
   table: ou

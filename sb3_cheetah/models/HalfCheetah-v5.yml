@@ -1,31 +1,32 @@
 config:
   batch_size: 64
-  buffer:
-    size: 50000
-    timeout_as_terminal: false
+  buffer_size: 50000
+  critic_learning_rate: null
+  env_kwargs: null
   fast: true
   gamma: 0.99
   gradient_steps: 2
-  init:
-    final_layer_bound: 0.003
-    type: paper
+  learning_rate: 0.001
   learning_starts: 5000
   n_envs: 1
   n_timesteps: 50000
   noise:
-    mu: 0.0
+    mean: 0.0
     sigma: 0.1
     type: gaussian
   num_threads: 1
-  optimizer:
-    actor_lr: 0.001
-    critic_lr: 0.001
-    type: adam
+  optimize_memory_usage: false
+  optimizer: adam
   policy: MlpPolicy
   policy_kwargs:
+    final_layer_bound: 0.003
+    init: paper
     net_arch:
     - 400
     - 300
+    optimizer_kwargs: null
+  replay_buffer_kwargs:
+    timeout_as_terminal: false
   tau: 0.005
   train_freq: 1
 provenance:
@@ -57,4 +58,5 @@ provenance:
     2007: 2875.7
     2008: 3790.9
     2009: 4643.5
-  setting: the tuned default (HalfCheetah-v5), the lower median of its 10 holdout seeds
+  setting: the tuned default (HalfCheetah-v5), the lower median of its 10 holdout
+    seeds

@@ -1,0 +1,112 @@
+"""The study's report: rliable's statistics, the best configuration's shared runs, claims, importance, the plan."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import optuna
+import pytest
+from optuna.trial import create_trial
+
+from sb3_cheetah.report import RowResult, verdict, write_report
+from sb3_cheetah.stats import iqm, probability_of_improvement
+from sb3_cheetah.sweep import STUDY_PREFIX, Row, Table
+
+
+def test_iqm_is_the_mean_of_the_middle_half() -> None:
+    # Sorted: 1 2 3 4 5 6 7 100; the middle half is 3 4 5 6 (the outlier does not move it).
+    found = iqm([1, 2, 3, 4, 100, 5, 6, 7])
+    assert found is not None and found.value == pytest.approx(4.5)
+    assert found.low <= 4.5 <= found.high
+    assert iqm([5.0]) is None
+
+
+def test_probability_of_improvement_is_the_share_of_pairs_won() -> None:
+    # x = 3, 5, 7 against y = 2, 4, 6: 3 beats 1 of y, 5 beats 2, 7 beats 3 -> 6 of 9 pairs.
+    found = probability_of_improvement([3, 5, 7], [2, 4, 6])
+    assert found is not None and found.value == pytest.approx(6 / 9)
+    same = probability_of_improvement([1, 2, 3], [1, 2, 3])  # ties count half: 0.5
+    assert same is not None and same.value == pytest.approx(0.5)
+    apart = probability_of_improvement([10, 11, 12], [1, 2, 3])
+    assert apart is not None and (apart.value, apart.low, apart.high) == (1.0, 1.0, 1.0)
+
+
+def result(label: str, values: list[float]) -> RowResult:
+    return RowResult(label, None, values, list(range(len(values))), [])
+
+
+def test_verdicts() -> None:
+    high, low = result("a", [10, 11, 12, 13, 14]), result("b", [1, 2, 3, 4, 5])
+    mixed = result("c", [2, 12, 4, 14, 3])
+    assert verdict("best", high, [low])[0] == "supported"
+    assert verdict("best", low, [high])[0] == "contradicted"
+    assert verdict("best", mixed, [high, low])[0] == "not resolved"
+    assert verdict("better", high, [low])[0] == "supported"
+    assert verdict("better", low, [high])[0] == "contradicted"
+    assert verdict("not_better", high, [low])[0] == "contradicted"
+    assert verdict("not_better", low, [high])[0] == "supported"
+    assert verdict("better", result("d", [1.0]), [low])[0] == "not run"
+
+
+def add_runs(storage: str, table: str, values: dict[str, list[float]], code: str = "abc1234") -> None:
+    study = optuna.create_study(study_name=STUDY_PREFIX + table, storage=storage, direction="maximize")
+    dist = {
+        "row": optuna.distributions.CategoricalDistribution(list(values)),
+        "seed": optuna.distributions.CategoricalDistribution(list(range(6))),
+    }
+    for label, vals in values.items():
+        for seed, v in enumerate(vals):
+            curve = [[1000.0 * i, v * i / 3] for i in range(1, 4)]
+            attrs = {"curves": {"rollout/episode_return": curve}, "code": code, "command": "python -m x -n 50000"}
+            study.add_trial(
+                create_trial(params={"row": label, "seed": seed}, distributions=dist, value=v, user_attrs=attrs)
+            )
+
+
+def test_report_shares_the_best_configuration_and_judges_claims(tmp_path: Path) -> None:
+    storage = f"sqlite:///{tmp_path / 'r.db'}"
+    add_runs(storage, "best", {"best": [3000.0, 3100.0, 3200.0, 3300.0, 3400.0]})
+    add_runs(storage, "gamma", {"0.3": [-100.0, -90.0, -80.0], "0.9": [1000.0, 1500.0, 2000.0]})
+    tables = {
+        "best": Table("best", "Best", (Row("best", {}, 3873.0),)),
+        "gamma": Table(
+            "gamma",
+            "Gamma",
+            (Row("0.3", {"gamma": 0.3}, -85), Row("0.9", {"gamma": 0.9}, 1555), Row("0.99", {"gamma": 0.99}, 3873)),
+        ),
+    }
+    claims = [
+        {"claim": "γ 0.99 is best", "evidence": "6.4", "best": ["gamma", "0.99"]},
+        {"claim": "0.9 beats 0.99", "evidence": "none", "better": [["gamma", "0.9"], ["gamma", "0.99"]]},
+    ]
+    md = write_report(storage, tmp_path, tables, ["gamma"], base="HalfCheetah-v5-paper", claims=claims).read_text()
+    # The 0.99 row is the paper's best configuration: it shows the best table's five runs.
+    assert "| 0.99 (best configuration: shared runs) | 3,873 | 3,200 ± 196 |" in md
+    assert "3,000, 3,100, 3,200, 3,300, 3,400 | 5 | 50,000 |" in md
+    # Every run of 0.9 loses to every run of the best configuration: P = 0.
+    assert "| 0.9 | 1,555 | 1,500 ± 1,242 | 1,500 [1,000, 2,000] | 0.00 [0.00, 0.00] |" in md
+    assert "| γ 0.99 is best | 6.4 |" in md and "| **supported** |" in md
+    assert "| 0.9 beats 0.99 | none |" in md and "| **contradicted** |" in md
+    assert "Runs: 11, made by code version `abc1234`." in md
+    summary = json.loads((tmp_path / "reproduction" / "summary.json").read_text())["gamma"]
+    assert summary[2]["shared_best"] and summary[2]["values"] == [3000.0, 3100.0, 3200.0, 3300.0, 3400.0]
+    for name in ("gamma.png", "gamma-curves.png", "importance.png"):
+        assert (tmp_path / "reproduction" / name).stat().st_size > 1000, name
+
+
+def test_sweep_plan_counts_each_run_once() -> None:
+    result = subprocess.run(
+        [sys.executable, "-m", "sb3_cheetah.sweep", "--tables", "all", "--seeds", "3", "--plan"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 0, result.stderr
+    # 75 rows in 13 tables, 11 of them the best configuration itself: 64 rows × 3 seeds + the best's 5 seeds.
+    # Steps: per seed, Table 3's rows other than 50,000 (840,000), four 100,000-step noise rows and 52 rows of
+    # 50,000 (3,840,000 in all); × 3, plus 5 × 50,000.
+    assert "197 runs, 11,770,000 environment steps" in result.stdout
+    assert "| best | 1 | 5 | 5 | 250,000 |" in result.stdout
