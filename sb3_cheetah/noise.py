@@ -150,6 +150,8 @@ class GaussianNoise(SeededNoise):
     :param sigma: σ ≥ 0, scalar or per dimension
     :param shape: shape of a draw, needed when ``mean`` and ``sigma`` are scalars
     :param seed: seed of the noise's own generator
+
+    Draws are independent of each other, so :meth:`reset` is :class:`ActionNoise`'s no-op.
     """
 
     def __init__(

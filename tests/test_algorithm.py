@@ -38,14 +38,8 @@ def test_same_seed_same_parameters(fast: bool) -> None:
 
 def test_initial_steps_are_uniform_random(cheetah) -> None:
     # With zero noise the policy's actions are ~0 (final layer init ±3e-3): uniform random ones fill [-1, 1].
-    model = PaperDDPG(
-        env=cheetah,
-        seed=0,
-        device="cpu",
-        learning_starts=2000,
-        buffer_size=3000,
-        action_noise=GaussianNoise(sigma=0.0, shape=(6,)),
-    )
+    silent = GaussianNoise(sigma=0.0, shape=(6,))
+    model = PaperDDPG(env=cheetah, seed=0, device="cpu", learning_starts=2000, buffer_size=3000, action_noise=silent)
     model.learn(2500)
     warmup, first_policy_action = model.replay_buffer.actions[:2000, 0], model.replay_buffer.actions[2000, 0]
     assert warmup.min() < -0.99 and warmup.max() > 0.99
@@ -68,16 +62,9 @@ def test_adaptive_noise_follows_num_timesteps_through_save_load(cheetah, tmp_pat
 @pytest.mark.slow
 def test_learns_pendulum() -> None:
     env = gym.make("Pendulum-v1")
-    model = PaperDDPG(
-        env=env,
-        seed=0,
-        device="cpu",
-        buffer_size=15_000,
-        learning_starts=1000,
-        batch_size=64,
-        gamma=0.98,
-        action_noise=GaussianNoise(sigma=0.1, shape=(1,)),
-    )
+    noise = GaussianNoise(sigma=0.1, shape=(1,))
+    settings = {"buffer_size": 15_000, "learning_starts": 1000, "batch_size": 64, "gamma": 0.98}
+    model = PaperDDPG(env=env, seed=0, device="cpu", action_noise=noise, **settings)
     model.learn(15_000)
     mean_return, _ = evaluate_policy(model, gym.make("Pendulum-v1"), n_eval_episodes=10, deterministic=True)
     assert mean_return > -400
