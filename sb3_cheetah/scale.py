@@ -161,6 +161,24 @@ def plot(runs: dict[int, dict[str, Any]], path: Path) -> None:
     plt.close(fig)
 
 
+def targets(runs: dict[int, dict[str, Any]]) -> str:
+    """The runs against the goals: mean ≥ 10,500 (above CleanRL's 10,374), every seed ≥ 9,500, ≤ 75 min a run."""
+    if not runs:
+        return "No run has finished yet."
+    finals = [r["final"] for r in runs.values()]
+    minutes = [r["seconds"] / 60 for r in runs.values()]
+
+    def mark(ok: bool) -> str:
+        return "met" if ok else "not met"
+
+    return (
+        f"Mean final return {statistics.fmean(finals):,.0f} ≥ 10,500 (above CleanRL's 10,374): "
+        f"{mark(statistics.fmean(finals) >= 10_500)}; every seed ≥ 9,500 (worst {min(finals):,.0f}): "
+        f"{mark(min(finals) >= 9_500)}; at most 75 minutes per run with another run sharing the CPU (longest "
+        f"{max(minutes):.0f} min): {mark(max(minutes) <= 75)}. {len(runs)} of the 3 seeds have finished."
+    )
+
+
 def write_report(out: Path, docs: Path, commit: str) -> Path:
     runs = results(out)
     (docs / "scale").mkdir(parents=True, exist_ok=True)
@@ -182,7 +200,9 @@ def write_report(out: Path, docs: Path, commit: str) -> Path:
             f"(worst {min(finals):,.0f}) | | | | |"
         )
     references = "\n".join(f"| {who} | {value:,} | {what} |" for who, value, what in REFERENCES)
-    text = TEMPLATE.format(commit=commit, table="\n".join(rows), references=references, n=len(runs))
+    text = TEMPLATE.format(
+        commit=commit, table="\n".join(rows), references=references, n=len(runs), targets=targets(runs)
+    )
     (docs / "scale" / "results.json").write_text(json.dumps(runs, indent=1))
     path = docs / "scale.md"
     path.write_text(text)
@@ -206,7 +226,18 @@ Final return: mean of 10 deterministic episodes after 1M steps. Training time an
 sessions a run took (first to last TensorBoard event of each), one torch thread, another run sharing the 2-core
 CPU.
 
+{targets}
+
 ![learning curves](scale/curves.png)
+
+## Cost
+
+At this setting the learning phase runs at 147 steps/s with `PaperDDPG`'s fast update against 128 steps/s for
+stock SB3's DDPG (one process on the idle 2-core AMD EPYC machine, one thread; CleanRL's XLA-compiled JAX script:
+199; `docs/benchmarks.md`, "Against CleanRL's DDPG"): about 1.9 hours per 1M steps alone against 2.2 for stock
+SB3. Two runs sharing the two cores, as here, run at the steps/s in the table. The 75-minute goal needs about 220
+steps/s per run while another runs; the batch-256 update is ten 256×256×256 matrix products, and on this CPU
+torch's kernels for them (MKL) reach 75 GFLOP/s where XLA's reach 118.
 
 ## Published 1M-step DDPG on HalfCheetah
 

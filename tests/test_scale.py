@@ -29,6 +29,9 @@ def test_run_report_and_ship(tmp_path: Path) -> None:
     final = json.loads((run / "final_eval.json").read_text())["mean_return"]
     text = (docs / "scale.md").read_text()
     assert f"| 3 | {final:,.0f} |" in text and "CleanRL" in text and "10,374" in text
+    # A tiny run is far below the goals: each is judged, with the numbers it rests on.
+    assert f"Mean final return {final:,.0f} ≥ 10,500 (above CleanRL's 10,374): not met" in text
+    assert "1 of the 3 seeds have finished." in text
     assert (docs / "scale" / "curves.png").stat().st_size > 1000
     stored = json.loads((docs / "scale" / "results.json").read_text())["3"]
     assert [p[0] for p in stored["curve"]] == [500, 1000, 1500] and stored["sessions"] == 1
