@@ -224,7 +224,8 @@ script delays it to every second step by default, TD3's trick).
 
 Final return: mean of 10 deterministic episodes after 1M steps. Training time and steps/s: summed over the
 sessions a run took (first to last TensorBoard event of each), one torch thread, another run sharing the 2-core
-CPU.
+CPU; the machine also ran development work (tests, CI) beside the runs at times, so these times are upper
+bounds. The cost section below gives the idle rates.
 
 {targets}
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +28,20 @@ def code_version() -> str:
     return f"{commit}-dirty" if changed else commit
 
 
+def record_start(params: Path) -> None:
+    """Append the code version and command of this start (or resume) of a run to its ``<env>/starts.txt``."""
+    command = " ".join(getattr(sys, "orig_argv", sys.argv))
+    with (params / "starts.txt").open("a") as f:
+        f.write(f"{code_version()}\t{command}\n")
+
+
+def trained_by(run: Path, env_id: str) -> list[str]:
+    """The code versions that trained a run, in order (from its ``starts.txt``; empty for older runs)."""
+    starts = run / env_id / "starts.txt"
+    lines = starts.read_text().splitlines() if starts.is_file() else []
+    return list(dict.fromkeys(line.split("\t", 1)[0] for line in lines if line))
+
+
 def ship(run: Path, name: str, provenance: dict[str, Any], models: Path = MODELS_DIR) -> Path:
     """Copy a run's final model to ``<models>/<name>.zip`` and its configuration and provenance to ``<name>.yml``.
 
@@ -47,5 +62,6 @@ def ship(run: Path, name: str, provenance: dict[str, Any], models: Path = MODELS
     target = models / f"{name}.zip"
     model.save(target)
     config = yaml.safe_load((run / env_id / "config.yml").read_text())
+    provenance = {**provenance, "trained_by_code_versions": trained_by(run, env_id) or provenance.get("trained_by")}
     target.with_suffix(".yml").write_text(yaml.safe_dump({"config": config, "provenance": provenance}))
     return target

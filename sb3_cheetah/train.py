@@ -30,7 +30,7 @@ from stable_baselines3.common.callbacks import EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.utils import set_random_seed
 
-from sb3_cheetah import checkpoints
+from sb3_cheetah import checkpoints, shipping
 from sb3_cheetah import config as cfg
 from sb3_cheetah.algorithm import PaperDDPG
 from sb3_cheetah.buffers import available_memory_bytes
@@ -134,6 +134,7 @@ class PaperExperimentManager(ExperimentManager):
         args = {"env_kwargs": saved_hyperparams.get("env_kwargs") or None, **dict(sorted(vars(self.args).items()))}
         (params / "args.yml").write_text(yaml.safe_dump(args, sort_keys=True))
         (params / "command.txt").write_text(" ".join(getattr(sys, "orig_argv", sys.argv)))
+        shipping.record_start(params)
 
     def setup_experiment(self) -> tuple[PaperDDPG, dict[str, Any]] | None:
         if self.resume_dir is None:
@@ -159,6 +160,7 @@ class PaperExperimentManager(ExperimentManager):
         env = self.create_envs(self.n_envs)
         self._hyperparams = self._preprocess_action_noise(hyperparams, {}, env)
         model.set_env(env)
+        shipping.record_start(Path(self.params_path))
         print(
             f"Resuming {checkpoints.model_path(run, self.resumed_at)} at step {self.resumed_at} of {self.n_timesteps}"
         )

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
-from sb3_cheetah import scale
+from sb3_cheetah import scale, shipping
 from sb3_cheetah.algorithm import PaperDDPG
 
 TINY = ["n_timesteps:1500", "learning_starts:1000", "buffer_size:2000", "num_threads:1"]
@@ -44,3 +44,4 @@ def test_run_report_and_ship(tmp_path: Path) -> None:
     )
     provenance = yaml.safe_load((models / "HalfCheetah-v5-1M.yml").read_text())["provenance"]
     assert provenance["seed"] == 3 and provenance["final_mean_return"] == final
+    assert provenance["trained_by_code_versions"] == [shipping.code_version()]

@@ -16,6 +16,7 @@ import yaml
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 from tensorboard.plugins.hparams import plugin_data_pb2
 
+from sb3_cheetah import shipping
 from sb3_cheetah.algorithm import PaperDDPG
 from sb3_cheetah.train import main
 
@@ -198,6 +199,9 @@ def test_sigterm_then_resume(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr
     final = PaperDDPG.load(run / "HalfCheetah-v5.zip", device="cpu")
     assert final.num_timesteps == 4000
+    starts = (run / "HalfCheetah-v5" / "starts.txt").read_text().splitlines()  # the code version of each start
+    assert len(starts) == 2 and "--resume" not in starts[0] and f"--resume {run}" in starts[1]
+    assert all(line.split("\t")[0] == shipping.code_version() for line in starts)
     assert final.action_noise.t == 4000  # type: ignore[union-attr]
     sigma = events(run).Scalars("noise/sigma")
     steps = [e.step for e in sigma]
