@@ -30,7 +30,7 @@ from sb3_cheetah import config as cfg
 from sb3_cheetah import shipping
 from sb3_cheetah.curves import aggregate
 from sb3_cheetah.errors import fail
-from sb3_cheetah.stats import t_interval
+from sb3_cheetah.stats import met, t_interval
 from sb3_cheetah.sweep import override, train_command, train_each
 from sb3_cheetah.tune import CONFIRM_STUDY, NETS, SEARCH_STUDY, UPDATES, describe, entry_of, sample
 
@@ -173,13 +173,10 @@ def verdict_text(results: dict[str, dict[int, dict[str, Any]]]) -> str:
     )
     welch = stats.ttest_ind(tuned, paper, equal_var=False)
 
-    def mark(ok: bool) -> str:
-        return "met" if ok else "not met"
-
     return (
-        f"Against the targets: mean {mean:,.0f} ≥ 3,873 (the paper's single run) — {mark(mean >= 3873)}; worst seed "
-        f"{worst:,.0f} ≥ 2,500 — {mark(worst >= 2500)}; mean ≥ 4,800 (gymnasium's reward threshold) — "
-        f"{mark(mean >= 4800)}. Against the paper's configuration on the same seeds: higher on {wins} of "
+        f"Against the targets: mean {mean:,.0f} ≥ 3,873 (the paper's single run) — {met(mean >= 3873)}; worst seed "
+        f"{worst:,.0f} ≥ 2,500 — {met(worst >= 2500)}; mean ≥ 4,800 (gymnasium's reward threshold) — "
+        f"{met(mean >= 4800)}. Against the paper's configuration on the same seeds: higher on {wins} of "
         f"{len(tuned)} seeds, {mean - statistics.fmean(paper):+,.0f} on the mean (Welch's t-test p = "
         f"{welch.pvalue:.3f})."
     )

@@ -22,7 +22,7 @@ import numpy as np
 from sb3_cheetah import shipping
 from sb3_cheetah.curves import aggregate, session_number
 from sb3_cheetah.errors import fail
-from sb3_cheetah.stats import t_interval
+from sb3_cheetah.stats import met, t_interval
 from sb3_cheetah.sweep import train_each
 
 ENTRY = "HalfCheetah-v5-1M"
@@ -168,14 +168,11 @@ def targets(runs: dict[int, dict[str, Any]]) -> str:
     finals = [r["final"] for r in runs.values()]
     minutes = [r["seconds"] / 60 for r in runs.values()]
 
-    def mark(ok: bool) -> str:
-        return "met" if ok else "not met"
-
     return (
         f"Mean final return {statistics.fmean(finals):,.0f} ≥ 10,500 (above CleanRL's 10,374): "
-        f"{mark(statistics.fmean(finals) >= 10_500)}; every seed ≥ 9,500 (worst {min(finals):,.0f}): "
-        f"{mark(min(finals) >= 9_500)}; at most 75 minutes per run with another run sharing the CPU (longest "
-        f"{max(minutes):.0f} min): {mark(max(minutes) <= 75)}. {len(runs)} of the 3 seeds have finished."
+        f"{met(statistics.fmean(finals) >= 10_500)}; every seed ≥ 9,500 (worst {min(finals):,.0f}): "
+        f"{met(min(finals) >= 9_500)}; at most 75 minutes per run with another run sharing the CPU (longest "
+        f"{max(minutes):.0f} min): {met(max(minutes) <= 75)}. {len(runs)} of the 3 seeds have finished."
     )
 
 

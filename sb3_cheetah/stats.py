@@ -29,6 +29,11 @@ def t_interval(values: list[float]) -> float:
     return float(stats.t.ppf(0.975, len(values) - 1) * statistics.stdev(values) / math.sqrt(len(values)))
 
 
+def met(ok: bool) -> str:
+    """A target's verdict, as the reports write it."""
+    return "met" if ok else "not met"
+
+
 @dataclass(frozen=True)
 class Interval:
     """A point estimate with its 95% bootstrap interval."""
