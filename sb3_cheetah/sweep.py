@@ -7,8 +7,9 @@ its learning curves and its run folder as trial attributes.
 
 Exactly-once: the process that creates a study enqueues every grid point once; workers only pop enqueued
 trials, which the storage hands out atomically. A worker that dies mid-trial stops its heartbeat; after the
-grace period another worker (or the next ``sweep`` command) marks that trial failed and Optuna's
-:class:`~optuna.storages.RetryHeartbeatStaleTrialCallback` enqueues it again, once. Points left failed by an
+grace period another worker (checking every ``poll`` seconds, also while its own trial trains) or the next
+``sweep`` command marks that trial failed and Optuna's :class:`~optuna.storages.RetryHeartbeatStaleTrialCallback`
+enqueues it again, up to three times per point. Points left failed by an
 interrupt (Ctrl-C) are re-enqueued when ``sweep`` starts again, so a finished row × seed is never rerun and an
 interrupted one is. Any machine that runs the same command with the same ``--storage`` (e.g. a PostgreSQL URL)
 joins the sweep.
