@@ -32,7 +32,7 @@ from sb3_cheetah.curves import aggregate
 from sb3_cheetah.errors import fail
 from sb3_cheetah.stats import met, t_interval
 from sb3_cheetah.sweep import override, train_command, train_each
-from sb3_cheetah.tune import CONFIRM_STUDY, NETS, SEARCH_STUDY, UPDATES, describe, entry_of, sample
+from sb3_cheetah.tune import CONFIRM_STUDY, NETS, SEARCH_STUDY, UPDATES, describe, entry_of, overrides
 
 ENTRIES = {"tuned": "HalfCheetah-v5", "paper": "HalfCheetah-v5-paper"}
 # A runner-up of the search run on the holdout seeds as ``run --label tuned -params <its differences>`` with
@@ -202,7 +202,7 @@ def runner_up_text(search: optuna.Study, confirm: dict[int, list[float]], number
     other = max((n for n in ranked if n != number), key=lambda n: ranked[n], default=None)
     if other is None or number not in ranked:
         return ""
-    mine, theirs = (sample(optuna.trial.FixedTrial(search.trials[n].params)) for n in (number, other))  # type: ignore[arg-type]
+    mine, theirs = (overrides(search.trials[n].params) for n in (number, other))
     changes = " ".join(override(k, v) for k, v in theirs.items() if mine.get(k) != v)
     place = "above" if ranked[other] > ranked[number] else "below"
     n_seeds = len(search.trials[other].user_attrs["returns"]) + len(confirm[other])

@@ -60,6 +60,20 @@ UPDATES = {
     "32x4": (32, 4),
 }
 NOISES = ("ornstein-uhlenbeck", "gaussian", "adaptive-gaussian")
+# Learning-rate schedules, added to the space after trial 15.
+SCHEDULES = ("constant", "linear")
+# What trials from before a parameter joined the space ran with.
+EARLIER = {"lr_schedule": "constant"}
+
+
+def full(params: dict[str, Any]) -> dict[str, Any]:
+    """A trial's parameters with those that joined the space after it filled in as it ran them."""
+    return {**EARLIER, **params}
+
+
+def overrides(params: dict[str, Any]) -> dict[str, Any]:
+    """The ``-params`` overrides of a trial's parameters (see :func:`sample`)."""
+    return sample(optuna.trial.FixedTrial(full(params)))  # type: ignore[arg-type]
 
 
 def noise(kind: str, scale: float) -> dict[str, Any]:
@@ -77,13 +91,18 @@ def sample(trial: optuna.Trial) -> dict[str, Any]:
     batch, steps = UPDATES[str(trial.suggest_categorical("update", list(UPDATES)))]
     kind = str(trial.suggest_categorical("noise", list(NOISES)))
     scale = trial.suggest_float("noise_scale", 0.05, 0.4, log=True)
+    actor_lr = trial.suggest_float("actor_lr", 1e-4, 3e-3, log=True)
+    critic_lr = trial.suggest_float("critic_lr", 1e-4, 3e-3, log=True)
+    # "linear": SB3's LinearSchedule from the rate to 0 over the run (the zoo's lin_<rate>), so that the final
+    # policy, the one evaluated, is not caught mid-oscillation by full-size steps.
+    linear = trial.suggest_categorical("lr_schedule", list(SCHEDULES)) == "linear"
     return {
         "buffer_size": trial.suggest_categorical("buffer_size", [10_000, 25_000, 50_000]),
         "learning_starts": trial.suggest_categorical("learning_starts", [1_000, 2_500, 5_000, 10_000]),
         "batch_size": batch,
         "gradient_steps": steps,
-        "learning_rate": trial.suggest_float("actor_lr", 1e-4, 3e-3, log=True),
-        "critic_learning_rate": trial.suggest_float("critic_lr", 1e-4, 3e-3, log=True),
+        "learning_rate": f"lin_{actor_lr}" if linear else actor_lr,
+        "critic_learning_rate": f"lin_{critic_lr}" if linear else critic_lr,
         "tau": trial.suggest_float("tau", 1e-3, 5e-2, log=True),
         "gamma": trial.suggest_categorical("gamma", [0.95, 0.98, 0.99, 0.995]),
         "noise": noise(kind, scale),
@@ -96,10 +115,14 @@ def sample(trial: optuna.Trial) -> dict[str, Any]:
 
 def describe(params: dict[str, Any]) -> str:
     """A trial's setting in a few words."""
+    params = full(params)
     batch, steps = UPDATES[params["update"]]
+    rates = f"lr {params['actor_lr']:.1e}/{params['critic_lr']:.1e}" + (
+        " (linear to 0)" if params["lr_schedule"] == "linear" else ""
+    )
     return (
         f"{params['net_arch']}, batch {batch} × {steps} step(s), buffer {params['buffer_size']:,}, "
-        f"random {params['learning_starts']:,}, lr {params['actor_lr']:.1e}/{params['critic_lr']:.1e}, "
+        f"random {params['learning_starts']:,}, {rates}, "
         f"τ {params['tau']:.4f}, γ {params['gamma']}, {params['noise']} {params['noise_scale']:.3f}, "
         f"init {params['init']}"
     )
@@ -118,6 +141,7 @@ PAPER_POINT: dict[str, Any] = {
     "gamma": 0.99,
     "net_arch": "400-300",
     "init": "paper",
+    "lr_schedule": "constant",
 }
 GAUSSIAN_POINT: dict[str, Any] = {**PAPER_POINT, "noise": "gaussian", "buffer_size": 50_000, "learning_starts": 5_000}
 STARTING_POINTS: list[dict[str, Any]] = [
@@ -128,6 +152,16 @@ STARTING_POINTS: list[dict[str, Any]] = [
     {**GAUSSIAN_POINT, "update": "128x1"},
     {**GAUSSIAN_POINT, "update": "64x2"},
     {**GAUSSIAN_POINT, "update": "256x1", "learning_starts": 10_000},
+]
+# Enqueued after trial 15, from the holdout curves of the best setting so far (batch 64 × 2): most seeds were
+# still rising at 50,000 steps and the worst fell from 2,577 to 956 between its last two evaluations. A rate
+# that decays to 0 steadies the final policy; starting it at 2e-3 keeps its mean over the run at 1e-3. A
+# shorter horizon (γ 0.98) is the other common lever for early learning on HalfCheetah.
+BEST_SO_FAR: dict[str, Any] = {**GAUSSIAN_POINT, "update": "64x2"}
+LATER_POINTS: list[dict[str, Any]] = [
+    {**BEST_SO_FAR, "lr_schedule": "linear"},
+    {**BEST_SO_FAR, "lr_schedule": "linear", "actor_lr": 2e-3, "critic_lr": 2e-3},
+    {**BEST_SO_FAR, "gamma": 0.98},
 ]
 
 
@@ -194,13 +228,26 @@ def open_search(storage: optuna.storages.BaseStorage, seed: int) -> optuna.Study
             study_name=SEARCH_STUDY, storage=storage, sampler=sampler, pruner=pruner, direction="maximize"
         )
     except optuna.exceptions.DuplicatedStudyError:
-        return optuna.load_study(study_name=SEARCH_STUDY, storage=storage, sampler=sampler, pruner=pruner)
-    if FIRST_STUDY in optuna.get_all_study_names(storage):
-        copy_first_study(optuna.load_study(study_name=FIRST_STUDY, storage=storage), study)
+        study = optuna.load_study(study_name=SEARCH_STUDY, storage=storage, sampler=sampler, pruner=pruner)
     else:
-        for point in STARTING_POINTS:
-            study.enqueue_trial(point)
+        if FIRST_STUDY in optuna.get_all_study_names(storage):
+            copy_first_study(optuna.load_study(study_name=FIRST_STUDY, storage=storage), study)
+        else:
+            for point in STARTING_POINTS:
+                study.enqueue_trial(point)
+    enqueue_once(study, LATER_POINTS)
     return study
+
+
+def enqueue_once(study: optuna.Study, points: list[dict[str, Any]]) -> None:
+    """Enqueue each point unless a trial of the study has run, runs or waits with it (a failed one runs again)."""
+    live = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING, TrialState.WAITING)
+    have = [
+        full(t.params or t.system_attrs.get("fixed_params", {})) for t in study.get_trials(deepcopy=False, states=live)
+    ]
+    for point in points:
+        if full(point) not in have:
+            study.enqueue_trial(point)
 
 
 def copy_first_study(first: optuna.Study, study: optuna.Study) -> None:
@@ -238,7 +285,7 @@ def open_confirm(storage: optuna.storages.BaseStorage, search: optuna.Study, top
     best = sorted(search.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)), key=lambda t: -(t.value or 0))
     for trial in best[:top]:
         if trial.number not in have:
-            study.enqueue_trial(trial.params, user_attrs={"search_trial": trial.number, "enqueued": True})
+            study.enqueue_trial(full(trial.params), user_attrs={"search_trial": trial.number, "enqueued": True})
     return study
 
 
@@ -269,7 +316,7 @@ def best_setting(storage: str | optuna.storages.BaseStorage) -> tuple[dict[str, 
 def entry_of(params: dict[str, Any]) -> dict[str, Any]:
     """A ``ddpg.yml`` entry for a trial's parameters: the paper's entry changed by the sampled overrides."""
     paper = cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), BASE_ENTRY, cfg.DEFAULT_FILE)
-    entry = cfg.merge(paper, sample(optuna.trial.FixedTrial(params)))  # type: ignore[arg-type]
+    entry = cfg.merge(paper, overrides(params))
     if entry["critic_learning_rate"] == entry["learning_rate"]:
         del entry["critic_learning_rate"]  # the critic takes learning_rate by default
     return entry
