@@ -143,10 +143,14 @@ def verdict(kind: str, first: RowResult, others: list[RowResult]) -> tuple[str, 
     resolved at this number of seeds.
     """
     ran = [o for o in others if len(o.values) >= 2]
-    if len(first.values) < 2 or not ran:
+    if len(first.values) < 2:
         return "not run", "fewer than two seeds"
+    if not ran:
+        return "not run", "what it is compared with has fewer than two seeds"
     pairs = {o.label: probability_of_improvement(first.values, o.values) for o in ran}
     shown = "; ".join(f"P(beats {label}) {p.text(2)}" for label, p in pairs.items() if p is not None)
+    if len(ran) < len(others):
+        shown += f" ({len(ran)} of the {len(others)} other rows run so far)"
     lows = [p.low for p in pairs.values() if p is not None]
     highs = [p.high for p in pairs.values() if p is not None]
     points = [p.value for p in pairs.values() if p is not None]
@@ -302,19 +306,21 @@ def plot_curves(lines: list[tuple[str, RowResult]], path: Path, title: str, pane
 
 
 # ---------------------------------------------------------------- the report
+def budgets(base: str | None, table: Table) -> dict[str, int]:
+    """Each row's total steps under the base entry (empty without one)."""
+    return {r.label: int(effective(base, r.params)["n_timesteps"]) for r in table.rows} if base else {}
+
+
 def gather(
     storage: str, tables: dict[str, Table], names: list[str], base: str | None
 ) -> tuple[dict[str, list[RowResult]], RowResult | None]:
     """Each table's rows, with the best configuration's shared runs in the rows that are it."""
     shared = shared_rows(base, tables) if base and BEST in tables else {}
-    steps = {}
     results: dict[str, list[RowResult]] = {}
-    best_rows = collect(storage, tables[BEST], {}) if BEST in tables else None
+    best_rows = collect(storage, tables[BEST], budgets(base, tables[BEST])) if BEST in tables else None
     best = best_rows[0] if best_rows and best_rows[0].values else None
     for name in names:
-        if base:
-            steps = {r.label: int(effective(base, r.params)["n_timesteps"]) for r in tables[name].rows}
-        rows = collect(storage, tables[name], steps)
+        rows = collect(storage, tables[name], budgets(base, tables[name]))
         if rows is None and shared.get(name) is None:
             continue
         rows = rows or [RowResult(r.label, r.paper, [], [], []) for r in tables[name].rows]

@@ -9,9 +9,11 @@ stratified bootstrap resamples the seeds. Seeded, so a report is the same every 
 
 from __future__ import annotations
 
+import contextlib
 import math
 import statistics
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -56,15 +58,28 @@ def _bootstrap() -> dict[str, Any]:
     return {"reps": BOOTSTRAP_REPS, "random_state": np.random.RandomState(BOOTSTRAP_SEED)}
 
 
+@contextlib.contextmanager
+def _seeded_global_numpy() -> Iterator[None]:
+    # rliable 1.2's StratifiedBootstrap draws its resampling indices from numpy's global generator (np.random.choice),
+    # not from the random_state it is given: seed the global one for the call, then put its state back.
+    state = np.random.get_state()
+    np.random.seed(BOOTSTRAP_SEED)
+    try:
+        yield
+    finally:
+        np.random.set_state(state)
+
+
 def iqm(values: list[float]) -> Interval | None:
     """Interquartile mean with its 95% stratified-bootstrap interval (None below two values)."""
     if len(values) < 2:
         return None
     from rliable import library, metrics
 
-    point, interval = library.get_interval_estimates(
-        {"x": _scores(values)}, lambda s: np.array([metrics.aggregate_iqm(s)]), **_bootstrap()
-    )
+    with _seeded_global_numpy():
+        point, interval = library.get_interval_estimates(
+            {"x": _scores(values)}, lambda s: np.array([metrics.aggregate_iqm(s)]), **_bootstrap()
+        )
     return Interval(float(point["x"][0]), float(interval["x"][0, 0]), float(interval["x"][1, 0]))
 
 
@@ -74,7 +89,8 @@ def probability_of_improvement(x: list[float], y: list[float]) -> Interval | Non
         return None
     from rliable import library, metrics
 
-    point, interval = library.get_interval_estimates(
-        {"xy": (_scores(x), _scores(y))}, metrics.probability_of_improvement, **_bootstrap()
-    )
+    with _seeded_global_numpy():
+        point, interval = library.get_interval_estimates(
+            {"xy": (_scores(x), _scores(y))}, metrics.probability_of_improvement, **_bootstrap()
+        )
     return Interval(float(point["xy"]), float(interval["xy"][0, 0]), float(interval["xy"][1, 0]))

@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import optuna
 import pytest
 from optuna.trial import create_trial
@@ -32,6 +33,20 @@ def test_probability_of_improvement_is_the_share_of_pairs_won() -> None:
     assert same is not None and same.value == pytest.approx(0.5)
     apart = probability_of_improvement([10, 11, 12], [1, 2, 3])
     assert apart is not None and (apart.value, apart.low, apart.high) == (1.0, 1.0, 1.0)
+
+
+def test_bootstrap_intervals_do_not_depend_on_numpys_global_state() -> None:
+    # rliable draws its resamples from numpy's global generator: the same values must give the same interval
+    # wherever in a report they are computed, and the caller's generator must be left as it was.
+    values = [2047.0, 2498.0, 2455.0, -340.0, 222.0]
+    found = set()
+    for seed in range(4):
+        np.random.seed(seed)
+        found.add((iqm(values), probability_of_improvement(values, [1.0, 2.0, 3.0])))
+        after = np.random.rand()
+        np.random.seed(seed)
+        assert after == np.random.rand()
+    assert len(found) == 1
 
 
 def result(label: str, values: list[float]) -> RowResult:
