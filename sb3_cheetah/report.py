@@ -321,8 +321,6 @@ def gather(
     best = best_rows[0] if best_rows and best_rows[0].values else None
     for name in names:
         rows = collect(storage, tables[name], budgets(base, tables[name]))
-        if rows is None and shared.get(name) is None:
-            continue
         rows = rows or [RowResult(r.label, r.paper, [], [], []) for r in tables[name].rows]
         for i, r in enumerate(rows):
             if shared.get(name) == r.label and best is not None:
@@ -348,9 +346,9 @@ def write_report(
     sections: list[str] = []
     noise_best: list[tuple[str, RowResult]] = []
     for name in names:
-        rows = results.get(name)
-        if rows is None or not any(r.values for r in rows):
-            sections.append(f"### {tables[name].title}\n\nNot run.")
+        rows = results[name]
+        if not any(r.values for r in rows):
+            sections.append(markdown_table(tables[name], rows, best))
             continue
         plot_table(tables[name], rows, figures / f"{name}.png")
         ran = [(r.label, r) for r in rows if r.values]
@@ -371,9 +369,11 @@ def write_report(
     front: list[str] = []
     codes = sorted({c for rows in results.values() for r in rows for c in r.codes})
     runs = {(name, r.label, s) for name, rows in results.items() for r in rows if not r.shared for s in r.seeds}
-    front.append(
+    complete = [r for rows in results.values() for r in rows if len(r.values) >= (5 if r.shared else 3)]
+    status = (
         f"Runs: {len(runs) + (len(best.values) if best else 0)}, made by code version "
-        f"{', '.join(f'`{c}`' for c in codes) or '–'}."
+        f"{', '.join(f'`{c}`' for c in codes) or '–'}. Rows with at least 3 seeds (5 for the best configuration): "
+        f"{len(complete)} of {sum(len(rows) for rows in results.values())}.\n"
     )
     if claims:
         front.append("## The paper's claims\n\n" + claims_table(claims, results))
@@ -393,7 +393,7 @@ def write_report(
         "deterministic return (mean of 10 episodes) of each seed on HalfCheetah-v5.\n"
     )
     body = "\n\n".join([*front, "## The tables", *sections])
-    md.write_text(header + (f"\n{notes}\n" if notes else "") + "\n" + body + "\n")
+    md.write_text(header + "\n" + status + (f"\n{notes}\n" if notes else "") + "\n" + body + "\n")
     return md
 
 

@@ -105,7 +105,10 @@ def test_report_shares_the_best_configuration_and_judges_claims(tmp_path: Path) 
     assert "| 0.9 | 1,555 | 1,500 ± 1,242 | 1,500 [1,000, 2,000] | 0.00 [0.00, 0.00] |" in md
     assert "| γ 0.99 is best | 6.4 |" in md and "| **supported** |" in md
     assert "| 0.9 beats 0.99 | none |" in md and "| **contradicted** |" in md
-    assert "Runs: 11, made by code version `abc1234`." in md
+    assert (
+        "Runs: 11, made by code version `abc1234`. Rows with at least 3 seeds (5 for the best configuration): 3 of 3."
+        in md
+    )
     summary = json.loads((tmp_path / "reproduction" / "summary.json").read_text())["gamma"]
     assert summary[2]["shared_best"] and summary[2]["values"] == [3000.0, 3100.0, 3200.0, 3300.0, 3400.0]
     for name in ("gamma.png", "gamma-curves.png", "importance.png"):
