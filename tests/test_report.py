@@ -111,6 +111,12 @@ def test_report_shares_the_best_configuration_and_judges_claims(tmp_path: Path) 
     )
     summary = json.loads((tmp_path / "reproduction" / "summary.json").read_text())["gamma"]
     assert summary[2]["shared_best"] and summary[2]["values"] == [3000.0, 3100.0, 3200.0, 3300.0, 3400.0]
+    # The data files carry each row's overrides and the field's statistics: 0.9 loses every pair (P = 0).
+    assert summary[1]["overrides"] == "gamma:0.9" and summary[1]["iqm"] == pytest.approx(1500.0)
+    assert (summary[1]["p_beats_best"], summary[1]["p_beats_best_high"]) == (0.0, 0.0)
+    assert summary[2]["p_beats_best"] is None
+    csv_rows = (tmp_path / "reproduction" / "summary.csv").read_text().splitlines()
+    assert csv_rows[2].startswith("gamma,0.9,gamma:0.9,1555,1500.0,")
     for name in ("gamma.png", "gamma-curves.png", "importance.png"):
         assert (tmp_path / "reproduction" / name).stat().st_size > 1000, name
 
