@@ -17,6 +17,9 @@ drift of the machine hits them alike. Variants:
   so they run in the settings with 256-256 networks only; they run HalfCheetah-v4 (CleanRL pins gymnasium 0.29, which
   has no v5: same MuJoCo model), in their own virtual environment (``--peer-python``).
 
+``--whole N`` times whole runs instead: N steps from the first (random) one, with the periodic and final
+evaluations of ``python -m sb3_cheetah.train`` (a user's wall time, not the learning phase alone).
+
 ``--load N`` starts N busy processes for the whole measurement (a CPU shared with other programs) and stops them
 after. ``--sgemm`` prints how fast the update's matrix products run against this CPU's peak single-thread sgemm.
 """
@@ -106,6 +109,22 @@ def make_model(variant: str, setting: str, learning_starts: int, device: str = "
     return DDPG("MlpPolicy", env, **common)
 
 
+def whole_run(model: Any, total: int) -> float:
+    """Seconds of a whole training run as ``python -m sb3_cheetah.train`` makes it: ``total`` steps (random ones
+    first), a 5-episode deterministic evaluation every 5,000 steps, and the final 10-episode evaluation."""
+    import gymnasium as gym
+    from stable_baselines3.common.callbacks import EvalCallback
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    start = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        periodic, final = gym.make("HalfCheetah-v5"), gym.make("HalfCheetah-v5")
+    model.learn(total, callback=EvalCallback(periodic, n_eval_episodes=5, eval_freq=5000, verbose=0))
+    evaluate_policy(model, final, n_eval_episodes=10, deterministic=True)
+    return time.perf_counter() - start
+
+
 def child_main(spec: dict[str, Any]) -> None:
     """The measurement inside the child process: print one JSON line of steps/s per window and peak RSS."""
     th.set_flush_denormal(spec["variant"] == "stock+ftz")  # before any parallel op: worker threads inherit it
@@ -114,6 +133,11 @@ def child_main(spec: dict[str, Any]) -> None:
     model = make_model(spec["variant"], spec["setting"], spec["learning_starts"], spec["device"])
     if spec["threads"] is not None and spec["variant"] == "fast":
         model.num_threads = spec["threads"]
+    if spec.get("whole"):
+        seconds = whole_run(model, spec["whole"])
+        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        print(json.dumps({"steps_per_s": spec["whole"] / seconds, "seconds": seconds, "rss_mib": rss}))
+        return
     model.learn(spec["learning_starts"] + spec["warmup"])
     times = []
     for _ in range(spec["chunks"]):
@@ -134,10 +158,12 @@ def child_run(
     chunks: int = 1,
     threads: int | None = None,
     device: str = "cpu",
+    whole: int = 0,
 ) -> dict[str, Any]:
     """Train ``variant`` alone in a fresh process: steps/s over ``chunks`` consecutive timed windows of ``steps``
     learning steps after ``warmup`` untimed ones, their overall rate, and the peak RSS (MiB).
-    ``threads``: torch intra-op threads (None: the variant's default)."""
+    ``threads``: torch intra-op threads (None: the variant's default). ``whole``: instead, time a whole run of
+    that many steps (:func:`whole_run`): its seconds and overall steps/s."""
     spec = dict(
         variant=variant,
         setting=setting,
@@ -147,6 +173,7 @@ def child_run(
         chunks=chunks,
         threads=threads,
         device=device,
+        whole=whole,
     )
     cmd = [sys.executable, "-m", "sb3_cheetah.bench", "--child", json.dumps(spec)]
     out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
@@ -292,11 +319,17 @@ def measure(args: argparse.Namespace, setting: str, variant: str) -> dict[str, A
             Path(args.cleanrl),
             args.peer_python,
         )
-    if args.drift:
-        return child_run(
-            variant, setting, args.steps, args.learning_starts, args.warmup, args.drift, args.threads, args.device
-        )
-    return child_run(variant, setting, args.steps, args.learning_starts, args.warmup, 1, args.threads, args.device)
+    return child_run(
+        variant,
+        setting,
+        args.steps,
+        args.learning_starts,
+        args.warmup,
+        args.drift or 1,
+        args.threads,
+        args.device,
+        args.whole,
+    )
 
 
 def table(args: argparse.Namespace, results: dict[str, Any]) -> list[str]:
@@ -337,6 +370,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--peer-python", default=sys.executable, help="the Python that runs CleanRL (its own venv)")
     p.add_argument("--sgemm", action="store_true", help="also print the update's matmul speed against sgemm peak")
     p.add_argument("--drift", type=int, default=0, metavar="K", help="K consecutive windows in one process each")
+    p.add_argument(
+        "--whole",
+        type=int,
+        default=0,
+        metavar="N",
+        help="time whole runs of N steps instead (random steps to --learning-starts, evaluations as train makes them)",
+    )
     p.add_argument("--json", default=None, help="also write the raw numbers to this file")
     p.add_argument("--child", default=None, help=argparse.SUPPRESS)  # one measurement, inside its own process
     return p
@@ -350,6 +390,7 @@ def check(args: argparse.Namespace) -> str | None:
         ("learning_starts", 1),
         ("warmup", 0),
         ("drift", 0),
+        ("whole", 0),
         ("threads", 1),
         ("load", 0),
     )
@@ -395,7 +436,8 @@ def main(argv: list[str] | None = None) -> int:
                     run = measure(args, setting, variant)
                     runs[variant].append(run)
                     windows = ", ".join(f"{r:.0f}" for r in run.get("chunks", [])) if args.drift else ""
-                    print(f"{setting} {variant}: {run['steps_per_s']:.0f} steps/s {windows}", flush=True)
+                    took = f"({run['seconds']:.0f} s)" if args.whole else ""
+                    print(f"{setting} {variant}: {run['steps_per_s']:.0f} steps/s {windows}{took}", flush=True)
             for variant in (v for v in args.variants if v not in variants):
                 runs[variant] = [{"steps_per_s": float("nan")}] * args.rounds
             results["settings"][setting] = {"batch_size": SETTINGS[setting]["batch_size"], "runs": runs}

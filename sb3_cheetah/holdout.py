@@ -290,6 +290,7 @@ def write_report(storage: str, out: Path, docs: Path, commit: str) -> Path:
             "50,000 steps) |",
             "| noise scale (σ, or σ_max) | 0.05 … 0.4 (log) |",
             "| init | paper (section 6.1), torch (PyTorch's default) |",
+            "| learning-rate schedule (from trial 16 on) | constant, linear to 0 over the run (SB3's LinearSchedule) |",
         ]
     )
     verdict = verdict_text(results)
@@ -387,7 +388,11 @@ common DDPG settings for MuJoCo, and the best setting so far with small batches 
 others TPE's own samples), through `python -m sb3_cheetah.tune` with two workers and one torch thread each. The
 first ten trials found more updates on small batches better than fewer on large ones, so batch 32 with 2, 3 or 4
 updates per environment step joined the space; Optuna cannot widen a categorical within a study, so the search
-continued in a second study holding the first one's trials under their numbers. A trial trains its setting on
+continued in a second study holding the first one's trials under their numbers. After trial 15, a
+learning-rate schedule (constant, or linear to 0 over the run) joined the space, and three variants of the best
+setting then were enqueued, from its holdout curves (most seeds still rising at 50,000 steps, the worst one
+falling from 2,577 to 956 between its last two evaluations): a linear rate from 1e-3, one from 2e-3 (the same
+mean rate as a constant 1e-3), and γ 0.98; the earlier trials count as constant-rate. A trial trains its setting on
 the tuning seeds one after the other; its value
 is the mean of their final returns, so one lucky seed does not win. While a run trains, its periodic evaluations
 (5 episodes every 5,000 steps) are reported to Optuna's median pruner, which stops a trial below the median of

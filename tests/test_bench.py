@@ -20,6 +20,15 @@ def test_child_run_windows_and_overall_rate_agree() -> None:
     assert 100 < run["rss_mib"] < 4096
 
 
+def test_a_whole_run_counts_its_random_steps_and_evaluations() -> None:
+    # 300 steps, all random (learning starts at 1,000), then the final 10-episode evaluation: 10,000 more
+    # environment steps with action selection, so the whole run is far slower per training step than 300
+    # random steps alone (which take a fraction of a second).
+    run = bench.child_run("fast", "paper", steps=1, learning_starts=1000, warmup=0, threads=1, whole=300)
+    assert run["steps_per_s"] == pytest.approx(300 / run["seconds"])
+    assert run["steps_per_s"] < 300 / 0.5
+
+
 def test_learning_rate_from_cleanrls_cumulative_sps_prints() -> None:
     # 1,000 random steps at 1,000 steps/s (1 s), then learning at 200 steps/s: at step s the elapsed time is
     # 1 + (s - 1000) / 200 and CleanRL prints int(s / t) every 100 steps.
@@ -38,7 +47,15 @@ def test_busy_processes_run_during_the_block_and_are_gone_after() -> None:
 
 
 @pytest.mark.parametrize(
-    ("flag", "value"), [("--steps", "0"), ("--warmup", "-1"), ("--threads", "0"), ("--load", "-1"), ("--device", "tpu")]
+    ("flag", "value"),
+    [
+        ("--steps", "0"),
+        ("--warmup", "-1"),
+        ("--threads", "0"),
+        ("--load", "-1"),
+        ("--whole", "-5"),
+        ("--device", "tpu"),
+    ],
 )
 def test_bad_input_is_one_line_and_exit_2(flag: str, value: str) -> None:
     result = subprocess.run(
