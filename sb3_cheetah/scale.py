@@ -96,14 +96,21 @@ def run_seeds(out: Path, seeds: list[int], workers: int, save_freq: int, eval_fr
     return train_each(seeds, workers, job, ENTRY)
 
 
+def session_files(run: Path) -> list[Path]:
+    """A run's TensorBoard event files, one per session (process): a resumed run appends a new file to its
+    ``DDPG_<n>`` folder, or starts ``DDPG_<n+1>``."""
+    folders = sorted(run.glob("DDPG_*"), key=session_number)
+    return [f for folder in folders for f in sorted(folder.glob("events.out.tfevents.*"))]
+
+
 def sessions_time(run: Path) -> tuple[float, int]:
     """Training seconds summed over the sessions of a run (first to last TensorBoard event of each session's
-    folder), and the environment steps they covered."""
+    file, so the time between sessions is not counted), and the environment steps they covered."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     seconds, steps = 0.0, 0
-    for folder in sorted(run.glob("DDPG_*"), key=session_number):
-        acc = EventAccumulator(str(folder), size_guidance={"scalars": 0})
+    for file in session_files(run):
+        acc = EventAccumulator(str(file), size_guidance={"scalars": 0})
         acc.Reload()
         events = [e for tag in acc.Tags()["scalars"] for e in acc.Scalars(tag)]
         if len(events) >= 2:
@@ -130,7 +137,7 @@ def results(out: Path) -> dict[int, dict[str, Any]]:
             "curve": curve,
             "seconds": seconds,
             "steps_per_s": steps / seconds if seconds else float("nan"),
-            "sessions": len(list(run.glob("DDPG_*"))),
+            "sessions": len(session_files(run)),
             "run": str(run),
         }
     return found

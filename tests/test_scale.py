@@ -45,3 +45,18 @@ def test_run_report_and_ship(tmp_path: Path) -> None:
     provenance = yaml.safe_load((models / "HalfCheetah-v5-1M.yml").read_text())["provenance"]
     assert provenance["seed"] == 3 and provenance["final_mean_return"] == final
     assert provenance["trained_by_code_versions"] == [shipping.code_version()]
+
+
+def test_session_time_excludes_the_time_between_sessions(tmp_path: Path) -> None:
+    # A resumed run appends a second event file to DDPG_1: two sessions, 10 s and 20 s of training, 1,000 s apart.
+    from torch.utils.tensorboard import SummaryWriter
+
+    folder = tmp_path / "DDPG_1"
+    for suffix, times, steps in ((".a", (0.0, 10.0), (0, 100)), (".b", (1010.0, 1030.0), (100, 300))):
+        writer = SummaryWriter(str(folder), filename_suffix=suffix)
+        for t, step in zip(times, steps, strict=True):
+            writer.add_scalar("rollout/ep_rew_mean", 1.0, step, walltime=t)
+        writer.close()
+    assert len(scale.session_files(tmp_path)) == 2
+    seconds, steps = scale.sessions_time(tmp_path)
+    assert seconds == pytest.approx(30.0) and steps == 300
