@@ -29,7 +29,7 @@ config:
   tau: 0.005
   train_freq: 1
 provenance:
-  code_version: f732965
+  code_version: ee9cba8-dirty
   final_mean_return: 10968.637239
   final_returns:
   - 10904.720708
@@ -46,7 +46,8 @@ provenance:
   seeds_of_this_entry:
     1: 10545.7
     2: 10968.6
-  setting: the HalfCheetah-v5-1M entry, the best of 2 seeds
+    3: 9816.4
+  setting: the HalfCheetah-v5-1M entry, the best of 3 seeds
   trained_by_code_versions:
   - 8a5c5b9 (started from its working tree, before it was committed)
   - 098dd3a (resumed)
