@@ -317,8 +317,13 @@ class Objective:
         return float(final["mean_return"])
 
 
-def work(study: optuna.Study, objective: Objective, poll: float) -> None:
-    """Run enqueued points of ``study`` until every point has completed, or none is left to run."""
+def work(study: optuna.Study, objective: Objective, poll: float, wait: bool = True) -> None:
+    """Run enqueued points of ``study`` until every point has completed, or none is left to run.
+
+    :param wait: when the only points left are running in other workers, wait for them to finish or go stale
+        (a stale one is enqueued again and run here); False: return, so that this worker can go on to another
+        table meanwhile
+    """
     while True:
         fail_stale_trials(study)  # a dead worker's trial: failed, then re-enqueued by the retry callback
         states = point_states(study)
@@ -326,7 +331,7 @@ def work(study: optuna.Study, objective: Objective, poll: float) -> None:
         if not pending:
             return
         if not any(TrialState.WAITING in s for s in pending):
-            if not any(TrialState.RUNNING in s for s in pending):
+            if not wait or not any(TrialState.RUNNING in s for s in pending):
                 return  # what is left failed (its error is in the trial); the next sweep command retries it
             time.sleep(poll)  # the rest are running elsewhere: wait for them to finish or go stale
             continue
@@ -438,11 +443,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         procs = [subprocess.Popen(cmd) for _ in range(args.workers)]
         return max(p.wait() for p in procs)
     status = 0
+    studies = []
     for name, _, seeds in work_list:
         table = tables[name]
         sampler = optuna.samplers.GridSampler(grid(table, seeds), seed=0)
         study = optuna.load_study(study_name=STUDY_PREFIX + name, storage=storage, sampler=sampler)
         objective = Objective(table, seeds, base, out / "runs", args.hyperparams, args.n_timesteps, args.eval_freq)
+        studies.append((name, study, objective))
+    # First every table's waiting points (a worker does not idle while another finishes a table's last run),
+    # then, table by table, wait for what runs elsewhere: a dead worker's point comes back and runs here.
+    for _, study, objective in studies:
+        work(study, objective, poll=min(args.heartbeat, 5), wait=False)
+    for name, study, objective in studies:
         work(study, objective, poll=min(args.heartbeat, 5))
         states = point_states(study)
         done = sum(TrialState.COMPLETE in s for s in states.values())

@@ -7,6 +7,7 @@ import signal
 import statistics
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -15,7 +16,7 @@ import pytest
 from optuna.trial import TrialState, create_trial
 
 from sb3_cheetah.report import write_report
-from sb3_cheetah.sweep import STUDY_PREFIX, Row, Table, load_tables, trial_curves
+from sb3_cheetah.sweep import STUDY_PREFIX, Row, Table, load_tables, trial_curves, work
 
 TINY = """
 base: HalfCheetah-v5
@@ -219,3 +220,24 @@ def test_report_numbers_equal_their_per_seed_values(tmp_path: Path) -> None:
     assert "| a | 3,873 | 175 ± 186 | 175 [" in md and "] | – | 100, 250, 175 | 3 | – |" in md
     assert "| c | 5 | not run | – | – | – | 0 | – |" in md
     assert (tmp_path / "reproduction" / "t.png").is_file()
+
+
+def test_a_worker_moves_on_while_another_runs_a_tables_last_point() -> None:
+    # The table's one point runs in another worker (asked, not told): with wait=False this worker returns at once,
+    # to run other tables meanwhile; with wait=True it waits for that point (until it ends or goes stale).
+    study = optuna.create_study()
+    study.enqueue_trial({"row": "a", "seed": 0}, user_attrs={"enqueued": True})
+    running = study.ask()
+
+    def never(trial: optuna.Trial) -> float:
+        raise AssertionError("nothing is waiting: nothing should run here")
+
+    threads = {w: threading.Thread(target=work, args=(study, never, 0.01, w), daemon=True) for w in (False, True)}
+    for thread in threads.values():
+        thread.start()
+    threads[False].join(timeout=5)
+    assert not threads[False].is_alive()
+    assert threads[True].is_alive()  # still waiting for the other worker's point
+    study.tell(running, 1.0)
+    threads[True].join(timeout=5)
+    assert not threads[True].is_alive()
