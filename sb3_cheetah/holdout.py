@@ -32,7 +32,16 @@ from sb3_cheetah.curves import aggregate
 from sb3_cheetah.errors import fail
 from sb3_cheetah.stats import met, t_interval
 from sb3_cheetah.sweep import override, train_command, train_each
-from sb3_cheetah.tune import CONFIRM_STUDY, NETS, SEARCH_STUDY, UPDATES, describe, entry_of, overrides
+from sb3_cheetah.tune import (
+    CONFIRM_STUDY,
+    NETS,
+    SEARCH_STUDY,
+    UPDATES,
+    best_setting,
+    describe,
+    entry_of,
+    overrides,
+)
 
 ENTRIES = {"tuned": "HalfCheetah-v5", "paper": "HalfCheetah-v5-paper"}
 # A runner-up of the search run on the holdout seeds as ``run --label tuned -params <its differences>`` with
@@ -182,25 +191,53 @@ def verdict_text(results: dict[str, dict[int, dict[str, Any]]]) -> str:
     )
 
 
+def trial_of(search: optuna.Study, config: dict[str, Any]) -> int | None:
+    """The complete search trial whose setting a resolved configuration is (its thread count aside: that changes
+    no number), or None."""
+
+    def setting(c: dict[str, Any]) -> dict[str, Any]:
+        return {k: v for k, v in c.items() if k != "num_threads"}
+
+    for trial in search.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
+        if setting(cfg.resolve(entry_of(trial.params))) == setting(config):
+            return trial.number
+    return None
+
+
 def default_trial(search: optuna.Study) -> int:
     """The search trial whose setting the ``HalfCheetah-v5`` entry is (compared as resolved configurations)."""
     entry = cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), ENTRIES["tuned"], cfg.DEFAULT_FILE)
-    target = cfg.resolve(entry)
-    for trial in search.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
-        if cfg.resolve(entry_of(trial.params)) == target:
-            return trial.number
-    raise ValueError(f"the {ENTRIES['tuned']} entry of {cfg.DEFAULT_FILE} is the setting of no search trial")
+    number = trial_of(search, cfg.resolve(entry))
+    if number is None:
+        raise ValueError(f"the {ENTRIES['tuned']} entry of {cfg.DEFAULT_FILE} is the setting of no search trial")
+    return number
 
 
-def runner_up_text(search: optuna.Study, confirm: dict[int, list[float]], number: int, results: dict) -> str:
-    """A paragraph on the runner-up's holdout runs, when there are any."""
+def run_config(out: Path, label: str) -> dict[str, Any] | None:
+    """The resolved configuration of one finished holdout run of ``label`` under ``out``: its ``config.yml``, or,
+    for a run from before the settings took ``PaperDDPG``'s keyword names, its command (entry and ``-params``)
+    resolved against today's ``ddpg.yml``."""
+    for params in sorted((out / "holdout" / label).glob("seed_*/ddpg/HalfCheetah-v5_*/HalfCheetah-v5")):
+        config = dict(yaml.safe_load((params / "config.yml").read_text()))
+        if "buffer_size" in config:
+            return config
+        words = (params / "command.txt").read_text().split()
+        entry = cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), words[words.index("--entry") + 1], cfg.DEFAULT_FILE)
+        items = words[words.index("-params") + 1 :] if "-params" in words else []
+        return cfg.resolve(entry, dict(cfg.parse_override(item) for item in items))
+    return None
+
+
+def runner_up_text(search: optuna.Study, confirm: dict[int, list[float]], number: int, results: dict, out: Path) -> str:
+    """A paragraph on the runner-up's holdout runs, when there are any: the search trial whose setting they ran."""
     runs = results.get(RUNNER_UP)
-    if not runs:
+    config = run_config(out / RUNNER_UP, "tuned")
+    if not runs or config is None:
         return ""
     values = [r["mean_return"] for r in runs.values()]
     ranked = {n: statistics.fmean([*search.trials[n].user_attrs["returns"], *confirm.get(n, [])]) for n in confirm}
-    other = max((n for n in ranked if n != number), key=lambda n: ranked[n], default=None)
-    if other is None or number not in ranked:
+    other = trial_of(search, {**config, "n_timesteps": 50_000})
+    if other is None or other not in ranked or number not in ranked:
         return ""
     mine, theirs = (overrides(search.trials[n].params) for n in (number, other))
     changes = " ".join(override(k, v) for k, v in theirs.items() if mine.get(k) != v)
@@ -215,6 +252,19 @@ def runner_up_text(search: optuna.Study, confirm: dict[int, list[float]], number
         "seen; until then the default stays the setting chosen before them. Its runs:\n\n"
         "```bash\npython -m sb3_cheetah.holdout run --label tuned --seeds 2000 2001 2002 2003 2004 2005 2006 2007 "
         f"2008 2009 \\\n    --workers 2 --out sweeps/{RUNNER_UP} -params num_threads:1 {changes}\n```"
+    )
+
+
+def since_text(storage: str, search: optuna.Study, number: int, returns: list[float]) -> str:
+    """A sentence on the search's best setting now, when it is no longer the default's trial."""
+    params, best_returns, best = best_setting(storage)
+    if best == number:
+        return ""
+    return (
+        f"The search went on after these holdout runs. Its best setting on the tuning seeds is now trial {best} "
+        f"({describe(params)}; mean over its {len(best_returns)} tuning seeds {statistics.fmean(best_returns):,.0f} "
+        f"against the default's {statistics.fmean(returns):,.0f}); it has not yet run on fresh seeds, so the "
+        "default stays the setting chosen and checked before."
     )
 
 
@@ -312,7 +362,8 @@ def write_report(storage: str, out: Path, docs: Path, commit: str) -> Path:
         stopped=stopped,
         confirm_seeds=confirm_seeds,
         verdict=verdict,
-        runner_up=runner_up_text(search, confirm, number, results),
+        runner_up=runner_up_text(search, confirm, number, results, out),
+        since=since_text(storage, search, number, returns),
         n_enqueued=sum("fixed_params" in t.system_attrs for t in search.get_trials(deepcopy=False)),
         n_started=len([t for t in search.get_trials(deepcopy=False) if t.datetime_start is not None]),
         commit=commit,
@@ -356,11 +407,15 @@ used. `HalfCheetah-v5` is now the tuned setting (the default of
 
 {runner_up}
 
-What limited it: compute. {n_started} trials of the search started and {n_complete} completed ({hours:.1f} hours of
-training on the 2-core CPU, two runs at a time) before the search was stopped to leave time for these holdout
-runs; {n_enqueued} of the trials were enqueued settings, so TPE had barely begun to model the space. The setting
-found is the best of those trials, not the optimum of the space. The holdout curves below still rise at 50,000
-steps, and the seeds spread widely at the end (min–max band), as DDPG's do on HalfCheetah.
+{since}
+
+What limited it: compute. {n_started} trials of the search have started and {n_complete} completed ({hours:.1f}
+hours of training on the 2-core CPU, two runs at a time); {n_enqueued} of the trials were enqueued settings, so
+TPE has had few trials of its own to model the space. The default is the best setting of the trials there were
+when its holdout runs were made, not the optimum of the space. The holdout curves below still rise at 50,000
+steps, and the seeds spread widely at the end (min–max band), as DDPG's do on HalfCheetah: with a spread of
+about 1,000 between seeds (standard deviation), the mean of a trial's two tuning seeds is uncertain by about
+700, so settings closer than that are often ranked the wrong way round.
 
 ![holdout learning curves](tuning/holdout.png)
 
