@@ -255,7 +255,7 @@ def runner_up_text(search: optuna.Study, confirm: dict[int, list[float]], number
     )
 
 
-def since_text(storage: str, search: optuna.Study, number: int, returns: list[float]) -> str:
+def since_text(storage: str, number: int, returns: list[float]) -> str:
     """A sentence on the search's best setting now, when it is no longer the default's trial."""
     params, best_returns, best = best_setting(storage)
     if best == number:
@@ -363,7 +363,7 @@ def write_report(storage: str, out: Path, docs: Path, commit: str) -> Path:
         confirm_seeds=confirm_seeds,
         verdict=verdict,
         runner_up=runner_up_text(search, confirm, number, results, out),
-        since=since_text(storage, search, number, returns),
+        since=since_text(storage, number, returns),
         n_enqueued=sum("fixed_params" in t.system_attrs for t in search.get_trials(deepcopy=False)),
         n_started=len([t for t in search.get_trials(deepcopy=False) if t.datetime_start is not None]),
         commit=commit,
