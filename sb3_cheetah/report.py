@@ -26,7 +26,7 @@ import optuna
 import yaml
 from optuna.trial import TrialState
 
-from sb3_cheetah import shipping
+from sb3_cheetah import ledger, shipping
 from sb3_cheetah.curves import aggregate
 from sb3_cheetah.errors import fail
 from sb3_cheetah.holdout import plot_importance
@@ -37,6 +37,7 @@ from sb3_cheetah.sweep import (
     STUDY_PREFIX,
     Table,
     effective,
+    ledger_folder,
     load_tables,
     override,
     shared_rows,
@@ -97,7 +98,7 @@ def collect(storage: str, table: Table, steps: dict[str, int]) -> list[RowResult
                 [s for s, _ in trials],
                 [trial_curves(t) for _, t in trials],
                 {n for _, t in trials if (n := budget(t, steps.get(row.label))) is not None},
-                {str(t.user_attrs.get("code", "unknown")) for _, t in trials},
+                {str(c) for _, t in trials for c in t.user_attrs.get("codes", [t.user_attrs.get("code", "unknown")])},
             )
         )
     return results
@@ -285,8 +286,12 @@ def plot_table(table: Table, rows: list[RowResult], path: Path) -> None:
     plt.close(fig)
 
 
-def plot_curves(lines: list[tuple[str, RowResult]], path: Path, title: str, panels: tuple = CURVE_PANELS) -> None:
-    """Learning curves of some rows: mean and min–max band over seeds, one panel per scalar."""
+def plot_curves(lines: list[tuple[str, RowResult]], path: Path, title: str, panels: tuple = CURVE_PANELS) -> bool:
+    """Learning curves of some rows: mean and min–max band over the seeds whose curves were kept, one panel per
+    scalar; False (and no file) when no run has kept its curves."""
+    if not any(aggregate([c.get(tag, []) for c in row.curves]) for _, row in lines for tag, _ in panels):
+        path.unlink(missing_ok=True)
+        return False
     plt = _pyplot()
     fig, axes = plt.subplots(len(panels), 1, figsize=(7, 2.5 * len(panels)), sharex=True, squeeze=False)
     for name, row in lines:
@@ -294,7 +299,7 @@ def plot_curves(lines: list[tuple[str, RowResult]], path: Path, title: str, pane
             band = aggregate([c.get(tag, []) for c in row.curves])
             if band is None:
                 continue
-            (line,) = ax.plot(band.steps, band.mean, label=f"{name} ({len(row.values)} seeds)")
+            (line,) = ax.plot(band.steps, band.mean, label=f"{name} ({band.seeds} seeds)")
             ax.fill_between(band.steps, band.low, band.high, alpha=0.2, color=line.get_color())
             ax.set_ylabel(ylabel)
             ax.grid(alpha=0.3)
@@ -304,6 +309,7 @@ def plot_curves(lines: list[tuple[str, RowResult]], path: Path, title: str, pane
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return True
 
 
 # ---------------------------------------------------------------- the report
@@ -353,20 +359,24 @@ def write_report(
             continue
         plot_table(tables[name], rows, figures / f"{name}.png")
         ran = [(r.label, r) for r in rows if r.values]
-        plot_curves(
-            ran, figures / f"{name}-curves.png", f"{tables[name].title}: mean and min–max over seeds", CURVE_PANELS[:1]
+        title = f"{tables[name].title}: mean and min–max over seeds"
+        curves = (
+            f"![{name} curves](reproduction/{name}-curves.png)"
+            if plot_curves(ran, figures / f"{name}-curves.png", title, CURVE_PANELS[:1])
+            else "No learning curves were kept for these runs."
         )
         sections.append(
-            markdown_table(tables[name], rows, best)
-            + f"\n\n![{name}](reproduction/{name}.png)\n\n![{name} curves](reproduction/{name}-curves.png)"
+            markdown_table(tables[name], rows, best) + f"\n\n![{name}](reproduction/{name}.png)\n\n{curves}"
         )
         if name in NOISE_TABLES:
             top = max((r for _, r in ran), key=lambda r: r.mean)
             noise_best.append((f"{name}: {top.label}", top))
     if noise_best:
         title = "Best setting of each noise: mean and min–max over seeds (cf. the paper's Figure 4)"
-        plot_curves(noise_best, figures / "curves.png", title)
-        sections.append("### Learning curves of the best setting of each noise\n\n![curves](reproduction/curves.png)")
+        if plot_curves(noise_best, figures / "curves.png", title):
+            sections.append(
+                "### Learning curves of the best setting of each noise\n\n![curves](reproduction/curves.png)"
+            )
     front: list[str] = []
     codes = sorted({c for rows in results.values() for r in rows for c in r.codes})
     runs = {(name, r.label, s) for name, rows in results.items() for r in rows if not r.shared for s in r.seeds}
@@ -475,6 +485,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--storage", default="sqlite:///sweeps/sweeps.db")
     parser.add_argument("--out", default="docs", help="folder for reproduction.md and reproduction/")
     parser.add_argument("--experiments", default=str(EXPERIMENTS_FILE))
+    parser.add_argument(
+        "--ledger",
+        default=None,
+        help="folder of the committed record of finished runs, merged with the storage first (default: "
+        "docs/trials of this checkout for the project's own experiments file, none for another file)",
+    )
     parser.add_argument("--table", action="append", help="tables to include (default: all)")
     parser.add_argument("--notes", default=None, help="a Markdown file inserted after the header")
     parser.add_argument(
@@ -492,6 +508,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if unknown:
         fail(f"table={unknown[0]!r} is invalid: one of {', '.join(tables)}")
     notes = Path(args.notes).read_text() if args.notes else ""
+    record = ledger_folder(args)
+    if record is not None:  # a fresh checkout regenerates the page from the committed record alone
+        if args.storage.startswith("sqlite:///"):
+            Path(args.storage.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+        ledger.sync(args.storage, record, [STUDY_PREFIX + n for n in tables])
     print(write_report(args.storage, Path(args.out), tables, names, notes, base, claims))
     if args.ship:
         table, row = args.ship

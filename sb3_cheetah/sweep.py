@@ -12,7 +12,8 @@ grace period another worker (checking every ``poll`` seconds, also while its own
 enqueues it again, up to three times per point. Points left failed by an
 interrupt (Ctrl-C) are re-enqueued when ``sweep`` starts again, so a finished row × seed is never rerun and an
 interrupted one is. Any machine that runs the same command with the same ``--storage`` (e.g. a PostgreSQL URL)
-joins the sweep.
+joins the sweep. Finished points are also recorded in the committed ``docs/trials/`` (:mod:`sb3_cheetah.ledger`),
+so a sweep on a fresh machine, with an empty database, trains only what is not recorded there.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback, fail_s
 from optuna.trial import TrialState
 
 from sb3_cheetah import config as cfg
-from sb3_cheetah import shipping
+from sb3_cheetah import ledger, shipping
 from sb3_cheetah.config import HYPERPARAMS_DIR, ConfigError
 from sb3_cheetah.curves import read_scalars
 from sb3_cheetah.errors import fail
@@ -317,12 +318,13 @@ class Objective:
         return float(final["mean_return"])
 
 
-def work(study: optuna.Study, objective: Objective, poll: float, wait: bool = True) -> None:
+def work(study: optuna.Study, objective: Objective, poll: float, wait: bool = True, record: Path | None = None) -> None:
     """Run enqueued points of ``study`` until every point has completed, or none is left to run.
 
     :param wait: when the only points left are running in other workers, wait for them to finish or go stale
         (a stale one is enqueued again and run here); False: return, so that this worker can go on to another
         table meanwhile
+    :param record: the ledger folder each finished point is saved to as it lands (None: none)
     """
     while True:
         fail_stale_trials(study)  # a dead worker's trial: failed, then re-enqueued by the retry callback
@@ -336,6 +338,8 @@ def work(study: optuna.Study, objective: Objective, poll: float, wait: bool = Tr
             time.sleep(poll)  # the rest are running elsewhere: wait for them to finish or go stale
             continue
         study.optimize(objective, n_trials=1, catch=(RuntimeError,))
+        if record is not None:
+            ledger.save(study, record)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -352,6 +356,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--storage", default=None, help="Optuna storage URL (default: sqlite:///<out>/sweeps.db)")
     p.add_argument("--out", default="sweeps", help="folder for run folders and the default SQLite file")
     p.add_argument("--experiments", default=str(EXPERIMENTS_FILE), help="experiments YAML")
+    p.add_argument(
+        "--ledger",
+        default=None,
+        help="folder of the committed record of finished runs (default: docs/trials of this checkout for the "
+        "project's own experiments file, none for another file)",
+    )
     p.add_argument("-n", "--n-timesteps", type=int, default=-1, help="override every row's total steps")
     p.add_argument("-params", "--hyperparams", nargs="+", default=[], help="key:value applied to every row first")
     p.add_argument("--eval-freq", type=int, default=5000)
@@ -376,6 +386,13 @@ def open_storage(args: argparse.Namespace) -> tuple[Path, str, RDBStorage]:
 
 
 Work = list[tuple[str, list[str], int]]  # (table, rows to run, seeds)
+
+
+def ledger_folder(args: argparse.Namespace) -> Path | None:
+    """Where finished runs are recorded: ``--ledger``, else the checkout's own record for its own experiments."""
+    if args.ledger:
+        return Path(args.ledger)
+    return ledger.LEDGER_DIR if Path(args.experiments).resolve() == EXPERIMENTS_FILE.resolve() else None
 
 
 def plan(base: str, tables: dict[str, Table], work_list: Work, args: argparse.Namespace) -> str:
@@ -434,8 +451,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as error:
         return fail(str(error))
 
+    record = ledger_folder(args)
     if not args.worker:
         for name, rows, seeds in work_list:  # create or repair once, before any worker starts
+            if record is not None:  # what is recorded is done: it does not train again
+                ledger.sync(storage, record, [STUDY_PREFIX + name])
             open_study(storage, tables[name], seeds, rows)
     if args.workers > 1 and not args.worker:
         child = [a for a in (argv if argv is not None else sys.argv[1:]) if a != "--worker"]
@@ -453,9 +473,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     # First every table's waiting points (a worker does not idle while another finishes a table's last run),
     # then, table by table, wait for what runs elsewhere: a dead worker's point comes back and runs here.
     for _, study, objective in studies:
-        work(study, objective, poll=min(args.heartbeat, 5), wait=False)
+        work(study, objective, poll=min(args.heartbeat, 5), wait=False, record=record)
     for name, study, objective in studies:
-        work(study, objective, poll=min(args.heartbeat, 5))
+        work(study, objective, poll=min(args.heartbeat, 5), record=record)
         states = point_states(study)
         done = sum(TrialState.COMPLETE in s for s in states.values())
         print(f"{name}: {done} of {len(states)} row x seed runs complete ({url})")

@@ -36,6 +36,7 @@ from optuna.storages import fail_stale_trials
 from optuna.trial import TrialState
 
 from sb3_cheetah import config as cfg
+from sb3_cheetah import ledger
 from sb3_cheetah.errors import fail
 from sb3_cheetah.sweep import open_storage, read_curves, store_curves, train_command, train_run
 
@@ -331,6 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=1, help="local worker processes")
     p.add_argument("--storage", default=None, help="Optuna storage URL (default: sqlite:///<out>/sweeps.db)")
     p.add_argument("--out", default="sweeps", help="folder for run folders and the default SQLite file")
+    p.add_argument("--ledger", default=None, help="folder of the committed record of trials (default: docs/trials)")
     p.add_argument("-n", "--n-timesteps", type=int, default=50_000, help="steps of each training run")
     p.add_argument("-params", "--hyperparams", nargs="+", default=[], help="key:value applied to every run first")
     p.add_argument("--eval-freq", type=int, default=5000)
@@ -356,6 +358,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(yaml.safe_dump(entry_of(params), sort_keys=False, default_flow_style=None), end="")
         return 0
 
+    record = Path(args.ledger) if args.ledger else ledger.LEDGER_DIR
+    if not args.worker:  # what is recorded is done: a fresh machine goes on from the committed record
+        ledger.sync(storage, record, [FIRST_STUDY, SEARCH_STUDY, CONFIRM_STUDY])
     search = open_search(storage, args.sampler_seed)
     study = open_confirm(storage, search, args.confirm) if args.confirm else search
     if args.workers > 1 and not args.worker:
@@ -373,6 +378,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not args.confirm and counted(study) >= args.trials:
             break
         study.optimize(objective, n_trials=1, catch=(RuntimeError,))
+        ledger.save(study, record)
     done = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
     print(f"{study.study_name}: {done} trials complete ({url})")
     return 0

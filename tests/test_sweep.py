@@ -120,7 +120,7 @@ def _safe_trials(storage: str) -> list[optuna.trial.FrozenTrial]:
 @pytest.mark.slow
 def test_sqlite_sweep_resumes_after_interrupt(tmp_path: Path) -> None:
     storage = f"sqlite:///{tmp_path / 'sweeps.db'}"
-    cmd = sweep_cmd(tmp_path, storage)
+    cmd = sweep_cmd(tmp_path, storage, "--ledger", str(tmp_path / "trials"))
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wait_for(lambda: any(t.state == TrialState.COMPLETE for t in _safe_trials(storage)))
     wait_for(lambda: any(t.state == TrialState.RUNNING for t in _safe_trials(storage)))
@@ -137,6 +137,18 @@ def test_sqlite_sweep_resumes_after_interrupt(tmp_path: Path) -> None:
         assert trials[number].state == TrialState.COMPLETE and trials[number].value == trial.value
     assert "tiny: 4 of 4" in result.stdout
     dashboard_shows_readable_trials(storage, trials)
+
+    # A fresh machine: the database is gone, the committed record is there. Nothing trains again.
+    values = {(t.params["row"], t.params["seed"]): t.value for t in trials if t.state == TrialState.COMPLETE}
+    runs = sorted((tmp_path / "sweeps" / "runs").rglob("final_eval.json"))
+    (tmp_path / "sweeps.db").unlink()
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert again.returncode == 0, again.stderr
+    assert "tiny: 4 of 4" in again.stdout
+    assert sorted((tmp_path / "sweeps" / "runs").rglob("final_eval.json")) == runs
+    restored = [t for t in trials_of(storage) if t.state == TrialState.COMPLETE]
+    assert {(t.params["row"], t.params["seed"]): t.value for t in restored} == values
+    assert all(trial_curves(t)["rollout/episode_return"] for t in restored)
 
 
 def dashboard_shows_readable_trials(storage: str, trials: list[optuna.trial.FrozenTrial]) -> None:

@@ -1,0 +1,122 @@
+"""The committed record of finished trials: one JSON-lines file per Optuna study, which outlives the database.
+
+A sweep's or a search's database (``sweeps/sweeps.db``) lives on the machine that ran it and stays out of git;
+its finished trials are also written to ``docs/trials/<study>.jsonl``, which is committed. :func:`sync` makes the
+two hold the same trials: it adds to the database the recorded trials it lacks (with their values, attributes,
+learning curves and reports) and writes the database's finished trials into the files. So a fresh checkout on a
+new machine resumes a sweep where the record ends (nothing recorded is trained again), and regenerates the
+report, from the committed files alone.
+
+A trial is known by its parameters and start time; files only grow (a merge under a file lock, written
+atomically), so two workers saving at once lose nothing.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import os
+from collections.abc import Iterator
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import optuna
+from optuna.distributions import distribution_to_json, json_to_distribution
+from optuna.trial import FrozenTrial, TrialState
+
+# The project's own record, beside its reports in this checkout.
+LEDGER_DIR = Path(__file__).resolve().parent.parent / "docs" / "trials"
+FINISHED = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL)
+
+
+def _key(record: dict[str, Any]) -> str:
+    return json.dumps([record["params"], record["datetime_start"]], sort_keys=True)
+
+
+def to_record(trial: FrozenTrial) -> dict[str, Any]:
+    """A finished trial as plain JSON: everything :func:`from_record` needs to add it to another study."""
+    return {
+        "number": trial.number,
+        "state": trial.state.name,
+        "value": trial.value,
+        "params": trial.params,
+        "distributions": {k: json.loads(distribution_to_json(d)) for k, d in trial.distributions.items()},
+        "user_attrs": trial.user_attrs,
+        "system_attrs": trial.system_attrs,
+        "intermediate_values": {str(k): v for k, v in trial.intermediate_values.items()},
+        "datetime_start": trial.datetime_start.isoformat() if trial.datetime_start else None,
+        "datetime_complete": trial.datetime_complete.isoformat() if trial.datetime_complete else None,
+    }
+
+
+def from_record(record: dict[str, Any]) -> FrozenTrial:
+    trial = optuna.trial.create_trial(
+        state=TrialState[record["state"]],
+        value=record["value"],
+        params=record["params"],
+        distributions={k: json_to_distribution(json.dumps(d)) for k, d in record["distributions"].items()},
+        user_attrs=record["user_attrs"],
+        system_attrs=record["system_attrs"],
+        intermediate_values={int(k): v for k, v in record["intermediate_values"].items()},
+    )
+    # Keep the original times: they identify the trial (see _key) and date the run.
+    for name in ("datetime_start", "datetime_complete"):
+        if record[name]:
+            setattr(trial, name, datetime.fromisoformat(record[name]))
+    return trial
+
+
+def read(path: Path) -> list[dict[str, Any]]:
+    """The records of one study's file, in the order written (empty when there is none)."""
+    if not path.is_file():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+@contextlib.contextmanager
+def _locked(folder: Path) -> Iterator[None]:
+    folder.mkdir(parents=True, exist_ok=True)
+    with (folder / ".lock").open("w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
+
+
+def save(study: optuna.Study, folder: Path) -> Path:
+    """Merge the study's finished trials into ``folder/<study name>.jsonl`` (ordered by start time)."""
+    path = folder / f"{study.study_name}.jsonl"
+    with _locked(folder):
+        records = {_key(r): r for r in read(path)}
+        for trial in study.get_trials(deepcopy=False, states=FINISHED):
+            record = to_record(trial)
+            records.setdefault(_key(record), record)  # a recorded trial keeps its first record (and number)
+        lines = [json.dumps(r, sort_keys=True) for r in sorted(records.values(), key=lambda r: r["datetime_start"])]
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text("".join(line + "\n" for line in lines))
+        os.replace(tmp, path)  # a reader never sees half a file
+    return path
+
+
+def restore(storage: str | optuna.storages.BaseStorage, folder: Path, name: str) -> int:
+    """Add to study ``name`` (created, maximizing, when missing) the recorded trials it lacks; how many were added.
+
+    Added in the recorded order, so a study restored into an empty database numbers its trials as the original.
+    """
+    records = read(folder / f"{name}.jsonl")
+    if not records:
+        return 0
+    study = optuna.create_study(study_name=name, storage=storage, direction="maximize", load_if_exists=True)
+    have = {_key(to_record(t)) for t in study.get_trials(deepcopy=False, states=FINISHED)}
+    missing = [r for r in records if _key(r) not in have]
+    for record in sorted(missing, key=lambda r: r["number"]):
+        study.add_trial(from_record(record))
+    return len(missing)
+
+
+def sync(storage: str | optuna.storages.BaseStorage, folder: Path, names: list[str]) -> None:
+    """Make the database and the record hold the same finished trials, for each named study."""
+    for name in names:
+        restore(storage, folder, name)
+        with contextlib.suppress(KeyError):  # no such study in either: nothing to record
+            save(optuna.load_study(study_name=name, storage=storage), folder)
