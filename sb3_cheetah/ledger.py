@@ -17,7 +17,7 @@ import contextlib
 import fcntl
 import json
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -98,12 +98,24 @@ def save(study: optuna.Study, folder: Path) -> Path:
     return path
 
 
-def restore(storage: str | optuna.storages.BaseStorage, folder: Path, name: str) -> int:
+def recovered(record: dict[str, Any]) -> bool:
+    """A run known only by the final return a report listed (its database lost): no curves, no episode returns."""
+    return "recovered" in record["user_attrs"]
+
+
+def restore(
+    storage: str | optuna.storages.BaseStorage,
+    folder: Path,
+    name: str,
+    include: Callable[[dict[str, Any]], bool] | None = None,
+) -> int:
     """Add to study ``name`` (created, maximizing, when missing) the recorded trials it lacks; how many were added.
 
     Added in the recorded order, so a study restored into an empty database numbers its trials as the original.
+
+    :param include: restore only the records it accepts (e.g. not the :func:`recovered` ones, to run them again)
     """
-    records = read(folder / f"{name}.jsonl")
+    records = [r for r in read(folder / f"{name}.jsonl") if include is None or include(r)]
     if not records:
         return 0
     study = optuna.create_study(study_name=name, storage=storage, direction="maximize", load_if_exists=True)
@@ -114,9 +126,15 @@ def restore(storage: str | optuna.storages.BaseStorage, folder: Path, name: str)
     return len(missing)
 
 
-def sync(storage: str | optuna.storages.BaseStorage, folder: Path, names: list[str]) -> None:
-    """Make the database and the record hold the same finished trials, for each named study."""
+def sync(
+    storage: str | optuna.storages.BaseStorage,
+    folder: Path,
+    names: list[str],
+    include: Callable[[dict[str, Any]], bool] | None = None,
+) -> None:
+    """Make the database and the record hold the same finished trials, for each named study (``include``: as in
+    :func:`restore`; the record keeps what it leaves out)."""
     for name in names:
-        restore(storage, folder, name)
+        restore(storage, folder, name, include)
         with contextlib.suppress(KeyError):  # no such study in either: nothing to record
             save(optuna.load_study(study_name=name, storage=storage), folder)

@@ -62,6 +62,8 @@ class RowResult:
     steps: set[int] = field(default_factory=set)  # the runs' total environment steps
     codes: set[str] = field(default_factory=set)  # code versions that made the runs
     shared: bool = False  # the paper's best configuration: the best table's runs
+    recovered: int = 0  # seeds whose value is known only from an earlier report (no curves)
+    reruns: list[tuple[float, float]] = field(default_factory=list)  # (recovered value, its rerun's value)
 
     @property
     def mean(self) -> float:
@@ -84,9 +86,15 @@ def collect(storage: str, table: Table, steps: dict[str, int]) -> list[RowResult
         study = optuna.load_study(study_name=STUDY_PREFIX + table.name, storage=storage)
     except KeyError:
         return None
+    complete = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    # Per point, a trained run before one known only by the final return an earlier report listed (recovered).
     done: dict[tuple[str, int], optuna.trial.FrozenTrial] = {}
-    for trial in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
-        done.setdefault((trial.params["row"], int(trial.params["seed"])), trial)
+    for trial in sorted(complete, key=lambda t: "recovered" in t.user_attrs):
+        done.setdefault(point_of(trial), trial)
+    recovered = {point_of(t): float(t.value or 0.0) for t in complete if "recovered" in t.user_attrs}
+    reruns = {
+        p: (v, float(done[p].value or 0.0)) for p, v in recovered.items() if "recovered" not in done[p].user_attrs
+    }
     results = []
     for row in table.rows:
         trials = sorted(((seed, t) for (label, seed), t in done.items() if label == row.label), key=lambda x: x[0])
@@ -99,9 +107,15 @@ def collect(storage: str, table: Table, steps: dict[str, int]) -> list[RowResult
                 [trial_curves(t) for _, t in trials],
                 {n for _, t in trials if (n := budget(t, steps.get(row.label))) is not None},
                 {str(c) for _, t in trials for c in t.user_attrs.get("codes", [t.user_attrs.get("code", "unknown")])},
+                recovered=sum("recovered" in t.user_attrs for _, t in trials),
+                reruns=[pair for (label, _), pair in sorted(reruns.items()) if label == row.label],
             )
         )
     return results
+
+
+def point_of(trial: optuna.trial.FrozenTrial) -> tuple[str, int]:
+    return trial.params["row"], int(trial.params["seed"])
 
 
 def fmt(x: float | None, digits: int = 0) -> str:
@@ -384,7 +398,7 @@ def write_report(
     status = (
         f"Runs: {len(runs) + (len(best.values) if best else 0)}, made by code version "
         f"{', '.join(f'`{c}`' for c in codes) or '–'}. Rows with at least 3 seeds (5 for the best configuration): "
-        f"{len(complete)} of {sum(len(rows) for rows in results.values())}.\n"
+        f"{len(complete)} of {sum(len(rows) for rows in results.values())}.{recovery_text(results, best)}\n"
     )
     if claims:
         front.append("## The paper's claims\n\n" + claims_table(claims, results))
@@ -406,6 +420,30 @@ def write_report(
     body = "\n\n".join([*front, "## The tables", *sections])
     md.write_text(header + "\n" + status + (f"\n{notes}\n" if notes else "") + "\n" + body + "\n")
     return md
+
+
+def recovery_text(results: dict[str, list[RowResult]], best: RowResult | None) -> str:
+    """What the status line says of runs recovered from an earlier report, and of their reruns."""
+    shown = [r for rows in results.values() for r in rows if not r.shared] + ([best] if best else [])
+    kept = sum(r.recovered for r in shown)
+    pairs = [pair for r in shown for pair in r.reruns]
+    if not kept and not pairs:
+        return ""
+    text = (
+        f" {kept} of the runs are known only by their final return, recovered from an earlier version of this "
+        "page after their database was lost (no learning curves)."
+        if kept
+        else ""
+    )
+    if pairs:
+        differ = [(a, b) for a, b in pairs if not math.isclose(a, b, abs_tol=1e-6)]
+        text += (
+            f" {len(pairs)} recovered runs were trained again: {len(pairs) - len(differ)} gave the same final return "
+            "to 1e-6"
+            + (f", {len(differ)} differ: " + ", ".join(f"{a:.1f} → {b:.1f}" for a, b in differ) if differ else "")
+            + "."
+        )
+    return text
 
 
 def interval_fields(name: str, found: Interval | None) -> dict[str, float | None]:

@@ -266,6 +266,17 @@ def train_each(seeds: list[int], workers: int, job: Callable[[int], tuple[list[s
         return sum(not ok for ok in pool.map(one, seeds))
 
 
+def fresh_folder(folder: Path) -> Path:
+    """``folder``, or ``folder-2``, ``-3``, ... when it exists: trial numbers repeat in a storage restored from the
+    record (a new database numbers its trials anew), and a run must not land beside another's."""
+    k = 1
+    found = folder
+    while found.exists():
+        k += 1
+        found = folder.with_name(f"{folder.name}-{k}")
+    return found
+
+
 def periodic_evaluations(folder: Path) -> list[tuple[int, float]]:
     """(step, mean return) of the periodic evaluations a training run under ``folder`` has written so far."""
     for npz in folder.glob("ddpg/HalfCheetah-v5_*/evaluations.npz"):
@@ -303,7 +314,7 @@ class Objective:
         seed = trial.suggest_categorical("seed", list(range(self.seeds)))
         row = self.table.row(str(label))
         slug = "".join(c if c.isalnum() or c in "-." else "_" for c in row.label)
-        folder = self.out / self.table.name / slug / f"seed_{seed}" / f"trial_{trial.number}"
+        folder = fresh_folder(self.out / self.table.name / slug / f"seed_{seed}" / f"trial_{trial.number}")
         cmd = self.command(row, int(seed), folder)
         trial.set_user_attr("command", " ".join(cmd))
         trial.set_user_attr("host", socket.gethostname())
@@ -362,6 +373,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="folder of the committed record of finished runs (default: docs/trials of this checkout for the "
         "project's own experiments file, none for another file)",
     )
+    p.add_argument(
+        "--rerun-recovered",
+        action="store_true",
+        help="train again the recorded runs known only by their final return (the report then shows the rerun, "
+        "with its curves, and whether it gave the same number)",
+    )
     p.add_argument("-n", "--n-timesteps", type=int, default=-1, help="override every row's total steps")
     p.add_argument("-params", "--hyperparams", nargs="+", default=[], help="key:value applied to every row first")
     p.add_argument("--eval-freq", type=int, default=5000)
@@ -386,6 +403,15 @@ def open_storage(args: argparse.Namespace) -> tuple[Path, str, RDBStorage]:
 
 
 Work = list[tuple[str, list[str], int]]  # (table, rows to run, seeds)
+
+
+def holds_recovered(storage: RDBStorage, name: str) -> bool:
+    """Whether a study already holds recovered runs (then they count as done: a rerun needs a fresh storage)."""
+    try:
+        trials = optuna.load_study(study_name=name, storage=storage).get_trials(deepcopy=False)
+    except KeyError:
+        return False
+    return any("recovered" in t.user_attrs for t in trials)
 
 
 def ledger_folder(args: argparse.Namespace) -> Path | None:
@@ -455,7 +481,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.worker:
         for name, rows, seeds in work_list:  # create or repair once, before any worker starts
             if record is not None:  # what is recorded is done: it does not train again
-                ledger.sync(storage, record, [STUDY_PREFIX + name])
+                if args.rerun_recovered and holds_recovered(storage, STUDY_PREFIX + name):
+                    return fail(
+                        f"storage={url!r} is invalid with --rerun-recovered: it holds recovered runs of {name} "
+                        "(they count as done there); a fresh --storage"
+                    )
+                keep = (lambda r: not ledger.recovered(r)) if args.rerun_recovered else None
+                ledger.sync(storage, record, [STUDY_PREFIX + name], keep)
             open_study(storage, tables[name], seeds, rows)
     if args.workers > 1 and not args.worker:
         child = [a for a in (argv if argv is not None else sys.argv[1:]) if a != "--worker"]

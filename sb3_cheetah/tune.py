@@ -38,7 +38,7 @@ from optuna.trial import TrialState
 from sb3_cheetah import config as cfg
 from sb3_cheetah import ledger
 from sb3_cheetah.errors import fail
-from sb3_cheetah.sweep import open_storage, read_curves, store_curves, train_command, train_run
+from sb3_cheetah.sweep import fresh_folder, open_storage, read_curves, store_curves, train_command, train_run
 
 SEARCH_STUDY = "sb3_cheetah-tune-2"
 # The first search, whose space had only the first six updates: its trials are copied into the search study.
@@ -193,7 +193,7 @@ class Objective:
         trial.set_user_attr("seeds", self.seeds)
         values: list[float] = []
         for i, seed in enumerate(self.seeds):
-            folder = self.out / f"trial_{trial.number}" / f"seed_{seed}"
+            folder = fresh_folder(self.out / f"trial_{trial.number}" / f"seed_{seed}")
             cmd = train_command(BASE_ENTRY, params, seed, folder, self.extra, self.n_timesteps, self.eval_freq)
             trial.set_user_attr(f"command_{seed}", " ".join(cmd))
             on_eval = self.pruning(trial, i) if self.prune else None

@@ -134,3 +134,25 @@ def test_sweep_plan_counts_each_run_once() -> None:
     # 50,000 (3,840,000 in all); × 3, plus 5 × 50,000.
     assert "197 runs, 11,770,000 environment steps" in result.stdout
     assert "| best | 1 | 5 | 5 | 250,000 |" in result.stdout
+
+
+def test_a_rerun_replaces_a_recovered_run_and_the_status_says_whether_they_agree(tmp_path: Path) -> None:
+    storage = f"sqlite:///{tmp_path / 'r.db'}"
+    study = optuna.create_study(study_name=STUDY_PREFIX + "t", storage=storage, direction="maximize")
+    dist = {
+        "row": optuna.distributions.CategoricalDistribution(["a", "b"]),
+        "seed": optuna.distributions.CategoricalDistribution([0]),
+    }
+    curve = {"rollout/episode_return": [[1000.0, 1.0], [2000.0, 2.0]]}
+    for row, value, attrs in (
+        ("a", 100.0, {"recovered": "from a report"}),
+        ("a", 120.0, {"curves": curve}),  # its rerun, with curves: a different number
+        ("b", 7.0, {"recovered": "from a report"}),  # not rerun yet
+    ):
+        study.add_trial(create_trial(params={"row": row, "seed": 0}, distributions=dist, value=value, user_attrs=attrs))
+    table = Table("t", "Test table", (Row("a", {}, None), Row("b", {}, None)))
+    md = write_report(storage, tmp_path, {"t": table}, ["t"]).read_text()
+    summary = json.loads((tmp_path / "reproduction" / "summary.json").read_text())["t"]
+    assert [r["values"] for r in summary] == [[120.0], [7.0]]
+    assert " 1 of the runs are known only by their final return" in md
+    assert "1 recovered runs were trained again: 0 gave the same final return to 1e-6, 1 differ: 100.0 → 120.0." in md

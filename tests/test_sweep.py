@@ -15,6 +15,7 @@ import optuna
 import pytest
 from optuna.trial import TrialState, create_trial
 
+from sb3_cheetah import ledger
 from sb3_cheetah.report import write_report
 from sb3_cheetah.sweep import STUDY_PREFIX, Row, Table, load_tables, trial_curves, work
 
@@ -149,6 +150,34 @@ def test_sqlite_sweep_resumes_after_interrupt(tmp_path: Path) -> None:
     restored = [t for t in trials_of(storage) if t.state == TrialState.COMPLETE]
     assert {(t.params["row"], t.params["seed"]): t.value for t in restored} == values
     assert all(trial_curves(t)["rollout/episode_return"] for t in restored)
+
+    # One point known only by its final return (as the runs recovered from a report): --rerun-recovered trains it
+    # again, on a fresh storage, and the report shows the rerun and that it gave the same number.
+    path = tmp_path / "trials" / f"{STUDY_PREFIX}tiny.jsonl"
+    records = [json.loads(line) for line in path.read_text().splitlines()]
+    (first,) = [r for r in records if r["state"] == "COMPLETE" and r["params"] == {"row": "0.9", "seed": 1}]
+    first["user_attrs"] = {"recovered": "from a report", "final_return": round(first["value"], 1)}
+    first["system_attrs"] = {}
+    path.write_text("".join(json.dumps(r) + "\n" for r in records))
+    plain = sweep_cmd(tmp_path, f"sqlite:///{tmp_path / 'plain.db'}", "--ledger", str(tmp_path / "trials"))
+    assert subprocess.run(plain, capture_output=True, timeout=120).returncode == 0  # restored: counts as done
+    refused = subprocess.run([*plain, "--rerun-recovered"], capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 2 and "holds recovered runs" in refused.stderr  # that storage already has it
+    assert len(list((tmp_path / "sweeps" / "runs").rglob("final_eval.json"))) == len(runs)
+    fresh = f"sqlite:///{tmp_path / 'fresh.db'}"
+    rerun = subprocess.run(
+        [*sweep_cmd(tmp_path, fresh, "--ledger", str(tmp_path / "trials")), "--rerun-recovered"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert rerun.returncode == 0, rerun.stderr
+    assert len(list((tmp_path / "sweeps" / "runs").rglob("final_eval.json"))) == len(runs) + 1
+    _, tables = load_tables(tmp_path / "experiments.yml")
+    ledger.sync(fresh, tmp_path / "trials", [STUDY_PREFIX + "tiny"])  # as `report` does: the record merged first
+    md = write_report(fresh, tmp_path / "docs", tables, ["tiny"]).read_text()
+    assert "1 recovered runs were trained again: 1 gave the same final return" in md
+    assert "known only by their final return" not in md  # the rerun, with its curves, replaced it
 
 
 def dashboard_shows_readable_trials(storage: str, trials: list[optuna.trial.FrozenTrial]) -> None:
