@@ -106,7 +106,11 @@ def collect(storage: str, table: Table, steps: dict[str, int]) -> list[RowResult
                 [s for s, _ in trials],
                 [trial_curves(t) for _, t in trials],
                 {n for _, t in trials if (n := budget(t, steps.get(row.label))) is not None},
-                {str(c) for _, t in trials for c in t.user_attrs.get("codes", [t.user_attrs.get("code", "unknown")])},
+                {
+                    shipping.code_commit(str(c))
+                    for _, t in trials
+                    for c in t.user_attrs.get("codes", [t.user_attrs.get("code", "unknown")])
+                },
                 recovered=sum("recovered" in t.user_attrs for _, t in trials),
                 reruns=[pair for (label, _), pair in sorted(reruns.items()) if label == row.label],
             )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import subprocess
 import sys
 from pathlib import Path
@@ -12,20 +13,36 @@ import yaml
 MODELS_DIR = Path(__file__).parent / "models"
 
 
+CODE_PATHS = ("sb3_cheetah", "hyperparams", "pyproject.toml")  # what a run executes; not docs, tests or results
+
+
+ROOT = Path(__file__).parent.parent  # the checkout the package runs from
+
+
+def _git(*args: str, root: Path = ROOT) -> str:
+    done = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True)
+    return done.stdout.strip() if done.returncode == 0 else ""
+
+
 def code_version() -> str:
-    """The package's git commit (short), with ``-dirty`` when its code or hyperparameters have uncommitted changes;
-    ``unknown`` outside a git checkout."""
-    root = Path(__file__).parent.parent
-
-    def git(*args: str) -> str:
-        done = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True)
-        return done.stdout.strip() if done.returncode == 0 else ""
-
-    commit = git("rev-parse", "--short", "HEAD")
-    if not commit:
+    """The last git commit (short) that changed the package's code, hyperparameters or requirements, with
+    ``-dirty`` when they have uncommitted changes; ``unknown`` outside a git checkout. A commit that adds only
+    results or docs is not a new code version."""
+    commit = code_commit("HEAD")
+    if commit == "HEAD":
         return "unknown"
-    changed = git("status", "--porcelain", "--untracked-files=no", "--", "sb3_cheetah", "hyperparams")
+    changed = _git("status", "--porcelain", "--untracked-files=no", "--", *CODE_PATHS)
     return f"{commit}-dirty" if changed else commit
+
+
+@functools.cache
+def code_commit(version: str, root: Path = ROOT) -> str:
+    """The code version that a recorded version (a commit, maybe ``-dirty``) ran: the last commit at or before it
+    that changed the code (older records name the checkout's commit, which may have changed only results); a
+    version this checkout does not know stays as it is."""
+    commit, dirty = version.removesuffix("-dirty"), version.endswith("-dirty")
+    found = _git("log", "-1", "--format=%h", commit, "--", *CODE_PATHS, root=root)
+    return (found or commit) + ("-dirty" if dirty else "")
 
 
 def record_start(params: Path) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -12,6 +13,7 @@ import optuna
 import pytest
 from optuna.trial import create_trial
 
+from sb3_cheetah import shipping
 from sb3_cheetah.report import RowResult, verdict, write_report
 from sb3_cheetah.stats import iqm, probability_of_improvement
 from sb3_cheetah.sweep import STUDY_PREFIX, Row, Table
@@ -156,3 +158,28 @@ def test_a_rerun_replaces_a_recovered_run_and_the_status_says_whether_they_agree
     assert [r["values"] for r in summary] == [[120.0], [7.0]]
     assert " 1 of the runs are known only by their final return" in md
     assert "1 recovered runs were trained again: 0 gave the same final return to 1e-6, 1 differ: 100.0 → 120.0." in md
+
+
+def test_a_commit_that_adds_only_results_is_not_a_new_code_version(tmp_path: Path) -> None:
+    def git(*args: str) -> str:
+        env = {
+            "GIT_AUTHOR_NAME": "t",
+            "GIT_AUTHOR_EMAIL": "t@t",
+            "GIT_COMMITTER_NAME": "t",
+            "GIT_COMMITTER_EMAIL": "t@t",
+        }
+        done = subprocess.run(["git", "-C", str(tmp_path), *args], capture_output=True, text=True, check=True, env=env)
+        return done.stdout.strip()
+
+    git("init", "-q")
+    for path, text in (("sb3_cheetah/a.py", "x = 1\n"), ("docs/trials/s.jsonl", "{}\n"), ("tests/t.py", "y = 2\n")):
+        (tmp_path / path).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / path).write_text(text)
+        git("add", "-A")
+        git("commit", "-qm", path)
+    code, results, tests = git("log", "--format=%h").split()[::-1]
+    assert shipping.code_commit(results, tmp_path) == code
+    assert shipping.code_commit(tests, tmp_path) == code
+    assert shipping.code_commit(f"{results}-dirty", tmp_path) == f"{code}-dirty"
+    assert shipping.code_commit(code, tmp_path) == code
+    assert shipping.code_commit("0000000", tmp_path) == "0000000"  # not known here: kept as recorded
