@@ -163,6 +163,7 @@ def test_a_rerun_replaces_a_recovered_run_and_the_status_says_whether_they_agree
 def test_a_commit_that_adds_only_results_is_not_a_new_code_version(tmp_path: Path) -> None:
     def git(*args: str) -> str:
         env = {
+            **os.environ,
             "GIT_AUTHOR_NAME": "t",
             "GIT_AUTHOR_EMAIL": "t@t",
             "GIT_COMMITTER_NAME": "t",
