@@ -137,11 +137,13 @@ def test_plot_data_match_event_files(run: Path, tmp_path: Path) -> None:
     ("entry", "what"), [([], "the tuned default"), (["--entry", "HalfCheetah-v5-paper"], "the paper's best")]
 )
 def test_shipped_model_plays_a_trained_cheetah(tmp_path: Path, entry: list[str], what: str) -> None:
-    result = enjoy("-f", str(tmp_path / "no_runs"), "--no-render", "-n", "1000", *entry)
+    result = enjoy("-f", str(tmp_path / "no_runs"), "--no-render", "-n", "5000", *entry)
     assert result.returncode == 0, result.stderr
     assert "playing the shipped model" in result.stdout and what in result.stdout  # says which model it plays
-    (episode_return,) = [float(x) for x in re.findall(r"Episode 1: return (-?[\d.]+)", result.stdout)]
-    assert episode_return > 2000  # a trained agent (an untrained one scores about -300)
+    returns = [float(x) for x in re.findall(r"Episode \d: return (-?[\d.]+)", result.stdout)]
+    # A trained agent (an untrained one scores about -300 an episode). Over five episodes: one episode alone may
+    # go badly (the tuned model's first episode from seed 0 scores 1,043 on one CPU kind, over 2,000 on another).
+    assert len(returns) == 5 and np.mean(returns) > 2000
 
 
 @pytest.mark.slow
@@ -157,11 +159,22 @@ def test_the_zoos_enjoy_replays_our_run(run: Path) -> None:
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]
     (zoo_return,) = (float(x) for x in re.findall(r"Episode Reward: (-?[\d.]+)", result.stdout))
-    # Independently: the same model, one deterministic episode from the env seeded as the zoo seeds it.
-    model = PaperDDPG.load(run / "HalfCheetah-v5.zip", device="cpu")
-    env = make_vec_env("HalfCheetah-v5", n_envs=1, seed=3)
-    returns, _ = evaluate_policy(model, env, n_eval_episodes=1, deterministic=True, return_episode_rewards=True)
-    assert zoo_return == pytest.approx(returns[0], abs=0.006)  # printed with 2 decimals
+    # Independently: the same model, one deterministic episode from the env seeded as the zoo seeds it, in a fresh
+    # process as the zoo's is (this test process has trained and played other models: its torch threads and FPU
+    # modes differ, and a last-bit difference in one action changes the episode's return).
+    script = f"""
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.evaluation import evaluate_policy
+from sb3_cheetah.algorithm import PaperDDPG
+model = PaperDDPG.load({str(run / "HalfCheetah-v5.zip")!r}, device="cpu")
+env = make_vec_env("HalfCheetah-v5", n_envs=1, seed=3)
+print(evaluate_policy(model, env, n_eval_episodes=1, deterministic=True, return_episode_rewards=True)[0][0])
+"""
+    independent = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert independent.returncode == 0, independent.stderr[-2000:]
+    # The zoo prints 2 decimals (0.005) of a sum it accumulates in float32 (a Python float plus the VecEnv's float32
+    # reward stays float32 under NumPy 2): 1,000 additions of at most 2**-24 x |sum| (< 1,000) each, < 0.06 in all.
+    assert zoo_return == pytest.approx(float(independent.stdout.split()[-1]), abs=0.065)
 
 
 @pytest.mark.slow

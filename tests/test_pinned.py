@@ -2,8 +2,8 @@
 
 Refactors and speed work must not change what the algorithm computes. These values were recorded by the code
 before the settings/fast-path reshaping, the lean rollout loop and the thread choice; a change that moves them is
-a change of behaviour and needs its own justification. They are exact for this machine kind (the float rounding
-of the matrix products depends on the CPU's kernels); the thread count must not change them.
+a change of behaviour and needs its own justification. They are exact per machine kind (the float rounding of
+the matrix products depends on the CPU's kernels); the thread count must not change them.
 """
 
 from __future__ import annotations
@@ -20,13 +20,29 @@ import torch
 
 # python -m sb3_cheetah.train --entry HalfCheetah-v5-paper -n 3000 -params learning_starts:1000 --seed 7
 #   --eval-freq 1000 --eval-episodes 1 --final-eval-episodes 2   (Monitor rounds returns to 6 significant digits)
-# Per CPU kernel family that torch dispatches to (torch.backends.cpu.get_cpu_capability()): AVX2 (the AMD EPYC
-# machines) and AVX-512 (the Intel Xeon ones) round the matrix products differently, so each has its own numbers
-# (the AVX-512 ones recorded by the code of 020a296 and given unchanged by every later version).
+# Per machine kind the project's runs and CI have met: the float rounding of the matrix products depends on which
+# kernels MKL and oneDNN pick for the CPU (vector width, cache sizes), and a 3,000-step training run turns a last-bit
+# difference into a different cheetah. Two Intel Xeon kinds with the same AVX-512 capability round differently,
+# so the kind cannot be told from torch's capability string: the run must give exactly one of these records. The
+# code of 020a296 (before the reshaping) gives each of them on its machine, and so does every later version.
 PINNED = {
-    "AVX2": ([-987.26093, -987.697176], [[-0.81918], [-598.785613], [-1120.10589]]),
-    "AVX512": ([-553.29794, -558.42296], [[-0.81918], [-607.228552], [-547.279468]]),
+    "AMD EPYC, 2 cores, AVX2": ([-987.26093, -987.697176], [[-0.81918], [-598.785613], [-1120.10589]]),
+    "Intel Xeon, 2 cores, AVX-512 (the first kind met)": (
+        [-553.29794, -558.42296],
+        [[-0.81918], [-607.228552], [-547.279468]],
+    ),
+    "Intel Xeon, 2 cores, AVX-512 with AMX (family 6 model 167, 2 MiB L2 a core)": (
+        [-552.055261, -547.01046],
+        [[-0.81918], [-595.506488], [-562.854576]],
+    ),
 }
+
+
+def cpu_name() -> str:
+    """The CPU's model name and torch's kernel family, for the message when no record matches."""
+    lines = Path("/proc/cpuinfo").read_text().splitlines()
+    names = [line.split(":", 1)[1].strip() for line in lines if line.startswith("model name")]
+    return f"{names[0] if names else 'unknown CPU'} ({torch.backends.cpu.get_cpu_capability()})"
 
 
 @pytest.mark.slow
@@ -38,8 +54,9 @@ def test_paper_entry_returns_are_pinned(tmp_path: Path, threads: list[str]) -> N
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     run = tmp_path / "ddpg" / "HalfCheetah-v5_1"
-    capability = torch.backends.cpu.get_cpu_capability()
-    assert capability in PINNED, f"no pinned returns recorded for {capability} kernels"
-    final, periodic = PINNED[capability]
-    assert json.loads((run / "final_eval.json").read_text())["returns"] == final
-    assert np.load(run / "evaluations.npz")["results"].tolist() == periodic
+    got = (
+        json.loads((run / "final_eval.json").read_text())["returns"],
+        np.load(run / "evaluations.npz")["results"].tolist(),
+    )
+    kinds = [kind for kind, pinned in PINNED.items() if got == pinned]
+    assert kinds, f"returns {got} match no pinned machine kind; this machine: {cpu_name()}"
