@@ -24,7 +24,8 @@ import torch
 # kernels MKL and oneDNN pick for the CPU (vector width, cache sizes), and a 3,000-step training run turns a last-bit
 # difference into a different cheetah. Two Intel Xeon kinds with the same AVX-512 capability round differently,
 # so the kind cannot be told from torch's capability string: the run must give exactly one of these records. The
-# code of 020a296 (before the reshaping) gives each of them on its machine, and so does every later version.
+# AMD record was made by the code before the reshaping, the two Intel ones by the code of 020a296 (after it, the
+# first version run on those machines); every later version gives each of them on its machine.
 PINNED = {
     "AMD EPYC, 2 cores, AVX2": ([-987.26093, -987.697176], [[-0.81918], [-598.785613], [-1120.10589]]),
     "Intel Xeon, 2 cores, AVX-512 (the first kind met)": (
