@@ -5,7 +5,8 @@ gradient steps per environment step, actor and critic learning rates, τ, γ, in
 three noises and their scale, network sizes and the init scheme. The algorithm stays DDPG: one critic, a
 deterministic actor, target networks, a FIFO buffer. A trial trains its setting on every tuning seed
 (``--seeds``: seeds reserved for tuning, never used to report a result) through ``python -m sb3_cheetah.train``
-and its value is the mean over those seeds of the final deterministic return (10 episodes each). While a run
+and its value is the mean over those seeds of the final deterministic return (10 episodes each; three seeds by
+default, so that one seed that flips onto its back or one lucky seed does not decide a ranking). While a run
 trains, its periodic evaluations are reported to the trial; Optuna's :class:`~optuna.pruners.MedianPruner` stops
 a trial that is below the median of earlier trials at the same step (from 25,000 steps on), so compute goes to
 promising settings.
@@ -40,10 +41,11 @@ from sb3_cheetah import ledger
 from sb3_cheetah.errors import fail
 from sb3_cheetah.sweep import fresh_folder, open_storage, read_curves, store_curves, train_command, train_run
 
-SEARCH_STUDY = "sb3_cheetah-tune-2"
-# The first search, whose space had only the first six updates: its trials are copied into the search study.
-FIRST_STUDY = "sb3_cheetah-tune"
-CONFIRM_STUDY = "sb3_cheetah-tune-confirm"
+# The third search: three tuning seeds a trial. The first two (two seeds a trial; the default entry is the second's
+# trial 8) are described in docs/tuning.md; their database was lost before trials were recorded in docs/trials, so
+# this one starts from their best settings (STARTING_POINTS) rather than from their trials.
+SEARCH_STUDY = "sb3_cheetah-tune-3"
+CONFIRM_STUDY = "sb3_cheetah-tune-3-confirm"
 BASE_ENTRY = "HalfCheetah-v5-paper"
 NETS = {"256-256": [256, 256], "400-300": [400, 300]}
 # Batch size × gradient steps per environment step (at most 256 samples per step). The search's first trials
@@ -129,40 +131,39 @@ def describe(params: dict[str, Any]) -> str:
     )
 
 
-# Known settings tried first: the paper's best configuration and common DDPG choices for MuJoCo.
-PAPER_POINT: dict[str, Any] = {
-    "update": "32x1",
-    "noise": "ornstein-uhlenbeck",
+# Settings tried first: the second search's best ones and what the study of the paper's tables found
+# (docs/reproduction.md).
+DEFAULT_POINT: dict[str, Any] = {
+    "update": "64x2",
+    "noise": "gaussian",
     "noise_scale": 0.1,
-    "buffer_size": 10_000,
-    "learning_starts": 10_000,
+    "buffer_size": 50_000,
+    "learning_starts": 5_000,
     "actor_lr": 1e-3,
     "critic_lr": 1e-3,
+    "lr_schedule": "constant",
     "tau": 0.005,
     "gamma": 0.99,
     "net_arch": "400-300",
     "init": "paper",
-    "lr_schedule": "constant",
 }
-GAUSSIAN_POINT: dict[str, Any] = {**PAPER_POINT, "noise": "gaussian", "buffer_size": 50_000, "learning_starts": 5_000}
+"""The default entry (``HalfCheetah-v5``): the second search's trial 8."""
 STARTING_POINTS: list[dict[str, Any]] = [
-    PAPER_POINT,
-    {**GAUSSIAN_POINT, "update": "256x1", "init": "torch"},
-    {**GAUSSIAN_POINT, "update": "128x2", "learning_starts": 2_500},
-    {**GAUSSIAN_POINT, "update": "256x1", "actor_lr": 3e-4, "critic_lr": 3e-4, "net_arch": "256-256", "init": "torch"},
-    {**GAUSSIAN_POINT, "update": "128x1"},
-    {**GAUSSIAN_POINT, "update": "64x2"},
-    {**GAUSSIAN_POINT, "update": "256x1", "learning_starts": 10_000},
-]
-# Enqueued after trial 15, from the holdout curves of the best setting so far (batch 64 × 2): most seeds were
-# still rising at 50,000 steps and the worst fell from 2,577 to 956 between its last two evaluations. A rate
-# that decays to 0 steadies the final policy; starting it at 2e-3 keeps its mean over the run at 1e-3. A
-# shorter horizon (γ 0.98) is the other common lever for early learning on HalfCheetah.
-BEST_SO_FAR: dict[str, Any] = {**GAUSSIAN_POINT, "update": "64x2"}
-LATER_POINTS: list[dict[str, Any]] = [
-    {**BEST_SO_FAR, "lr_schedule": "linear"},
-    {**BEST_SO_FAR, "lr_schedule": "linear", "actor_lr": 2e-3, "critic_lr": 2e-3},
-    {**BEST_SO_FAR, "gamma": 0.98},
+    DEFAULT_POINT,
+    # The second search's best on its tuning seeds after the holdout runs (trial 20, its rates and τ rounded).
+    {
+        **DEFAULT_POINT,
+        "noise": "adaptive-gaussian",
+        "noise_scale": 0.06,
+        "actor_lr": 3.5e-4,
+        "critic_lr": 2e-3,
+        "lr_schedule": "linear",
+        "tau": 0.0028,
+    },
+    {**DEFAULT_POINT, "update": "32x2"},  # the second search's runner-up (trial 12)
+    {**DEFAULT_POINT, "noise_scale": 0.05},  # Table 6's best noise: Gaussian σ 0.05
+    # Table 7's best schedule, σ from 0.2 to 0 over the run: every seed above 3,700 at 100,000 steps.
+    {**DEFAULT_POINT, "noise": "adaptive-gaussian", "noise_scale": 0.2},
 ]
 
 
@@ -230,13 +231,7 @@ def open_search(storage: optuna.storages.BaseStorage, seed: int) -> optuna.Study
         )
     except optuna.exceptions.DuplicatedStudyError:
         study = optuna.load_study(study_name=SEARCH_STUDY, storage=storage, sampler=sampler, pruner=pruner)
-    else:
-        if FIRST_STUDY in optuna.get_all_study_names(storage):
-            copy_first_study(optuna.load_study(study_name=FIRST_STUDY, storage=storage), study)
-        else:
-            for point in STARTING_POINTS:
-                study.enqueue_trial(point)
-    enqueue_once(study, LATER_POINTS)
+    enqueue_once(study, STARTING_POINTS)
     return study
 
 
@@ -249,29 +244,6 @@ def enqueue_once(study: optuna.Study, points: list[dict[str, Any]]) -> None:
     for point in points:
         if full(point) not in have:
             study.enqueue_trial(point)
-
-
-def copy_first_study(first: optuna.Study, study: optuna.Study) -> None:
-    """Copy the first search's finished trials, in order (so they keep their numbers), into ``study``.
-
-    Optuna refuses a categorical whose choices change within a study, so widening ``update`` needs a new study;
-    the copies carry the wider distribution, their values, reports, curves and attributes.
-    """
-    update = optuna.distributions.CategoricalDistribution(list(UPDATES))
-    for t in first.get_trials(deepcopy=False):
-        if not t.state.is_finished() or "update" not in t.params:
-            continue  # one still running there is lost; one that failed before sampling has nothing to copy
-        distributions = {**t.distributions, "update": update}
-        copy = optuna.trial.create_trial(
-            state=t.state,
-            value=t.value,
-            params=t.params,
-            distributions=distributions,
-            user_attrs=t.user_attrs,
-            system_attrs=t.system_attrs,
-            intermediate_values=t.intermediate_values,
-        )
-        study.add_trial(copy)
 
 
 def open_confirm(storage: optuna.storages.BaseStorage, search: optuna.Study, top: int) -> optuna.Study:
@@ -326,7 +298,7 @@ def entry_of(params: dict[str, Any]) -> dict[str, Any]:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m sb3_cheetah.tune", description=__doc__.split("\n")[0])
     p.add_argument("--trials", type=int, default=40, help="search trials in all (finished or running)")
-    p.add_argument("--seeds", type=int, nargs="+", default=[1000, 1001], help="tuning seeds (never reported on)")
+    p.add_argument("--seeds", type=int, nargs="+", default=[1000, 1001, 1002], help="tuning seeds (never reported on)")
     p.add_argument("--confirm", type=int, default=0, help="rerun the K best settings on --seeds instead of searching")
     p.add_argument("--best", action="store_true", help="print the tuned setting as a ddpg.yml entry and exit")
     p.add_argument("--workers", type=int, default=1, help="local worker processes")
@@ -360,7 +332,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     record = Path(args.ledger) if args.ledger else ledger.LEDGER_DIR
     if not args.worker:  # what is recorded is done: a fresh machine goes on from the committed record
-        ledger.sync(storage, record, [FIRST_STUDY, SEARCH_STUDY, CONFIRM_STUDY])
+        ledger.sync(storage, record, [SEARCH_STUDY, CONFIRM_STUDY])
     search = open_search(storage, args.sampler_seed)
     study = open_confirm(storage, search, args.confirm) if args.confirm else search
     if args.workers > 1 and not args.worker:

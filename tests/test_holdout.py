@@ -41,21 +41,19 @@ def test_the_default_entry_is_found_among_the_search_trials() -> None:
         holdout.default_trial(optuna.create_study())
 
 
-def test_later_points_are_enqueued_once_and_earlier_trials_read_as_constant_rate() -> None:
+def test_starting_points_are_enqueued_once_and_a_schedule_reaches_the_yaml() -> None:
     study = optuna.create_study(direction="maximize")
-    tune.enqueue_once(study, tune.LATER_POINTS)
-    tune.enqueue_once(study, tune.LATER_POINTS)  # a second worker, or the next command: nothing more
-    assert len(study.get_trials(states=(optuna.trial.TrialState.WAITING,))) == len(tune.LATER_POINTS)
-    study.optimize(lambda trial: (tune.sample(trial), 0.0)[1], n_trials=1)
-    first = study.trials[0]
-    assert first.params["lr_schedule"] == "linear"
+    tune.enqueue_once(study, tune.STARTING_POINTS)
+    tune.enqueue_once(study, tune.STARTING_POINTS)  # a second worker, or the next command: nothing more
+    assert len(study.get_trials(states=(optuna.trial.TrialState.WAITING,))) == len(tune.STARTING_POINTS) == 5
+    study.optimize(lambda trial: (tune.sample(trial), 0.0)[1], n_trials=2)
+    first, second = study.trials[:2]
+    assert first.params == tune.DEFAULT_POINT and tune.entry_of(first.params)["learning_rate"] == 0.001
     # The schedule reaches the YAML as the zoo's lin_<rate>, which config turns into SB3's LinearSchedule.
-    assert tune.entry_of(first.params)["learning_rate"] == "lin_0.001"
-    study.tell(study.ask(), state=optuna.trial.TrialState.FAIL)  # the second point fails: it is enqueued again
-    tune.enqueue_once(study, tune.LATER_POINTS)
+    assert second.params["lr_schedule"] == "linear"
+    assert tune.entry_of(second.params)["learning_rate"] == "lin_0.00035"
+    assert "linear" not in tune.describe(first.params) and "(linear to 0)" in tune.describe(second.params)
+    study.tell(study.ask(), state=optuna.trial.TrialState.FAIL)  # the third point fails: it is enqueued again
+    tune.enqueue_once(study, tune.STARTING_POINTS)
     waiting = [t.system_attrs["fixed_params"] for t in study.get_trials(states=(optuna.trial.TrialState.WAITING,))]
-    assert sorted(map(str, waiting)) == sorted(map(str, tune.LATER_POINTS[1:]))
-    # A trial from before the schedule joined the space ran a constant rate.
-    earlier = {k: v for k, v in tune.BEST_SO_FAR.items() if k != "lr_schedule"}
-    assert tune.entry_of(earlier)["learning_rate"] == 0.001
-    assert "linear" not in tune.describe(earlier) and "(linear to 0)" in tune.describe(first.params)
+    assert sorted(map(str, waiting)) == sorted(map(str, tune.STARTING_POINTS[2:]))
