@@ -426,6 +426,10 @@ def write_report(
     return md
 
 
+LISTED_RERUNS = 5
+"""Up to this many reruns that differ from their recovered runs are listed one by one in the status line."""
+
+
 def recovery_text(results: dict[str, list[RowResult]], best: RowResult | None) -> str:
     """What the status line says of runs recovered from an earlier report, and of their reruns."""
     shown = [r for rows in results.values() for r in rows if not r.shared] + ([best] if best else [])
@@ -441,11 +445,13 @@ def recovery_text(results: dict[str, list[RowResult]], best: RowResult | None) -
     )
     if pairs:
         differ = [(a, b) for a, b in pairs if not math.isclose(a, b, abs_tol=1e-6)]
+        if len(differ) <= LISTED_RERUNS:
+            changes = ": " + ", ".join(f"{a:.1f} → {b:.1f}" for a, b in differ)
+        else:  # a list of dozens of pairs says less than its size; the tables show every rerun
+            changes = f" (median change {statistics.median(abs(b - a) for a, b in differ):,.0f})"
         text += (
             f" {len(pairs)} recovered runs were trained again: {len(pairs) - len(differ)} gave the same final return "
-            "to 1e-6"
-            + (f", {len(differ)} differ: " + ", ".join(f"{a:.1f} → {b:.1f}" for a, b in differ) if differ else "")
-            + "."
+            "to 1e-6" + (f", {len(differ)} differ{changes}" if differ else "") + "."
         )
     return text
 

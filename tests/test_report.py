@@ -14,7 +14,7 @@ import pytest
 from optuna.trial import create_trial
 
 from sb3_cheetah import shipping
-from sb3_cheetah.report import RowResult, verdict, write_report
+from sb3_cheetah.report import RowResult, recovery_text, verdict, write_report
 from sb3_cheetah.stats import iqm, probability_of_improvement
 from sb3_cheetah.sweep import STUDY_PREFIX, Row, Table
 
@@ -158,6 +158,13 @@ def test_a_rerun_replaces_a_recovered_run_and_the_status_says_whether_they_agree
     assert [r["values"] for r in summary] == [[120.0], [7.0]]
     assert " 1 of the runs are known only by their final return" in md
     assert "1 recovered runs were trained again: 0 gave the same final return to 1e-6, 1 differ: 100.0 → 120.0." in md
+
+
+def test_many_differing_reruns_are_summarized_by_their_median_change() -> None:
+    row = RowResult("a", None, [], [], [], reruns=[(0.0, 10.0), (5.0, 5.0)] + [(100.0, 100.0 + d) for d in range(1, 7)])
+    text = recovery_text({"t": [row]}, None)
+    said = " 8 recovered runs were trained again: 1 gave the same final return to 1e-6, 7 differ (median change 4)."
+    assert text == said
 
 
 def test_a_commit_that_adds_only_results_is_not_a_new_code_version(tmp_path: Path) -> None:
