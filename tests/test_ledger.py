@@ -105,5 +105,5 @@ def test_the_committed_record_restores_the_studys_recovered_runs(tmp_path: Path)
     url = f"sqlite:///{tmp_path / 'x.db'}"
     assert ledger.restore(url, ledger.LEDGER_DIR, "sb3_cheetah-best") >= 5
     trials = optuna.load_study(study_name="sb3_cheetah-best", storage=url).get_trials(states=(TrialState.COMPLETE,))
-    values = {t.params["seed"]: round(t.value or 0.0) for t in trials if t.params["seed"] < 5}
+    values = {t.params["seed"]: round(t.value or 0.0) for t in trials if t.user_attrs.get("recovered")}
     assert values == {0: 2047, 1: 2498, 2: 2455, 3: -340, 4: 222}
