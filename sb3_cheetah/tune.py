@@ -220,8 +220,12 @@ class Objective:
         return on_eval
 
 
-def open_search(storage: optuna.storages.BaseStorage, seed: int) -> optuna.Study:
-    """Create the search study (enqueueing the starting points once) or load it."""
+def open_search(storage: optuna.storages.BaseStorage, seed: int, enqueue: bool = True) -> optuna.Study:
+    """Create the search study (enqueueing the starting points once) or load it.
+
+    :param enqueue: enqueue the starting points not yet run (the parent of ``--workers`` does it once, before its
+        workers start: two workers checking at the same moment would both enqueue a point that failed)
+    """
     sampler = optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True, n_startup_trials=10)
     # Periodic evaluations (5 episodes every 5,000 steps) are noisy: no pruning before 25,000 steps of a run.
     pruner = optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=25_000)
@@ -231,7 +235,9 @@ def open_search(storage: optuna.storages.BaseStorage, seed: int) -> optuna.Study
         )
     except optuna.exceptions.DuplicatedStudyError:
         study = optuna.load_study(study_name=SEARCH_STUDY, storage=storage, sampler=sampler, pruner=pruner)
-    enqueue_once(study, STARTING_POINTS)
+    if enqueue:
+        fail_stale_trials(study)  # an interrupted run's trials first, so that their retry is seen as waiting
+        enqueue_once(study, STARTING_POINTS)
     return study
 
 
@@ -333,7 +339,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     record = Path(args.ledger) if args.ledger else ledger.LEDGER_DIR
     if not args.worker:  # what is recorded is done: a fresh machine goes on from the committed record
         ledger.sync(storage, record, [SEARCH_STUDY, CONFIRM_STUDY])
-    search = open_search(storage, args.sampler_seed)
+    search = open_search(storage, args.sampler_seed, enqueue=not args.worker)
     study = open_confirm(storage, search, args.confirm) if args.confirm else search
     if args.workers > 1 and not args.worker:
         child = [a for a in (argv if argv is not None else sys.argv[1:]) if a != "--worker"]
