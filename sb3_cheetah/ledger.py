@@ -83,19 +83,29 @@ def _locked(folder: Path) -> Iterator[None]:
         yield
 
 
-def save(study: optuna.Study, folder: Path) -> Path:
-    """Merge the study's finished trials into ``folder/<study name>.jsonl`` (ordered by start time)."""
-    path = folder / f"{study.study_name}.jsonl"
-    with _locked(folder):
-        records = {_key(r): r for r in read(path)}
-        for trial in study.get_trials(deepcopy=False, states=FINISHED):
-            record = to_record(trial)
-            records.setdefault(_key(record), record)  # a recorded trial keeps its first record (and number)
-        lines = [json.dumps(r, sort_keys=True) for r in sorted(records.values(), key=lambda r: r["datetime_start"])]
+def merge(
+    path: Path,
+    new: list[dict[str, Any]],
+    key: Callable[[dict[str, Any]], str],
+    order: Callable[[dict[str, Any]], Any],
+) -> Path:
+    """Add to the JSON-lines file ``path`` the records it lacks (by ``key``; a recorded one keeps its first record),
+    under a file lock and written atomically, ordered by ``order``."""
+    with _locked(path.parent):
+        records = {key(r): r for r in read(path)}
+        for record in new:
+            records.setdefault(key(record), record)
+        lines = [json.dumps(r, sort_keys=True) for r in sorted(records.values(), key=order)]
         tmp = path.with_suffix(".tmp")
         tmp.write_text("".join(line + "\n" for line in lines))
         os.replace(tmp, path)  # a reader never sees half a file
     return path
+
+
+def save(study: optuna.Study, folder: Path) -> Path:
+    """Merge the study's finished trials into ``folder/<study name>.jsonl`` (ordered by start time)."""
+    trials = [to_record(t) for t in study.get_trials(deepcopy=False, states=FINISHED)]
+    return merge(folder / f"{study.study_name}.jsonl", trials, _key, lambda r: r["datetime_start"])
 
 
 def recovered(record: dict[str, Any]) -> bool:

@@ -1,13 +1,17 @@
-"""Holdout runs: an entry trained on fresh seeds, a finished seed kept, the default entry matched to its trial."""
+"""Holdout runs: an entry trained on fresh seeds, a finished seed kept and recorded once, the default entry matched
+to its trial, and the report written from the record."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import optuna
 import pytest
+import yaml
 
-from sb3_cheetah import holdout, tune
+from sb3_cheetah import config as cfg
+from sb3_cheetah import holdout, ledger, tune
 
 TINY = ["n_timesteps:5000", "learning_starts:4000", "num_threads:1"]  # one periodic evaluation, at 5,000
 
@@ -15,8 +19,19 @@ TINY = ["n_timesteps:5000", "learning_starts:4000", "num_threads:1"]  # one peri
 @pytest.mark.slow
 def test_run_trains_each_seed_once(tmp_path: Path) -> None:
     assert holdout.run_holdout("paper", [4, 5], 2, tmp_path, TINY) == 0
-    results = holdout.holdout_results(tmp_path, "paper")
-    assert sorted(results) == [4, 5] and all(len(r["returns"]) == 10 for r in results.values())
+    assert holdout.record_runs(tmp_path, "paper", [4, 5], tmp_path / "record") == 2
+    records = ledger.read(tmp_path / "record" / holdout.RECORD)
+    assert [(r["seed"], r["round"]) for r in records] == [(4, [4, 5]), (5, [4, 5])]
+    for r in records:
+        final = json.loads(
+            next(holdout.seed_folder(tmp_path, "paper", r["seed"]).glob("ddpg/*/final_eval.json")).read_text()
+        )
+        assert r["mean_return"] == final["mean_return"] and len(r["returns"]) == 10
+        assert r["curve"][0] == [5000]  # one periodic evaluation
+        # The paper's entry as TINY changed it; the thread count is not part of a setting.
+        assert r["setting"]["learning_starts"] == 4000 and r["setting"]["batch_size"] == 32
+        assert "num_threads" not in r["setting"]
+    text = (tmp_path / "record" / holdout.RECORD).read_text()
     stamp = {
         s: next(holdout.seed_folder(tmp_path, "paper", s).glob("ddpg/*/final_eval.json")).stat().st_mtime
         for s in (4, 5)
@@ -27,6 +42,8 @@ def test_run_trains_each_seed_once(tmp_path: Path) -> None:
         for s in (4, 5)
     }
     assert again == stamp
+    holdout.record_runs(tmp_path, "paper", [4, 5], tmp_path / "record")  # recorded runs keep their records
+    assert (tmp_path / "record" / holdout.RECORD).read_text() == text
 
 
 def test_the_default_entry_is_found_among_the_search_trials() -> None:
@@ -57,3 +74,60 @@ def test_starting_points_are_enqueued_once_and_a_schedule_reaches_the_yaml() -> 
     tune.enqueue_once(study, tune.STARTING_POINTS)
     waiting = [t.system_attrs["fixed_params"] for t in study.get_trials(states=(optuna.trial.TrialState.WAITING,))]
     assert sorted(map(str, waiting)) == sorted(map(str, tune.STARTING_POINTS[2:]))
+
+
+def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    storage = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    study = optuna.create_study(study_name=tune.SEARCH_STUDY, storage=storage, direction="maximize")
+    for point in tune.STARTING_POINTS[:3]:
+        study.enqueue_trial(point)
+
+    def objective(trial: optuna.Trial) -> float:
+        tune.sample(trial)
+        trial.set_user_attr("seeds", [1000, 1001, 1002])
+        trial.set_user_attr("returns", [3000.0, 2000.0, 1000.0 * (trial.number + 1)])
+        trial.set_user_attr("steps_per_s_1000", 100.0)  # 500 s
+        return 1000.0
+
+    study.optimize(objective, n_trials=3)
+    tuned, paper = (holdout.entry_setting(n) for n in holdout.ENTRIES.values())
+    runner_up = holdout.trial_setting(study.trials[2].params)
+    seeds = list(range(3000, 3010))
+
+    def run(setting: dict, seed: int, value: float) -> dict:
+        return {
+            "label": "x",
+            "round": seeds,
+            "seed": seed,
+            "setting": setting,
+            "command": "python -m sb3_cheetah.train",
+            "mean_return": value,
+            "returns": [value] * 10,
+            "wall_time_s": 600.0,
+            "curve": [[25000, 50000], [value / 2, value]],
+            "code_version": "abc1234",
+            "date": "2026-12-16",
+        }
+
+    records = [run(tuned, s, 1000.0 * (i + 1)) for i, s in enumerate(seeds)]  # 1,000 … 10,000
+    records += [run(paper, s, 2000.0) for s in seeds[:9]] + [run(paper, seeds[9], 12000.0)]
+    records += [run(runner_up, s, 3000.0) for s in seeds[:4]]
+    ledger.merge(tmp_path / holdout.RECORD, records, holdout.run_key, lambda r: r["seed"])
+    monkeypatch.setattr(cfg, "REFERENCE_FILE", tmp_path / "holdout.yml")
+    text = holdout.write_report(storage, tmp_path, tmp_path / "docs", "abc1234").read_text()
+
+    # mean 5,500, sd 3,027.65, t(0.975, 9) = 2.2622: ± 2,166
+    assert "| tuned (HalfCheetah-v5), search trial 0 | paper (HalfCheetah-v5-paper) | search trial 2 |" in text
+    assert "| 3003 | 4,000 | 2,000 | 3,000 |" in text and "| 3009 | 10,000 | 12,000 | – |" in text
+    assert "**5,500 ± 2,166** (worst 1,000; 10.0 min per run, two at a time)" in text
+    assert "worst seed 1,000 ≥ 2,500 — not met; mean ≥ 4,800 (gymnasium's reward threshold) — met" in text
+    assert "higher on 7 of 10 seeds, +2,500 on the mean" in text  # 5,500 against 3,000
+    assert "3 finished 50,000-step runs, 0.4 hours" in text  # 3 × 500 s
+    assert (tmp_path / "docs" / "tuning" / "holdout-3000.png").stat().st_size > 10_000
+    reference = yaml.safe_load((tmp_path / "holdout.yml").read_text())
+    assert reference["HalfCheetah-v5"]["seeds"] == seeds and reference["HalfCheetah-v5"]["returns"][-1] == 10000.0
+    assert reference["HalfCheetah-v5-paper"]["commit"] == "abc1234"
+    # A holdout seed that a trial tuned on is refused.
+    ledger.merge(tmp_path / holdout.RECORD, [run(paper, 1001, 1.0)], holdout.run_key, lambda r: r["seed"])
+    with pytest.raises(ValueError, match="overlap the tuning seeds"):
+        holdout.write_report(storage, tmp_path, tmp_path / "docs", "abc1234")
