@@ -63,20 +63,13 @@ UPDATES = {
     "32x4": (32, 4),
 }
 NOISES = ("ornstein-uhlenbeck", "gaussian", "adaptive-gaussian")
-# Learning-rate schedules, added to the space after trial 15.
+# Learning-rate schedules (joined the second search after its trial 15; the third has them from the start).
 SCHEDULES = ("constant", "linear")
-# What trials from before a parameter joined the space ran with.
-EARLIER = {"lr_schedule": "constant"}
-
-
-def full(params: dict[str, Any]) -> dict[str, Any]:
-    """A trial's parameters with those that joined the space after it filled in as it ran them."""
-    return {**EARLIER, **params}
 
 
 def overrides(params: dict[str, Any]) -> dict[str, Any]:
     """The ``-params`` overrides of a trial's parameters (see :func:`sample`)."""
-    return sample(optuna.trial.FixedTrial(full(params)))  # type: ignore[arg-type]
+    return sample(optuna.trial.FixedTrial(params))  # type: ignore[arg-type]
 
 
 def noise(kind: str, scale: float) -> dict[str, Any]:
@@ -118,7 +111,6 @@ def sample(trial: optuna.Trial) -> dict[str, Any]:
 
 def describe(params: dict[str, Any]) -> str:
     """A trial's setting in a few words."""
-    params = full(params)
     batch, steps = UPDATES[params["update"]]
     rates = f"lr {params['actor_lr']:.1e}/{params['critic_lr']:.1e}" + (
         " (linear to 0)" if params["lr_schedule"] == "linear" else ""
@@ -244,11 +236,9 @@ def open_search(storage: optuna.storages.BaseStorage, seed: int, enqueue: bool =
 def enqueue_once(study: optuna.Study, points: list[dict[str, Any]]) -> None:
     """Enqueue each point unless a trial of the study has run, runs or waits with it (a failed one runs again)."""
     live = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING, TrialState.WAITING)
-    have = [
-        full(t.params or t.system_attrs.get("fixed_params", {})) for t in study.get_trials(deepcopy=False, states=live)
-    ]
+    have = [t.params or t.system_attrs.get("fixed_params", {}) for t in study.get_trials(deepcopy=False, states=live)]
     for point in points:
-        if full(point) not in have:
+        if point not in have:
             study.enqueue_trial(point)
 
 
@@ -264,7 +254,7 @@ def open_confirm(storage: optuna.storages.BaseStorage, search: optuna.Study, top
     best = sorted(search.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)), key=lambda t: -(t.value or 0))
     for trial in best[:top]:
         if trial.number not in have:
-            study.enqueue_trial(full(trial.params), user_attrs={"search_trial": trial.number, "enqueued": True})
+            study.enqueue_trial(trial.params, user_attrs={"search_trial": trial.number, "enqueued": True})
     return study
 
 
