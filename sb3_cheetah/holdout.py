@@ -398,6 +398,10 @@ def write_report(storage: str, record: Path, docs: Path, commit: str) -> Path:
     if overlap:
         raise ValueError(f"holdout seeds {overlap} overlap the tuning seeds: they cannot tell a setting's quality")
     runs_done, hours = search_hours(search)
+    # The latest round of the default and the paper's entry: its training time, two runs at a time.
+    entries = {key(entry_setting(n)) for n in ENTRIES.values()}
+    latest = [runs for runs in grouped.values() if entries <= set(runs)][-1:]
+    round_s = sum(r["wall_time_s"] for runs in latest for k in entries for r in runs[k]) / 2
     states = {s: len(search.get_trials(deepcopy=False, states=(s,))) for s in TrialState}
     text = TEMPLATE.format(
         commit=commit,
@@ -411,6 +415,7 @@ def write_report(storage: str, record: Path, docs: Path, commit: str) -> Path:
         n_enqueued=sum("fixed_params" in t.system_attrs for t in search.trials if t.state != TrialState.FAIL),
         n_seeds=len(tuning_seeds),
         n_seeds_error=1000 / math.sqrt(len(tuning_seeds)),
+        round_minutes=round_s / 60,
         nets=", ".join(NETS),
         updates=", ".join(UPDATES),
         runs_done=runs_done,
@@ -458,8 +463,9 @@ it; a round's seeds, once seen, are not used to choose between the settings it r
 What limits the result is the spread between seeds: with a standard deviation of about 1,000 between the final
 returns of one setting's seeds, as DDPG's are on HalfCheetah at 50,000 steps (some seeds flip onto the back and
 scoot), the mean of a trial's {n_seeds} tuning seeds is uncertain by about {n_seeds_error:,.0f}, so settings
-closer than that are often ranked the wrong way round, and each round of 10 fresh seeds costs about an hour and
-a half of this 2-core CPU per setting pair. The curves still rise at 50,000 steps.
+closer than that are often ranked the wrong way round; and a round of fresh seeds for the default and the paper's
+entry took {round_minutes:.0f} minutes of this 2-core CPU (two runs at a time). The curves still rise at 50,000
+steps.
 
 ```bash
 python -m sb3_cheetah.holdout run --label tuned --seeds 3000 3001 3002 3003 3004 3005 3006 3007 3008 3009 \\

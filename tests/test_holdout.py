@@ -123,6 +123,7 @@ def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatc
     assert "worst seed 1,000 ≥ 2,500 — not met; mean ≥ 4,800 (gymnasium's reward threshold) — met" in text
     assert "higher on 7 of 10 seeds, +2,500 on the mean" in text  # 5,500 against 3,000
     assert "3 finished 50,000-step runs, 0.4 hours" in text  # 3 × 500 s
+    assert "entry took 100 minutes of this 2-core CPU" in text  # 20 runs × 600 s, two at a time
     assert (tmp_path / "docs" / "tuning" / "holdout-3000.png").stat().st_size > 10_000
     reference = yaml.safe_load((tmp_path / "holdout.yml").read_text())
     assert reference["HalfCheetah-v5"]["seeds"] == seeds and reference["HalfCheetah-v5"]["returns"][-1] == 10000.0
