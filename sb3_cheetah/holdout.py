@@ -274,11 +274,14 @@ def plot_importance(importance: dict[str, float], path: Path, title: str = "Whic
 
 def trial_rows(search: optuna.Study, confirm: dict[int, list[float]]) -> str:
     rows = ["| trial | state | setting | final return per tuning seed | value |", "|---|---|---|---|---|"]
+    first: dict[str, int] = {}  # a setting's first trial: a later one with the same setting repeats it
     for t in search.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED)):
         returns = [*t.user_attrs.get("returns", []), *confirm.get(t.number, [])]
         value = f"{t.value:,.0f}" if t.value is not None else "pruned"
+        seen = first.setdefault(json.dumps(t.params, sort_keys=True), t.number)
+        state = t.state.name.lower() + (f" (repeats trial {seen})" if seen != t.number else "")
         rows.append(
-            f"| {t.number} | {t.state.name.lower()} | {describe(t.params)} | "
+            f"| {t.number} | {state} | {describe(t.params)} | "
             f"{', '.join(f'{r:,.0f}' for r in returns) or '–'} | {value} |"
         )
     return "\n".join(rows)
@@ -524,6 +527,10 @@ and interrupted trials), on the 2-core development CPU with two runs at a time. 
 | init | paper (section 6.1), torch (PyTorch's default) |
 
 ![search trials](tuning/trials.png)
+
+Up to trial 18 the two workers' samplers were seeded alike, so TPE's random first settings ran twice, one worker
+after the other (marked "repeats" below; a repeated complete trial gives the same returns to the digit, as a
+seeded run should). Since then each worker seeds its sampler by its index and machine.
 
 {trials}
 

@@ -27,6 +27,7 @@ import socket
 import statistics
 import subprocess
 import sys
+import zlib
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -258,6 +259,12 @@ def open_confirm(storage: optuna.storages.BaseStorage, search: optuna.Study, top
     return study
 
 
+def sampler_seed(seed: int, worker: int | None) -> int:
+    """The sampler's seed in one process: distinct for each worker and machine. TPE draws its first trials at
+    random from the seeded generator, so workers with the same seed sample the same settings one after another."""
+    return zlib.crc32(f"{seed} {socket.gethostname()} {worker}".encode())
+
+
 def counted(study: optuna.Study) -> int:
     """Trials that count towards ``--trials``: finished or running (a failed one is retried, not counted)."""
     states = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING)
@@ -307,7 +314,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sampler-seed", type=int, default=0)
     p.add_argument("--heartbeat", type=int, default=10, help="seconds between a running trial's heartbeats")
     p.add_argument("--grace", type=int, default=60, help="seconds without heartbeat before a trial counts as dead")
-    p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)  # a child of --workers
+    p.add_argument("--worker", type=int, default=None, help=argparse.SUPPRESS)  # the index of a child of --workers
     return p
 
 
@@ -327,14 +334,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
 
     record = Path(args.ledger) if args.ledger else ledger.LEDGER_DIR
-    if not args.worker:  # what is recorded is done: a fresh machine goes on from the committed record
+    if args.worker is None:  # what is recorded is done: a fresh machine goes on from the committed record
         ledger.sync(storage, record, [SEARCH_STUDY, CONFIRM_STUDY])
-    search = open_search(storage, args.sampler_seed, enqueue=not args.worker)
+    search = open_search(storage, sampler_seed(args.sampler_seed, args.worker), enqueue=args.worker is None)
     study = open_confirm(storage, search, args.confirm) if args.confirm else search
-    if args.workers > 1 and not args.worker:
-        child = [a for a in (argv if argv is not None else sys.argv[1:]) if a != "--worker"]
-        cmd = [sys.executable, "-m", "sb3_cheetah.tune", *child, "--workers", "1", "--worker"]
-        procs = [subprocess.Popen(cmd) for _ in range(args.workers)]
+    if args.workers > 1 and args.worker is None:
+        child = [*(argv if argv is not None else sys.argv[1:]), "--workers", "1", "--worker"]
+        procs = [
+            subprocess.Popen([sys.executable, "-m", "sb3_cheetah.tune", *child, str(i)]) for i in range(args.workers)
+        ]
         return max(p.wait() for p in procs)
     folder = out / "tune" / ("confirm" if args.confirm else "search")
     objective = Objective(args.seeds, folder, args.hyperparams, args.n_timesteps, args.eval_freq, not args.confirm)

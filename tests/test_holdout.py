@@ -132,3 +132,17 @@ def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatc
     ledger.merge(tmp_path / holdout.RECORD, [run(paper, 1001, 1.0)], holdout.run_key, lambda r: r["seed"])
     with pytest.raises(ValueError, match="overlap the tuning seeds"):
         holdout.write_report(storage, tmp_path, tmp_path / "docs", "abc1234")
+
+
+def test_two_workers_do_not_sample_the_same_settings() -> None:
+    """Seeded alike, two workers' TPE samplers drew the same random settings one after the other."""
+
+    def first_samples(worker: int) -> list[dict]:
+        sampler = optuna.samplers.TPESampler(seed=tune.sampler_seed(0, worker), n_startup_trials=10)
+        study = optuna.create_study(sampler=sampler, direction="maximize")
+        study.optimize(lambda trial: (tune.sample(trial), 0.0)[1], n_trials=3)
+        return [t.params for t in study.trials]
+
+    assert first_samples(0) == first_samples(0)  # one worker's search is reproducible
+    zero, one = first_samples(0), first_samples(1)
+    assert all(a != b for a in zero for b in one)
