@@ -104,7 +104,9 @@ def merge(
 
 def save(study: optuna.Study, folder: Path) -> Path:
     """Merge the study's finished trials into ``folder/<study name>.jsonl`` (ordered by start time)."""
-    trials = [to_record(t) for t in study.get_trials(deepcopy=False, states=FINISHED)]
+    # A trial failed before it started (a waiting one given up) ran nothing and has no start time to know it by.
+    finished = study.get_trials(deepcopy=False, states=FINISHED)
+    trials = [to_record(t) for t in finished if t.datetime_start is not None]
     return merge(folder / f"{study.study_name}.jsonl", trials, _key, lambda r: r["datetime_start"])
 
 

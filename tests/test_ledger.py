@@ -107,3 +107,16 @@ def test_the_committed_record_restores_the_studys_recovered_runs(tmp_path: Path)
     trials = optuna.load_study(study_name="sb3_cheetah-best", storage=url).get_trials(states=(TrialState.COMPLETE,))
     values = {t.params["seed"]: round(t.value or 0.0) for t in trials if t.user_attrs.get("recovered")}
     assert values == {0: 2047, 1: 2498, 2: 2455, 3: -340, 4: 222}
+
+
+def test_a_waiting_trial_given_up_before_it_started_is_not_recorded(tmp_path: Path) -> None:
+    storage = f"sqlite:///{tmp_path / 'one.db'}"
+    study = finished_study(storage)
+    study.enqueue_trial({"row": "a"})
+    waiting = study.get_trials(states=(optuna.trial.TrialState.WAITING,))[0]
+    assert study._storage.set_trial_state_values(waiting._trial_id, state=optuna.trial.TrialState.FAIL)
+    folder = tmp_path / "trials"
+    ledger.sync(storage, folder, ["s"])
+    ledger.sync(storage, folder, ["s"])  # and syncing again adds nothing either way
+    assert len(ledger.read(folder / "s.jsonl")) == 4
+    assert len(optuna.load_study(study_name="s", storage=storage).trials) == 5
