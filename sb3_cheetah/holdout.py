@@ -528,7 +528,7 @@ and interrupted trials), on the 2-core development CPU with two runs at a time. 
 
 ![search trials](tuning/trials.png)
 
-Up to trial 18 the two workers' samplers were seeded alike, so TPE's random first settings ran twice, one worker
+Up to trial 19 the two workers' samplers were seeded alike, so TPE's random first settings ran twice, one worker
 after the other (marked "repeats" below; a repeated complete trial gives the same returns to the digit, as a
 seeded run should). Since then each worker seeds its sampler by its index and machine.
 
