@@ -348,7 +348,12 @@ def holdout_text(grouped: dict[tuple[int, ...], dict[str, list[Record]]], name: 
     parts = []
     for seeds, runs in sorted(grouped.items(), reverse=True):
         figure = f"holdout-{seeds[0]}.png"
-        verdict = verdict_text(finals(runs[tuned]), finals(runs.get(paper, []))) if tuned in runs else ""
+        # Every setting but the paper's against the targets, the default first; the paper's entry beside each.
+        verdict = "\n\n".join(
+            f"{name(rs[0]['setting'])}: {verdict_text(finals(rs), finals(runs.get(paper, [])))}"
+            for k, rs in sorted(runs.items(), key=lambda kv: kv[0] != tuned)
+            if k != paper
+        )
         parts.append(
             f"### Seeds {span(seeds)}\n\n{round_table(runs, name)}\n\n{verdict}\n\n"
             f"![holdout learning curves, seeds {span(seeds)}](tuning/{figure})\n\n"
@@ -475,7 +480,7 @@ python -m sb3_cheetah.holdout run --label tuned --seeds 3000 3001 3002 3003 3004
     --workers 2 -params num_threads:1
 python -m sb3_cheetah.holdout run --label paper --seeds 3000 3001 3002 3003 3004 3005 3006 3007 3008 3009 \\
     --workers 2 -params num_threads:1
-python -m sb3_cheetah.holdout run --trial 2 --seeds 3000 3001 3002 3003 3004 3005 3006 3007 3008 3009 \\
+python -m sb3_cheetah.holdout run --trial 29 --seeds 3000 3001 3002 3003 3004 3005 3006 3007 3008 3009 \\
     --workers 2 -params num_threads:1    # a search trial's setting
 python -m sb3_cheetah.holdout report
 ```

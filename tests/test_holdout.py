@@ -120,6 +120,7 @@ def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatc
     assert "| tuned (HalfCheetah-v5), search trial 0 | paper (HalfCheetah-v5-paper) | search trial 2 |" in text
     assert "| 3003 | 4,000 | 2,000 | 3,000 |" in text and "| 3009 | 10,000 | 12,000 | – |" in text
     assert "**5,500 ± 2,166** (worst 1,000; 10.0 min per run, two at a time)" in text
+    assert "tuned (HalfCheetah-v5), search trial 0: Against the targets: mean 5,500" in text
     assert "worst seed 1,000 ≥ 2,500 — not met; mean ≥ 4,800 (gymnasium's reward threshold) — met" in text
     assert "higher on 7 of 10 seeds, +2,500 on the mean" in text  # 5,500 against 3,000
     assert "3 finished 50,000-step runs, 0.4 hours" in text  # 3 × 500 s
