@@ -590,14 +590,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.command == "run" and args.workers < 1:  # before anything is created or synced
+        return fail(f"workers={args.workers} is invalid: an integer >= 1")
     out = Path(args.out)
     record = Path(args.ledger) if args.ledger else ledger.LEDGER_DIR
     out.mkdir(parents=True, exist_ok=True)
     storage = args.storage or f"sqlite:///{out / 'sweeps.db'}"
     ledger.sync(storage, record, [SEARCH_STUDY, CONFIRM_STUDY])  # the search as recorded, on any checkout
     if args.command == "run":
-        if args.workers < 1:
-            return fail(f"workers={args.workers} is invalid: an integer >= 1")
         params = None
         if args.trial is not None:
             search = optuna.load_study(study_name=SEARCH_STUDY, storage=storage)
