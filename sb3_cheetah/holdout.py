@@ -185,26 +185,32 @@ def round_table(runs: dict[str, list[Record]], name: Callable[[Setting], str]) -
     return "\n".join([*lines, "| mean ± 95% CI | " + " | ".join(summary) + " |"])
 
 
-def verdict_text(tuned: dict[int, float], paper: dict[int, float]) -> str:
+def verdict_text(setting: dict[int, float], others: dict[str, dict[int, float]]) -> str:
     """A setting's holdout against the targets (the paper's single run as the mean, a worst seed of 2,500,
-    gymnasium's reward threshold for HalfCheetah, 4,800) and against the paper's entry on the same seeds."""
-    values = list(tuned.values())
+    gymnasium's reward threshold for HalfCheetah, 4,800) and against each other setting on the same seeds.
+
+    :param setting: the setting's final return per seed
+    :param others: what to compare it with (for example "the paper's configuration") and their returns per seed
+    """
+    values = list(setting.values())
     mean, worst = statistics.fmean(values), min(values)
     text = (
         f"Against the targets: mean {mean:,.0f} ≥ 3,873 (the paper's single run) — {met(mean >= 3873)}; worst seed "
         f"{worst:,.0f} ≥ 2,500 — {met(worst >= 2500)}; mean ≥ 4,800 (gymnasium's reward threshold) — "
         f"{met(mean >= 4800)}."
     )
-    both = sorted(set(tuned) & set(paper))
-    if len(both) < 2:
-        return text
-    wins = sum(tuned[s] > paper[s] for s in both)
-    welch = stats.ttest_ind([tuned[s] for s in both], [paper[s] for s in both], equal_var=False)
-    gain = statistics.fmean(tuned[s] for s in both) - statistics.fmean(paper[s] for s in both)
-    return (
-        f"{text} Against the paper's configuration on the same seeds: higher on {wins} of {len(both)} seeds, "
-        f"{gain:+,.0f} on the mean (Welch's t-test p = {welch.pvalue:.3f})."
-    )
+    for against, other in others.items():
+        both = sorted(set(setting) & set(other))
+        if len(both) < 2:
+            continue
+        wins = sum(setting[s] > other[s] for s in both)
+        welch = stats.ttest_ind([setting[s] for s in both], [other[s] for s in both], equal_var=False)
+        gain = statistics.fmean(setting[s] for s in both) - statistics.fmean(other[s] for s in both)
+        text += (
+            f" Against {against} on the same seeds: higher on {wins} of {len(both)} seeds, {gain:+,.0f} on the "
+            f"mean (Welch's t-test p = {welch.pvalue:.3f})."
+        )
+    return text
 
 
 def plot_round(runs: dict[str, list[Record]], name: Callable[[Setting], str], path: Path) -> None:
@@ -348,9 +354,12 @@ def holdout_text(grouped: dict[tuple[int, ...], dict[str, list[Record]]], name: 
     parts = []
     for seeds, runs in sorted(grouped.items(), reverse=True):
         figure = f"holdout-{seeds[0]}.png"
-        # Every setting but the paper's against the targets, the default first; the paper's entry beside each.
+        # Every setting but the paper's against the targets, the default first; the paper's entry beside each, and
+        # the default beside the others (the comparison that decides whether one replaces it).
+        beside = {"the paper's configuration": paper, "the default": tuned}
         verdict = "\n\n".join(
-            f"{name(rs[0]['setting'])}: {verdict_text(finals(rs), finals(runs.get(paper, [])))}"
+            f"{name(rs[0]['setting'])}: "
+            + verdict_text(finals(rs), {a: finals(runs[b]) for a, b in beside.items() if b in runs and b != k})
             for k, rs in sorted(runs.items(), key=lambda kv: kv[0] != tuned)
             if k != paper
         )

@@ -123,6 +123,14 @@ def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatc
     assert "tuned (HalfCheetah-v5), search trial 0: Against the targets: mean 5,500" in text
     assert "worst seed 1,000 ≥ 2,500 — not met; mean ≥ 4,800 (gymnasium's reward threshold) — met" in text
     assert "higher on 7 of 10 seeds, +2,500 on the mean" in text  # 5,500 against 3,000
+    # The runner-up (3,000 on 3000–3003) against the default there (1,000 … 4,000): t = 500 / √(1,666,667 / 4),
+    # 3 degrees of freedom (Welch–Satterthwaite with one constant sample), two-sided p = 0.495.
+    runner_up_text = text.split("search trial 2: Against the targets")[1].split("\n")[0]
+    assert (
+        "Against the default on the same seeds: higher on 2 of 4 seeds, +500 on the mean (Welch's t-test p = 0.495)"
+        in runner_up_text
+    )
+    assert "Against the paper's configuration on the same seeds: higher on 4 of 4 seeds, +1,000" in runner_up_text
     assert "3 finished 50,000-step runs, 0.4 hours" in text  # 3 × 500 s
     assert "entry took 100 minutes of this 2-core CPU" in text  # 20 runs × 600 s, two at a time
     assert (tmp_path / "docs" / "tuning" / "holdout-3000.png").stat().st_size > 10_000
