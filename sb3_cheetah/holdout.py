@@ -317,14 +317,13 @@ def confirm_returns(storage: str) -> tuple[dict[int, list[float]], list[int]]:
 
 
 def documented(grouped: dict[tuple[int, ...], dict[str, list[Record]]]) -> dict[str, Any]:
-    """``holdout.yml``: for each entry, its runs in the round where it has the most (the later round on a tie)."""
+    """``holdout.yml``: for each entry, its runs of every round, by seed (more seeds place a run better)."""
     reference: dict[str, Any] = {}
     for name in ENTRIES.values():
         k = key(entry_setting(name))
-        held = [(len(runs[k]), seeds, runs[k]) for seeds, runs in grouped.items() if k in runs]
-        if not held:
+        runs = sorted((r for by_setting in grouped.values() for r in by_setting.get(k, [])), key=lambda r: r["seed"])
+        if not runs:
             continue
-        _, _, runs = max(held, key=lambda h: (h[0], h[1]))
         versions = [r["code_version"] for r in runs]
         reference[name] = {
             "n_timesteps": runs[0]["setting"]["n_timesteps"],

@@ -112,6 +112,7 @@ def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatc
     records = [run(tuned, s, 1000.0 * (i + 1)) for i, s in enumerate(seeds)]  # 1,000 … 10,000
     records += [run(paper, s, 2000.0) for s in seeds[:9]] + [run(paper, seeds[9], 12000.0)]
     records += [run(runner_up, s, 3000.0) for s in seeds[:4]]
+    records += [{**run(tuned, 2000, 500.0), "round": [2000]}]  # an earlier round of one seed
     ledger.merge(tmp_path / holdout.RECORD, records, holdout.run_key, lambda r: r["seed"])
     monkeypatch.setattr(cfg, "REFERENCE_FILE", tmp_path / "holdout.yml")
     text = holdout.write_report(storage, tmp_path, tmp_path / "docs", "abc1234").read_text()
@@ -135,7 +136,9 @@ def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatc
     assert "entry took 100 minutes of this 2-core CPU" in text  # 20 runs × 600 s, two at a time
     assert (tmp_path / "docs" / "tuning" / "holdout-3000.png").stat().st_size > 10_000
     reference = yaml.safe_load((tmp_path / "holdout.yml").read_text())
-    assert reference["HalfCheetah-v5"]["seeds"] == seeds and reference["HalfCheetah-v5"]["returns"][-1] == 10000.0
+    # Every round's seeds of an entry place a run's final return.
+    assert reference["HalfCheetah-v5"]["seeds"] == [2000, *seeds]
+    assert reference["HalfCheetah-v5"]["returns"][0] == 500.0 and reference["HalfCheetah-v5"]["returns"][-1] == 10000.0
     assert reference["HalfCheetah-v5-paper"]["commit"] == "abc1234"
     # A holdout seed that a trial tuned on is refused.
     ledger.merge(tmp_path / holdout.RECORD, [run(paper, 1001, 1.0)], holdout.run_key, lambda r: r["seed"])
