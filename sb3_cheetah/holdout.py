@@ -342,9 +342,15 @@ def importance_of(search: optuna.Study) -> dict[str, float]:
 
 
 def span(seeds: Sequence[int]) -> str:
-    ordered = sorted(seeds)
-    consecutive = ordered == list(range(ordered[0], ordered[-1] + 1))
-    return f"{ordered[0]}–{ordered[-1]}" if consecutive and len(ordered) > 2 else ", ".join(map(str, ordered))
+    """Seeds as ranges: 2000–2009, 3000–3009 (two neighbours stay a list: 5, 6)."""
+    ordered, parts = sorted(seeds), []
+    while ordered:
+        n = 1
+        while n < len(ordered) and ordered[n] == ordered[0] + n:
+            n += 1
+        parts += [f"{ordered[0]}–{ordered[n - 1]}"] if n > 2 else [str(s) for s in ordered[:n]]
+        ordered = ordered[n:]
+    return ", ".join(parts)
 
 
 def holdout_text(grouped: dict[tuple[int, ...], dict[str, list[Record]]], name: Callable[[Setting], str]) -> str:
@@ -371,26 +377,60 @@ def holdout_text(grouped: dict[tuple[int, ...], dict[str, list[Record]]], name: 
     return "\n\n".join(parts)
 
 
+def pooled_text(reference: dict[str, Any]) -> str:
+    """Each entry over all its holdout seeds (``holdout.yml``, what the end of a run compares with)."""
+    lines = ["| entry | seeds | final return, mean ± 95% CI | range |", "|---|---|---|---|"]
+    for name, r in reference.items():
+        values = r["returns"]
+        lines.append(
+            f"| `{name}` | {span(r['seeds'])} | **{statistics.fmean(values):,.0f} ± {t_interval(values):,.0f}** "
+            f"({len(values)} seeds) | {min(values):,.0f} to {max(values):,.0f} |"
+        )
+    return "All the holdout seeds of each entry (the end of a run places its final return among them):\n\n" + "\n".join(
+        lines
+    )
+
+
 def search_hours(search: optuna.Study) -> tuple[int, float]:
     """The search's finished runs and their hours of training (a run's steps over its steps per second)."""
     rates = [v for t in search.trials for k, v in t.user_attrs.items() if k.startswith("steps_per_s_")]
     return len(rates), sum(50_000 / r for r in rates) / 3600
 
 
-def since_text(storage: str, number: int, returns: list[float]) -> str:
-    """A sentence on the search's best setting, when it is not the default's trial."""
+def since_text(
+    storage: str, number: int, returns: list[float], grouped: dict[tuple[int, ...], dict[str, list[Record]]]
+) -> str:
+    """A sentence on the search's best setting, when it is not the default's trial, and what its holdout decided.
+
+    The best setting replaces the default only when, on a round of seeds neither was tuned on, its mean final
+    return is higher with Welch's t-test p < 0.05: with a spread of about 1,000 between seeds, a smaller or
+    unsure gain is as likely the seeds' as the setting's, and the default keeps its documented seeds.
+    """
     params, best_returns, best = best_setting(storage)
     if best == number:
         return (
             f"The default is also the search's best setting on the tuning seeds so far (mean "
             f"{statistics.fmean(returns):,.0f} over {len(returns)} seeds)."
         )
-    return (
+    text = (
         f"The search's best setting on the tuning seeds is trial {best} ({describe(params)}; mean over its "
         f"{len(best_returns)} tuning seeds {statistics.fmean(best_returns):,.0f} against the default's "
-        f"{statistics.fmean(returns):,.0f}); it becomes the default only when it beats the default on seeds "
-        "neither has seen."
+        f"{statistics.fmean(returns):,.0f}). It replaces the default only when it beats it on seeds neither has "
+        "seen: a higher mean with Welch's t-test p < 0.05."
     )
+    challenger, default = key(trial_setting(params)), key(entry_setting(ENTRIES["tuned"]))
+    for seeds, runs in sorted(grouped.items()):
+        if challenger not in runs or default not in runs:
+            continue
+        mine, theirs = finals(runs[challenger]), finals(runs[default])
+        both = sorted(set(mine) & set(theirs))
+        if len(both) < 2:
+            continue
+        gain = statistics.fmean(mine[s] for s in both) - statistics.fmean(theirs[s] for s in both)
+        p = stats.ttest_ind([mine[s] for s in both], [theirs[s] for s in both], equal_var=False).pvalue
+        outcome = "it beats the default" if gain > 0 and p < 0.05 else "it does not beat the default; the default stays"
+        text += f" On seeds {span(seeds)}: {gain:+,.0f} on the mean, p = {p:.3f}, so {outcome}."
+    return text
 
 
 def write_report(storage: str, record: Path, docs: Path, commit: str) -> Path:
@@ -414,6 +454,7 @@ def write_report(storage: str, record: Path, docs: Path, commit: str) -> Path:
     if overlap:
         raise ValueError(f"holdout seeds {overlap} overlap the tuning seeds: they cannot tell a setting's quality")
     runs_done, hours = search_hours(search)
+    pooled = documented(grouped)
     # The latest round of the default and the paper's entry: its training time, two runs at a time.
     entries = {key(entry_setting(n)) for n in ENTRIES.values()}
     latest = [runs for runs in grouped.values() if entries <= set(runs)][-1:]
@@ -424,7 +465,8 @@ def write_report(storage: str, record: Path, docs: Path, commit: str) -> Path:
         tuning_seeds=span(tuning_seeds),
         confirm=f" (the best settings then also on {span(confirm_seeds)})" if confirm_seeds else "",
         holdout=holdout_text(grouped, name),
-        since=since_text(storage, number, returns),
+        pooled=pooled_text(pooled),
+        since=since_text(storage, number, returns, grouped),
         number=number,
         returns=", ".join(f"{r:,.0f}" for r in returns),
         entry=yaml.safe_dump(entry_of(search.trials[number].params), sort_keys=False, default_flow_style=None).strip(),
@@ -451,7 +493,7 @@ def write_report(storage: str, record: Path, docs: Path, commit: str) -> Path:
     )
     path = docs / "tuning.md"
     path.write_text(text)
-    reference = yaml.safe_dump(documented(grouped), sort_keys=True, default_flow_style=None)
+    reference = yaml.safe_dump(pooled, sort_keys=True, default_flow_style=None)
     header = "# Final returns of the documented holdout seeds (python -m sb3_cheetah.holdout report)\n"
     cfg.REFERENCE_FILE.write_text(header + reference)
     return path
@@ -473,6 +515,8 @@ configuration is `--entry HalfCheetah-v5-paper`, unchanged. A setting is tried o
 it; a round's seeds, once seen, are not used to choose between the settings it ran.
 
 {holdout}
+
+{pooled}
 
 {since}
 

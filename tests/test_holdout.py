@@ -132,10 +132,16 @@ def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatc
         in runner_up_text
     )
     assert "Against the paper's configuration on the same seeds: higher on 4 of 4 seeds, +1,000" in runner_up_text
+    # The search's best (trial 2) does not replace the default on that evidence.
+    assert (
+        "On seeds 3000–3009: +500 on the mean, p = 0.495, so it does not beat the default; the default stays." in text
+    )
     assert "3 finished 50,000-step runs, 0.4 hours" in text  # 3 × 500 s
     assert "entry took 100 minutes of this 2-core CPU" in text  # 20 runs × 600 s, two at a time
     assert (tmp_path / "docs" / "tuning" / "holdout-3000.png").stat().st_size > 10_000
     reference = yaml.safe_load((tmp_path / "holdout.yml").read_text())
+    # Pooled over its rounds: 500 and 1,000 … 10,000, mean 5,045, sd 3,243.9, t(0.975, 10) = 2.2281: ± 2,179.
+    assert "| `HalfCheetah-v5` | 2000, 3000–3009 | **5,045 ± 2,179** (11 seeds) | 500 to 10,000 |" in text
     # Every round's seeds of an entry place a run's final return.
     assert reference["HalfCheetah-v5"]["seeds"] == [2000, *seeds]
     assert reference["HalfCheetah-v5"]["returns"][0] == 500.0 and reference["HalfCheetah-v5"]["returns"][-1] == 10000.0
