@@ -294,17 +294,20 @@ def spread(values: list[float]) -> str:
     return f"{statistics.median(values):.0f} [{min(values):.0f}–{max(values):.0f}]"
 
 
-def machine() -> str:
-    cpu = platform.processor() or "unknown CPU"
+def cpu() -> str:
+    """This machine's CPU: model, count and the vector instructions torch uses (``Intel(R) Xeon(R) Processor, 2 CPUs
+    (AVX512)``)."""
+    model = platform.processor() or "unknown CPU"
     try:
         with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+            model = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
     except (OSError, StopIteration):
         pass
-    return (
-        f"{cpu}, {os.cpu_count()} CPUs ({th.backends.cpu.get_cpu_capability()}), torch {th.__version__}, "
-        f"Python {platform.python_version()}, load average {os.getloadavg()[0]:.2f}"
-    )
+    return f"{model}, {os.cpu_count()} CPUs ({th.backends.cpu.get_cpu_capability()})"
+
+
+def machine() -> str:
+    return f"{cpu()}, torch {th.__version__}, Python {platform.python_version()}, load average {os.getloadavg()[0]:.2f}"
 
 
 def measure(args: argparse.Namespace, setting: str, variant: str) -> dict[str, Any]:

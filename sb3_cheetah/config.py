@@ -447,3 +447,18 @@ def parse_override(text: str) -> tuple[str, Any]:
         return key, yaml.safe_load(value)
     except yaml.YAMLError:
         raise ConfigError(f"{key}={value!r} is invalid: not a YAML value") from None
+
+
+# ---------------------------------------------------------------- settings as records keep them
+def canonical(config: dict[str, Any]) -> dict[str, Any]:
+    """A resolved configuration as the setting it trains: without the thread count (it changes no number) and
+    with the critic's learning rate spelled out (unset, it is the actor's)."""
+    setting = {k: v for k, v in config.items() if k != "num_threads"}
+    if setting.get("critic_learning_rate") is None:
+        setting["critic_learning_rate"] = setting["learning_rate"]
+    return setting
+
+
+def entry_setting(name: str) -> dict[str, Any]:
+    """The setting an entry of the packaged ``ddpg.yml`` trains, as :func:`canonical` writes it."""
+    return canonical(resolve(select_entry(load_file(DEFAULT_FILE), name, DEFAULT_FILE)))

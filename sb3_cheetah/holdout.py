@@ -65,21 +65,8 @@ def run_folder(folder: Path) -> Path | None:
     return found[0].parent if found else None
 
 
-def canonical(config: dict[str, Any]) -> Setting:
-    """A resolved configuration as the setting it trains: without the thread count (it changes no number) and
-    with the critic's learning rate spelled out (unset, it is the actor's)."""
-    setting = {k: v for k, v in config.items() if k != "num_threads"}
-    if setting.get("critic_learning_rate") is None:
-        setting["critic_learning_rate"] = setting["learning_rate"]
-    return setting
-
-
-def entry_setting(name: str) -> Setting:
-    return canonical(cfg.resolve(cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), name, cfg.DEFAULT_FILE)))
-
-
 def trial_setting(params: dict[str, Any]) -> Setting:
-    return canonical(cfg.resolve(entry_of(params)))
+    return cfg.canonical(cfg.resolve(entry_of(params)))
 
 
 def key(setting: Setting) -> str:
@@ -115,7 +102,7 @@ def run_record(folder: Path, label: str, seeds: list[int], version: str) -> Reco
         "label": label,
         "round": sorted(seeds),
         "seed": int(folder.name.removeprefix("seed_")),
-        "setting": canonical(yaml.safe_load((run / "HalfCheetah-v5" / "config.yml").read_text())),
+        "setting": cfg.canonical(yaml.safe_load((run / "HalfCheetah-v5" / "config.yml").read_text())),
         "command": (run / "HalfCheetah-v5" / "command.txt").read_text().strip(),
         "mean_return": final["mean_return"],
         "returns": final["returns"],
@@ -140,7 +127,7 @@ def run_key(record: Record) -> str:
 
 def namer(search: optuna.Study) -> Callable[[Setting], str]:
     """What the report calls a setting: the entry of ``ddpg.yml`` it is, the search trial it is, or both."""
-    entries = {key(entry_setting(name)): f"{label} ({name})" for label, name in ENTRIES.items()}
+    entries = {key(cfg.entry_setting(name)): f"{label} ({name})" for label, name in ENTRIES.items()}
     trials: dict[str, int] = {}
     for t in search.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED)):
         trials.setdefault(key(trial_setting(t.params)), t.number)
@@ -156,7 +143,7 @@ def namer(search: optuna.Study) -> Callable[[Setting], str]:
 
 def rounds(records: list[Record]) -> dict[tuple[int, ...], dict[str, list[Record]]]:
     """The record's runs by round (the seeds one ``run`` command was given) and setting, entries' columns first."""
-    first = {key(entry_setting(name)): i for i, name in enumerate(ENTRIES.values())}
+    first = {key(cfg.entry_setting(name)): i for i, name in enumerate(ENTRIES.values())}
     grouped: dict[tuple[int, ...], dict[str, list[Record]]] = {}
     for r in sorted(records, key=lambda r: (r["round"], first.get(key(r["setting"]), len(first)), r["seed"])):
         grouped.setdefault(tuple(r["round"]), {}).setdefault(key(r["setting"]), []).append(r)
@@ -295,7 +282,7 @@ def trial_rows(search: optuna.Study, confirm: dict[int, list[float]]) -> str:
 
 def default_trial(search: optuna.Study) -> int:
     """The search trial whose setting the ``HalfCheetah-v5`` entry is (compared as resolved settings)."""
-    tuned = key(entry_setting(ENTRIES["tuned"]))
+    tuned = key(cfg.entry_setting(ENTRIES["tuned"]))
     for t in search.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
         if key(trial_setting(t.params)) == tuned:
             return t.number
@@ -320,7 +307,7 @@ def documented(grouped: dict[tuple[int, ...], dict[str, list[Record]]]) -> dict[
     """``holdout.yml``: for each entry, its runs of every round, by seed (more seeds place a run better)."""
     reference: dict[str, Any] = {}
     for name in ENTRIES.values():
-        k = key(entry_setting(name))
+        k = key(cfg.entry_setting(name))
         runs = sorted((r for by_setting in grouped.values() for r in by_setting.get(k, [])), key=lambda r: r["seed"])
         if not runs:
             continue
@@ -355,7 +342,7 @@ def span(seeds: Sequence[int]) -> str:
 
 def holdout_text(grouped: dict[tuple[int, ...], dict[str, list[Record]]], name: Callable[[Setting], str]) -> str:
     """Every round of the record, latest first: its table, figure and, where the default ran, its verdict."""
-    tuned, paper = (key(entry_setting(n)) for n in ENTRIES.values())
+    tuned, paper = (key(cfg.entry_setting(n)) for n in ENTRIES.values())
     parts = []
     for seeds, runs in sorted(grouped.items(), reverse=True):
         figure = f"holdout-{seeds[0]}.png"
@@ -418,7 +405,7 @@ def since_text(
         f"{statistics.fmean(returns):,.0f}). It replaces the default only when it beats it on seeds neither has "
         "seen: a higher mean with Welch's t-test p < 0.05."
     )
-    challenger, default = key(trial_setting(params)), key(entry_setting(ENTRIES["tuned"]))
+    challenger, default = key(trial_setting(params)), key(cfg.entry_setting(ENTRIES["tuned"]))
     for seeds, runs in sorted(grouped.items()):
         if challenger not in runs or default not in runs:
             continue
@@ -456,7 +443,7 @@ def write_report(storage: str, record: Path, docs: Path, commit: str) -> Path:
     runs_done, hours = search_hours(search)
     pooled = documented(grouped)
     # The latest round of the default and the paper's entry: its training time, two runs at a time.
-    entries = {key(entry_setting(n)) for n in ENTRIES.values()}
+    entries = {key(cfg.entry_setting(n)) for n in ENTRIES.values()}
     latest = [runs for runs in grouped.values() if entries <= set(runs)][-1:]
     round_s = sum(r["wall_time_s"] for runs in latest for k in entries for r in runs[k]) / 2
     states = {s: len(search.get_trials(deepcopy=False, states=(s,))) for s in TrialState}

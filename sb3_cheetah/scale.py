@@ -3,9 +3,11 @@
 ``run``: train each seed (``<out>/scale/seed_<s>``), several at a time, with paired checkpoints every
 ``--save-freq`` steps; a seed whose run folder exists is resumed from its newest intact checkpoint
 (``python -m sb3_cheetah.train --resume``), a finished one is kept, so the command can be repeated after any
-interruption. ``report``: per seed the final deterministic return (10 episodes), its wall time and steps/s summed
-over the sessions it took, the periodic evaluations as learning curves beside the published 1M-step DDPG results,
-written to ``docs/scale.md``; ``--ship`` copies the best seed's model into the package.
+interruption (one ``--out`` folder per setting). ``report``: adds the finished runs to the committed record
+(``docs/scale/runs.jsonl``: resolved setting, seed, final deterministic return over 10 episodes, wall time and
+steps/s summed over the sessions a run took, periodic evaluations) and writes ``docs/scale.md`` from the record:
+a table per setting, the learning curves beside the published 1M-step DDPG results; ``--ship`` copies the best
+seed's model of the entry into the package.
 """
 
 from __future__ import annotations
@@ -18,14 +20,19 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
-from sb3_cheetah import shipping
+from sb3_cheetah import config as cfg
+from sb3_cheetah import ledger, shipping
+from sb3_cheetah.bench import cpu
 from sb3_cheetah.curves import aggregate, session_number
 from sb3_cheetah.errors import fail
 from sb3_cheetah.stats import met, t_interval
 from sb3_cheetah.sweep import train_each
 
 ENTRY = "HalfCheetah-v5-1M"
+RECORD = Path("scale") / "runs.jsonl"  # under docs/
+Run = dict[str, Any]
 # Published 1M-step DDPG on HalfCheetah: (who, final return, what it was measured on).
 REFERENCES = [
     ("CleanRL `ddpg_continuous_action.py`", 10374, "HalfCheetah-v4, 3 seeds (± 157), actor updated every 2nd step"),
@@ -119,48 +126,104 @@ def sessions_time(run: Path) -> tuple[float, int]:
     return seconds, steps
 
 
-def results(out: Path) -> dict[int, dict[str, Any]]:
-    """Finished runs: seed → final evaluation, time, and the periodic evaluations."""
-    found: dict[int, dict[str, Any]] = {}
-    for folder in sorted((out / "scale").glob("seed_*")):
+def run_record(run: Path, seed: int) -> Run:
+    """A finished run as the record keeps it: its setting, final evaluation, time and periodic evaluations."""
+    final = json.loads((run / "final_eval.json").read_text())
+    with np.load(run / "evaluations.npz") as data:
+        curve = list(zip(data["timesteps"].tolist(), data["results"].mean(axis=1).tolist(), strict=True))
+    seconds, steps = sessions_time(run)
+    params = run / "HalfCheetah-v5"
+    return {
+        "seed": seed,
+        "setting": cfg.canonical(yaml.safe_load((params / "config.yml").read_text())),
+        "command": (params / "command.txt").read_text().strip(),
+        "final": final["mean_return"],
+        "returns": final["returns"],
+        "curve": curve,
+        "seconds": seconds,
+        "steps_per_s": steps / seconds if seconds else float("nan"),
+        "sessions": len(session_files(run)),
+        "run": str(run),
+        "code_versions": shipping.trained_by(run, "HalfCheetah-v5"),
+        "cpu": cpu(),  # where the run folder is, which is where it trained
+    }
+
+
+def results(out: Path) -> list[Run]:
+    """The finished runs under ``out``."""
+    found = []
+    for folder in sorted((out / "scale").glob("seed_*"), key=lambda f: int(f.name.removeprefix("seed_"))):
         seed = int(folder.name.removeprefix("seed_"))
         run = run_folder(out, seed)
-        if run is None or not (run / "final_eval.json").is_file():
-            continue
-        final = json.loads((run / "final_eval.json").read_text())
-        with np.load(run / "evaluations.npz") as data:
-            curve = list(zip(data["timesteps"].tolist(), data["results"].mean(axis=1).tolist(), strict=True))
-        seconds, steps = sessions_time(run)
-        found[seed] = {
-            "final": final["mean_return"],
-            "returns": final["returns"],
-            "curve": curve,
-            "seconds": seconds,
-            "steps_per_s": steps / seconds if seconds else float("nan"),
-            "sessions": len(session_files(run)),
-            "run": str(run),
-        }
+        if run is not None and (run / "final_eval.json").is_file():
+            found.append(run_record(run, seed))
     return found
 
 
-def plot(runs: dict[int, dict[str, Any]], path: Path) -> None:
+def setting_key(setting: dict[str, Any]) -> str:
+    return json.dumps(setting, sort_keys=True)
+
+
+def record(out: Path, docs: Path) -> list[Run]:
+    """Add the finished runs under ``out`` to the record in ``docs``; every recorded run, by setting and seed."""
+    path = docs / RECORD
+    path.parent.mkdir(parents=True, exist_ok=True)
+
+    def run_key(r: Run) -> str:
+        return json.dumps([r["setting"], r["seed"]], sort_keys=True)
+
+    ledger.merge(path, results(out), run_key, lambda r: (setting_key(r["setting"]), r["seed"]))
+    return ledger.read(path)
+
+
+def namer() -> Any:
+    """What the report calls a setting: the 1M-step entry of ``ddpg.yml`` it is, or the nearest one and what
+    differs from it (``HalfCheetah-v5-1M with batch_size 128``)."""
+    data = cfg.load_file(cfg.DEFAULT_FILE)
+    entries = {n: cfg.entry_setting(n) for n in data if n.startswith(ENTRY)}
+
+    def name(setting: dict[str, Any]) -> str:
+        def differs(n: str) -> list[str]:
+            return [k for k in sorted(setting) if entries[n].get(k) != setting[k]]
+
+        nearest = min(entries, key=lambda n: (len(differs(n)), n != ENTRY))
+        changes = ", ".join(
+            f"{k} {setting[k]:,}" if isinstance(setting[k], int) else f"{k} {setting[k]}" for k in differs(nearest)
+        )
+        return f"`{nearest}`" + (f" with {changes}" if changes else "")
+
+    return name
+
+
+def grouped(runs: list[Run]) -> dict[str, list[Run]]:
+    """The runs by setting, the entry's setting first."""
+    main = setting_key(cfg.entry_setting(ENTRY))
+    groups: dict[str, list[Run]] = {}
+    for r in sorted(runs, key=lambda r: (setting_key(r["setting"]) != main, setting_key(r["setting"]), r["seed"])):
+        groups.setdefault(setting_key(r["setting"]), []).append(r)
+    return groups
+
+
+def plot(groups: dict[str, list[Run]], name: Any, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4))
-    band = aggregate([r["curve"] for r in runs.values()])
-    if band is not None:
-        (line,) = ax.plot(band.steps, band.mean, label=f"PaperDDPG, {ENTRY} ({band.seeds} seeds)")
-        ax.fill_between(band.steps, band.low, band.high, alpha=0.2, color=line.get_color())
+    for runs in groups.values():
+        band = aggregate([r["curve"] for r in runs])
+        if band is not None:
+            label = f"PaperDDPG, {name(runs[0]['setting'])} ({band.seeds} seeds)".replace("`", "")
+            (line,) = ax.plot(band.steps, band.mean, label=label)
+            ax.fill_between(band.steps, band.low, band.high, alpha=0.2, color=line.get_color())
     for (who, value, _), style in zip(REFERENCES, ("--", ":", "-.", (0, (1, 3))), strict=True):
         ax.axhline(value, color="gray", ls=style, lw=1, label=f"{who}: {value:,}")
     ax.set(
         xlabel="environment steps",
         ylabel="evaluation return (5 episodes)",
-        title="HalfCheetah-v5, 1M steps: periodic evaluations, mean and min–max over seeds",
     )
+    ax.set_title("HalfCheetah-v5, 1M steps: periodic evaluations, mean and min–max over seeds", fontsize=10)
     ax.legend(fontsize=7, loc="lower right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -168,13 +231,12 @@ def plot(runs: dict[int, dict[str, Any]], path: Path) -> None:
     plt.close(fig)
 
 
-def targets(runs: dict[int, dict[str, Any]]) -> str:
+def targets(runs: list[Run]) -> str:
     """The runs against the goals: mean ≥ 10,500 (above CleanRL's 10,374), every seed ≥ 9,500, ≤ 75 min a run."""
     if not runs:
         return "No run has finished yet."
-    finals = [r["final"] for r in runs.values()]
-    minutes = [r["seconds"] / 60 for r in runs.values()]
-
+    finals = [r["final"] for r in runs]
+    minutes = [r["seconds"] / 60 for r in runs]
     return (
         f"Mean final return {statistics.fmean(finals):,.0f} ≥ 10,500 (above CleanRL's 10,374): "
         f"{met(statistics.fmean(finals) >= 10_500)}; every seed ≥ 9,500 (worst {min(finals):,.0f}): "
@@ -183,31 +245,40 @@ def targets(runs: dict[int, dict[str, Any]]) -> str:
     )
 
 
-def write_report(out: Path, docs: Path, commit: str) -> Path:
-    runs = results(out)
-    (docs / "scale").mkdir(parents=True, exist_ok=True)
-    plot(runs, docs / "scale" / "curves.png")
+def table(runs: list[Run]) -> str:
     rows = [
         "| seed | final return (10 episodes) | best periodic evaluation | training time | steps/s | sessions |",
         "|---|---|---|---|---|---|",
     ]
-    for seed, r in sorted(runs.items()):
+    for r in runs:
         best_step, best = max(r["curve"], key=lambda p: p[1])
         rows.append(
-            f"| {seed} | {r['final']:,.0f} | {best:,.0f} at {best_step:,} | {r['seconds'] / 60:.0f} min | "
+            f"| {r['seed']} | {r['final']:,.0f} | {best:,.0f} at {best_step:,} | {r['seconds'] / 60:.0f} min | "
             f"{r['steps_per_s']:.0f} | {r['sessions']} |"
         )
-    finals = [r["final"] for r in runs.values()]
-    if finals:
-        rows.append(
-            f"| mean ± 95% CI | **{statistics.fmean(finals):,.0f} ± {t_interval(finals):,.0f}** "
-            f"(worst {min(finals):,.0f}) | | | | |"
-        )
+    finals = [r["final"] for r in runs]
+    rows.append(
+        f"| mean ± 95% CI | **{statistics.fmean(finals):,.0f} ± {t_interval(finals):,.0f}** "
+        f"(worst {min(finals):,.0f}) | | | | |"
+    )
+    cpus = sorted({r.get("cpu", "not recorded") for r in runs})
+    return "\n".join(rows) + f"\n\nCPU: {'; '.join(cpus)}."
+
+
+def write_report(out: Path, docs: Path, commit: str) -> Path:
+    groups = grouped(record(out, docs))
+    name = namer()
+    (docs / "scale").mkdir(parents=True, exist_ok=True)
+    plot(groups, name, docs / "scale" / "curves.png")
+    main = groups.get(setting_key(cfg.entry_setting(ENTRY)), [])
+    sections = [f"### {name(runs[0]['setting'])}\n\n{table(runs)}" for runs in groups.values()]
     references = "\n".join(f"| {who} | {value:,} | {what} |" for who, value, what in REFERENCES)
     text = TEMPLATE.format(
-        commit=commit, table="\n".join(rows), references=references, n=len(runs), targets=targets(runs)
+        commit=commit,
+        tables="\n\n".join(sections) or "No run has finished yet.",
+        references=references,
+        targets=f"`{ENTRY}`: {targets(main)}",
     )
-    (docs / "scale" / "results.json").write_text(json.dumps(runs, indent=1))
     path = docs / "scale.md"
     path.write_text(text)
     return path
@@ -216,15 +287,17 @@ def write_report(out: Path, docs: Path, commit: str) -> Path:
 TEMPLATE = """# A million steps: PaperDDPG at the standard budget
 
 The paper works at 50,000 steps; DDPG libraries are judged at 1M steps on HalfCheetah, where published results
-exist. This page is written by `python -m sb3_cheetah.scale report` (code version `{commit}`) from the runs of
-the `HalfCheetah-v5-1M` entry of `hyperparams/ddpg.yml`: CleanRL's DDPG setting (256-256 networks with
-PyTorch's default init, batch 256, Adam 3e-4 for both networks, Gaussian noise 0.1, 25,000 random steps, a buffer
-that keeps every step, τ 0.005, γ 0.99), with the actor updated at every gradient step as DDPG does (CleanRL's
-script delays it to every second step by default, TD3's trick).
+exist. This page is written by `python -m sb3_cheetah.scale report` (code version `{commit}`) from the committed
+record of the 1M-step runs (`docs/scale/runs.jsonl`: each run's resolved setting, command, returns, time and
+periodic evaluations). The `HalfCheetah-v5-1M` entry of `hyperparams/ddpg.yml` is CleanRL's DDPG setting
+(256-256 networks with PyTorch's default init, batch 256, Adam 3e-4 for both networks, Gaussian noise 0.1, 25,000
+random steps, a buffer that keeps every step, τ 0.005, γ 0.99), with the actor updated at every gradient step as
+DDPG does (CleanRL's script delays it to every second step by default, TD3's trick). Other settings the record
+holds are named by what differs from it.
 
-## Results ({n} seeds)
+## Results
 
-{table}
+{tables}
 
 Final return: mean of 10 deterministic episodes after 1M steps. Training time and steps/s: summed over the
 sessions a run took (first to last TensorBoard event of each), one torch thread, another run sharing the 2-core
@@ -237,12 +310,15 @@ bounds. The cost section below gives the idle rates.
 
 ## Cost
 
-At this setting the learning phase runs at 147 steps/s with `PaperDDPG`'s fast update against 128 steps/s for
-stock SB3's DDPG (one process on the idle 2-core AMD EPYC machine, one thread; CleanRL's XLA-compiled JAX script:
-199; `docs/benchmarks.md`, "Against CleanRL's DDPG"): about 1.9 hours per 1M steps alone against 2.2 for stock
-SB3. Two runs sharing the two cores, as here, run at the steps/s in the table. The 75-minute goal needs about 220
-steps/s per run while another runs; the batch-256 update is ten 256×256×256 matrix products, and on this CPU
-torch's kernels for them (MKL) reach 75 GFLOP/s where XLA's reach 118.
+On the 2-core AMD EPYC machine of `docs/benchmarks.md` ("Against CleanRL's DDPG"; idle, one process, one thread)
+the entry's learning phase runs at 147 steps/s with `PaperDDPG`'s fast update against 128 steps/s for stock
+SB3's DDPG (CleanRL's XLA-compiled JAX script: 199): about 1.9 hours per 1M steps alone against 2.2 for stock
+SB3. On the 2-core Intel Xeon (AVX-512, AMX) of the current round, with the fast update and one thread (2,000
+learning steps timed after 1,000 of warm-up, buffer 10,000): batch 256 runs at 188 and 201 steps/s alone and at
+191 and 187 with a second identical process beside it; batch 128 at 308 and 315 alone, 312 and 293 beside
+another. The 75-minute goal needs about 220 steps/s per run while another runs: batch 256 falls short on both
+machines (its update is ten 256×256×256 matrix products, ≈4.5 ms at the Intel CPU's single-thread sgemm peak of
+81 GFLOP/s), batch 128 clears it on the Intel one.
 
 ## Published 1M-step DDPG on HalfCheetah
 
@@ -257,7 +333,9 @@ bindings) and other evaluation protocols, so they place our numbers rather than 
 
 ```bash
 python -m sb3_cheetah.scale run --seeds 1 2 3 --workers 2 -params num_threads:1   # repeat after any interruption
-python -m sb3_cheetah.scale report --ship
+python -m sb3_cheetah.scale report --ship      # adds the finished runs to the record, ships the entry's best
+python -m sb3_cheetah.scale run --seeds 1 2 3 --workers 2 --out sweeps/b128 -params batch_size:128 num_threads:1
+python -m sb3_cheetah.scale report --out sweeps/b128                              # another setting: its own --out
 python -m sb3_cheetah.enjoy --entry HalfCheetah-v5-1M                              # plays the shipped model
 ```
 """
@@ -291,21 +369,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         failed = run_seeds(out, args.seeds, args.workers, args.save_freq, args.eval_freq, args.hyperparams)
         return 1 if failed else 0
     commit = shipping.code_version()
-    print(write_report(out, Path(args.docs), commit))
-    if args.ship:
-        runs = results(out)
+    runs: list[Run] = []
+    if args.ship:  # checked before anything is written
+        main_key = setting_key(cfg.entry_setting(ENTRY))
+        runs = [r for r in results(out) if setting_key(r["setting"]) == main_key]
         if not runs:
-            fail(f"out={str(out)!r} is invalid: no finished 1M-step run in {out / 'scale'}")
-        seed = max(runs, key=lambda s: runs[s]["final"])
+            fail(f"out={str(out)!r} is invalid: no finished run of the {ENTRY} entry in {out / 'scale'}")
+    print(write_report(out, Path(args.docs), commit))
+    if runs:
+        best = max(runs, key=lambda r: r["final"])
         provenance = {
             "setting": f"the {ENTRY} entry, the best of {len(runs)} seeds",
-            "seed": seed,
-            "final_mean_return": runs[seed]["final"],
-            "final_returns": runs[seed]["returns"],
-            "seeds_of_this_entry": {s: round(r["final"], 1) for s, r in sorted(runs.items())},
+            "seed": best["seed"],
+            "final_mean_return": best["final"],
+            "final_returns": best["returns"],
+            "seeds_of_this_entry": {r["seed"]: round(r["final"], 1) for r in runs},
             "code_version": commit,
         }
-        print(shipping.ship(Path(runs[seed]["run"]), ENTRY, provenance, Path(args.models)))
+        print(shipping.ship(Path(best["run"]), ENTRY, provenance, Path(args.models)))
     return 0
 
 

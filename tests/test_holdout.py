@@ -90,7 +90,7 @@ def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatc
         return 1000.0
 
     study.optimize(objective, n_trials=3)
-    tuned, paper = (holdout.entry_setting(n) for n in holdout.ENTRIES.values())
+    tuned, paper = (cfg.entry_setting(n) for n in holdout.ENTRIES.values())
     runner_up = holdout.trial_setting(study.trials[2].params)
     seeds = list(range(3000, 3010))
 
