@@ -353,6 +353,17 @@ def work(study: optuna.Study, objective: Objective, poll: float, wait: bool = Tr
             ledger.save(study, record)
 
 
+def interruptible(main: Callable[[], int]) -> int:
+    """Run a sweep or search command; on Ctrl-C, one line instead of a traceback and exit status 130. Nothing is
+    lost: each finished run is in the database and the record as it lands, and the interrupted one is marked failed
+    and runs again when the same command goes on (a sampled search trial is sampled anew)."""
+    try:
+        return main()
+    except KeyboardInterrupt:
+        print("interrupted: the finished runs are recorded; the same command goes on from them", file=sys.stderr)
+        return 130
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m sb3_cheetah.sweep", description=__doc__.split("\n")[0])
     which = p.add_mutually_exclusive_group(required=True)
@@ -518,4 +529,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 if __name__ == "__main__":
     os.environ.setdefault("PYTHONUNBUFFERED", "1")
-    raise SystemExit(main())
+    raise SystemExit(interruptible(main))

@@ -40,7 +40,15 @@ from optuna.trial import TrialState
 from sb3_cheetah import config as cfg
 from sb3_cheetah import ledger
 from sb3_cheetah.errors import fail
-from sb3_cheetah.sweep import fresh_folder, open_storage, read_curves, store_curves, train_command, train_run
+from sb3_cheetah.sweep import (
+    fresh_folder,
+    interruptible,
+    open_storage,
+    read_curves,
+    store_curves,
+    train_command,
+    train_run,
+)
 
 # The third search: three tuning seeds a trial. The first two (two seeds a trial; the default entry is the second's
 # trial 8) are described in docs/tuning.md; their database was lost before trials were recorded in docs/trials, so
@@ -362,4 +370,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 if __name__ == "__main__":
     os.environ.setdefault("PYTHONUNBUFFERED", "1")
-    raise SystemExit(main())
+    raise SystemExit(interruptible(main))

@@ -126,7 +126,13 @@ def test_sqlite_sweep_resumes_after_interrupt(tmp_path: Path) -> None:
     wait_for(lambda: any(t.state == TrialState.COMPLETE for t in _safe_trials(storage)))
     wait_for(lambda: any(t.state == TrialState.RUNNING for t in _safe_trials(storage)))
     proc.send_signal(signal.SIGINT)  # Ctrl-C mid-trial
-    proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=60)
+    # One line to end on (Optuna's own warning about the failed trial comes before it), status 130.
+    assert proc.returncode == 130
+    assert (
+        err.strip().splitlines()[-1]
+        == "interrupted: the finished runs are recorded; the same command goes on from them"
+    )
     before = {t.number: t for t in trials_of(storage) if t.state == TrialState.COMPLETE}
     assert 1 <= len(before) < 4
 
