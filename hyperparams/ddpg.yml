@@ -62,15 +62,17 @@ HalfCheetah-v5:
   policy_kwargs: {net_arch: [400, 300], init: paper, final_layer_bound: 3.0e-3}
 
 # The 1M-step setting (docs/scale.md): CleanRL's DDPG for MuJoCo (256-256 networks with PyTorch's default init,
-# batch 256, Adam 3e-4 for both networks, Gaussian noise 0.1, 25,000 random steps, a buffer that keeps every step),
-# with the actor updated at every gradient step as in DDPG (CleanRL's script delays it by default: TD3's trick).
-HalfCheetah-v5-1M:
+# Adam 3e-4 for both networks, Gaussian noise 0.1, 25,000 random steps, a buffer that keeps every step), with the
+# actor updated at every gradient step as in DDPG (CleanRL's script delays it by default: TD3's trick), on batches
+# of 128 instead of CleanRL's 256: the update costs half as much, so a run takes about an hour on a 2-core CPU
+# with another run beside it, and the three seeds of each ended higher on average (docs/scale.md).
+HalfCheetah-v5-1M: &million
   n_timesteps: 1000000
   policy: MlpPolicy
   learning_starts: 25000
   buffer_size: 1000000
   replay_buffer_kwargs: {timeout_as_terminal: false}
-  batch_size: 256
+  batch_size: 128
   gamma: 0.99
   tau: 0.005
   train_freq: 1
@@ -79,6 +81,11 @@ HalfCheetah-v5-1M:
   learning_rate: 3.0e-4
   noise: {type: gaussian, sigma: 0.1, mean: 0.0}
   policy_kwargs: {net_arch: [256, 256], init: torch}
+
+# CleanRL's own batch of 256 (its published 10,374 on HalfCheetah-v4), for comparison.
+HalfCheetah-v5-1M-cleanrl:
+  <<: *million
+  batch_size: 256
 
 # Our variant: the textbook OU process (Gaussian increments), everything else the paper's.
 HalfCheetah-v5-gaussian-ou:

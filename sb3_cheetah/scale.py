@@ -290,10 +290,12 @@ The paper works at 50,000 steps; DDPG libraries are judged at 1M steps on HalfCh
 exist. This page is written by `python -m sb3_cheetah.scale report` (code version `{commit}`) from the committed
 record of the 1M-step runs (`docs/scale/runs.jsonl`: each run's resolved setting, command, returns, time and
 periodic evaluations). The `HalfCheetah-v5-1M` entry of `hyperparams/ddpg.yml` is CleanRL's DDPG setting
-(256-256 networks with PyTorch's default init, batch 256, Adam 3e-4 for both networks, Gaussian noise 0.1, 25,000
-random steps, a buffer that keeps every step, τ 0.005, γ 0.99), with the actor updated at every gradient step as
-DDPG does (CleanRL's script delays it to every second step by default, TD3's trick). Other settings the record
-holds are named by what differs from it.
+(256-256 networks with PyTorch's default init, Adam 3e-4 for both networks, Gaussian noise 0.1, 25,000 random
+steps, a buffer that keeps every step, τ 0.005, γ 0.99), with the actor updated at every gradient step as DDPG
+does (CleanRL's script delays it to every second step by default, TD3's trick), on batches of 128 instead of
+CleanRL's 256: the update's cost halves (see Cost below), so that a run fits in about an hour on a 2-core CPU
+beside another run. `HalfCheetah-v5-1M-cleanrl` is the same with CleanRL's batch of 256, run first. Other
+settings the record holds are named by what differs from the nearest entry.
 
 ## Results
 

@@ -108,6 +108,13 @@ def test_overrides_update_policy_kwargs_key_by_key_and_replace_noise_whole() -> 
 
 
 def test_the_effective_configuration_reads_back_to_itself() -> None:
-    for name in ("HalfCheetah-v5", "HalfCheetah-v5-paper", "HalfCheetah-v5-1M", "HalfCheetah-v5-zoo", "Pendulum-v1"):
+    for name in (
+        "HalfCheetah-v5",
+        "HalfCheetah-v5-paper",
+        "HalfCheetah-v5-1M",
+        "HalfCheetah-v5-1M-cleanrl",
+        "HalfCheetah-v5-zoo",
+        "Pendulum-v1",
+    ):
         config = cfg.resolve(entry(name))
         assert cfg.resolve(config) == config, name  # config.yml, read back by --resume
