@@ -318,9 +318,12 @@ SB3's DDPG (CleanRL's XLA-compiled JAX script: 199): about 1.9 hours per 1M step
 SB3. On the 2-core Intel Xeon (AVX-512, AMX) of the current round, with the fast update and one thread (2,000
 learning steps timed after 1,000 of warm-up, buffer 10,000): batch 256 runs at 188 and 201 steps/s alone and at
 191 and 187 with a second identical process beside it; batch 128 at 308 and 315 alone, 312 and 293 beside
-another. The 75-minute goal needs about 220 steps/s per run while another runs: batch 256 falls short on both
-machines (its update is ten 256×256×256 matrix products, ≈4.5 ms at the Intel CPU's single-thread sgemm peak of
-81 GFLOP/s), batch 128 clears it on the Intel one.
+another. Against stock SB3's DDPG with the same settings, each measured twice beside a 1M-step run of the entry
+(the same harness, alternating): batch 128, stock 199 and 181 steps/s, fast 356 and 358 (**1.9×**); batch 256,
+stock 143 and 138, fast 213 and 235 (1.6×). The 75-minute goal needs about 220 steps/s per run while another
+runs: batch 256 falls short on both machines (its update is ten 256×256×256 matrix products, ≈4.5 ms at the
+Intel CPU's single-thread sgemm peak of 81 GFLOP/s); batch 128 clears it on the Intel one, and its runs above
+took about an hour each, where stock SB3 at about 190 steps/s would take an hour and a half.
 
 ## Published 1M-step DDPG on HalfCheetah
 
