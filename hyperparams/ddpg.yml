@@ -65,7 +65,7 @@ HalfCheetah-v5:
 # Adam 3e-4 for both networks, Gaussian noise 0.1, 25,000 random steps, a buffer that keeps every step), with the
 # actor updated at every gradient step as in DDPG (CleanRL's script delays it by default: TD3's trick), on batches
 # of 128 instead of CleanRL's 256: the update costs half as much, so a run takes about an hour on a 2-core CPU
-# with another run beside it, and the three seeds of each ended higher on average (docs/scale.md).
+# with another run beside it (docs/scale.md has the returns of both batch sizes, three seeds each).
 HalfCheetah-v5-1M: &million
   n_timesteps: 1000000
   policy: MlpPolicy
