@@ -1,7 +1,8 @@
 config:
-  batch_size: 256
+  batch_size: 128
   buffer_size: 1000000
   critic_learning_rate: null
+  env_kwargs: {}
   fast: true
   gamma: 0.99
   gradient_steps: 1
@@ -29,25 +30,24 @@ config:
   tau: 0.005
   train_freq: 1
 provenance:
-  code_version: ee9cba8-dirty
-  final_mean_return: 10968.637239
+  code_version: 41ac2f1
+  final_mean_return: 10965.0300449
   final_returns:
-  - 10904.720708
-  - 11036.052171
-  - 11183.365235
-  - 10936.019702
-  - 10875.329795
-  - 10918.037539
-  - 10930.82617
-  - 10904.949811
-  - 11061.922686
-  - 10935.148573
-  seed: 2
+  - 10889.889141
+  - 11040.753182
+  - 10934.185701
+  - 11074.688867
+  - 11027.161294
+  - 11089.507807
+  - 10846.324383
+  - 10891.669565
+  - 10875.907669
+  - 10980.21284
+  seed: 1
   seeds_of_this_entry:
-    1: 10545.7
-    2: 10968.6
-    3: 9816.4
+    1: 10965.0
+    2: 10955.6
+    3: 9842.6
   setting: the HalfCheetah-v5-1M entry, the best of 3 seeds
   trained_by_code_versions:
-  - 8a5c5b9 (started from its working tree, before it was committed)
-  - 098dd3a (resumed)
+  - f74c13c
