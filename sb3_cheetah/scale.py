@@ -339,8 +339,8 @@ bindings) and other evaluation protocols, so they place our numbers rather than 
 ```bash
 python -m sb3_cheetah.scale run --seeds 1 2 3 --workers 2 -params num_threads:1   # repeat after any interruption
 python -m sb3_cheetah.scale report --ship      # adds the finished runs to the record, ships the entry's best
-python -m sb3_cheetah.scale run --seeds 1 2 3 --workers 2 --out sweeps/b128 -params batch_size:128 num_threads:1
-python -m sb3_cheetah.scale report --out sweeps/b128                              # another setting: its own --out
+python -m sb3_cheetah.scale run --seeds 1 2 3 --workers 2 --out sweeps/cleanrl -params batch_size:256 num_threads:1
+python -m sb3_cheetah.scale report --out sweeps/cleanrl          # another setting (here -cleanrl's): its own --out
 python -m sb3_cheetah.enjoy --entry HalfCheetah-v5-1M                              # plays the shipped model
 ```
 """
