@@ -21,6 +21,7 @@ from __future__ import annotations
 import copy
 import inspect
 import itertools
+import json
 import re
 from collections.abc import Callable
 from pathlib import Path
@@ -462,3 +463,8 @@ def canonical(config: dict[str, Any]) -> dict[str, Any]:
 def entry_setting(name: str) -> dict[str, Any]:
     """The setting an entry of the packaged ``ddpg.yml`` trains, as :func:`canonical` writes it."""
     return canonical(resolve(select_entry(load_file(DEFAULT_FILE), name, DEFAULT_FILE)))
+
+
+def setting_key(setting: dict[str, Any]) -> str:
+    """One string per setting (records are grouped and matched by it)."""
+    return json.dumps(setting, sort_keys=True)

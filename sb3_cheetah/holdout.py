@@ -69,8 +69,7 @@ def trial_setting(params: dict[str, Any]) -> Setting:
     return cfg.canonical(cfg.resolve(entry_of(params)))
 
 
-def key(setting: Setting) -> str:
-    return json.dumps(setting, sort_keys=True)
+key = cfg.setting_key
 
 
 def run_holdout(
@@ -316,7 +315,7 @@ def documented(grouped: dict[tuple[int, ...], dict[str, list[Record]]]) -> dict[
             "n_timesteps": runs[0]["setting"]["n_timesteps"],
             "seeds": [r["seed"] for r in runs],
             "returns": [round(r["mean_return"], 1) for r in runs],
-            "commit": max(set(versions), key=versions.count),
+            "commit": max(sorted(set(versions)), key=versions.count),  # ties: the first in order, every time
         }
     return reference
 

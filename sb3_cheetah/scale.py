@@ -160,10 +160,6 @@ def results(out: Path) -> list[Run]:
     return found
 
 
-def setting_key(setting: dict[str, Any]) -> str:
-    return json.dumps(setting, sort_keys=True)
-
-
 def record(out: Path, docs: Path) -> list[Run]:
     """Add the finished runs under ``out`` to the record in ``docs``; every recorded run, by setting and seed."""
     path = docs / RECORD
@@ -172,7 +168,7 @@ def record(out: Path, docs: Path) -> list[Run]:
     def run_key(r: Run) -> str:
         return json.dumps([r["setting"], r["seed"]], sort_keys=True)
 
-    ledger.merge(path, results(out), run_key, lambda r: (setting_key(r["setting"]), r["seed"]))
+    ledger.merge(path, results(out), run_key, lambda r: (cfg.setting_key(r["setting"]), r["seed"]))
     return ledger.read(path)
 
 
@@ -197,10 +193,12 @@ def namer() -> Any:
 
 def grouped(runs: list[Run]) -> dict[str, list[Run]]:
     """The runs by setting, the entry's setting first."""
-    main = setting_key(cfg.entry_setting(ENTRY))
+    main = cfg.setting_key(cfg.entry_setting(ENTRY))
     groups: dict[str, list[Run]] = {}
-    for r in sorted(runs, key=lambda r: (setting_key(r["setting"]) != main, setting_key(r["setting"]), r["seed"])):
-        groups.setdefault(setting_key(r["setting"]), []).append(r)
+    for r in sorted(
+        runs, key=lambda r: (cfg.setting_key(r["setting"]) != main, cfg.setting_key(r["setting"]), r["seed"])
+    ):
+        groups.setdefault(cfg.setting_key(r["setting"]), []).append(r)
     return groups
 
 
@@ -270,7 +268,7 @@ def write_report(out: Path, docs: Path, commit: str) -> Path:
     name = namer()
     (docs / "scale").mkdir(parents=True, exist_ok=True)
     plot(groups, name, docs / "scale" / "curves.png")
-    main = groups.get(setting_key(cfg.entry_setting(ENTRY)), [])
+    main = groups.get(cfg.setting_key(cfg.entry_setting(ENTRY)), [])
     sections = [f"### {name(runs[0]['setting'])}\n\n{table(runs)}" for runs in groups.values()]
     references = "\n".join(f"| {who} | {value:,} | {what} |" for who, value, what in REFERENCES)
     text = TEMPLATE.format(
@@ -376,8 +374,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     commit = shipping.code_version()
     runs: list[Run] = []
     if args.ship:  # checked before anything is written
-        main_key = setting_key(cfg.entry_setting(ENTRY))
-        runs = [r for r in results(out) if setting_key(r["setting"]) == main_key]
+        main_key = cfg.setting_key(cfg.entry_setting(ENTRY))
+        runs = [r for r in results(out) if cfg.setting_key(r["setting"]) == main_key]
         if not runs:
             fail(f"out={str(out)!r} is invalid: no finished run of the {ENTRY} entry in {out / 'scale'}")
     print(write_report(out, Path(args.docs), commit))
