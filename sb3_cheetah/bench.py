@@ -20,6 +20,10 @@ drift of the machine hits them alike. Variants:
 ``--whole N`` times whole runs instead: N steps from the first (random) one, with the periodic and final
 evaluations of ``python -m sb3_cheetah.train`` (a user's wall time, not the learning phase alone).
 
+``--same-process`` runs every round of every variant of a setting in one child process instead, alternating, as a
+harness that imports both libraries would: the first variant starts in a fresh interpreter and each later one finds
+the process-wide torch settings the previous one left (``PaperDDPG`` sets one torch thread and flush-denormal).
+
 ``--load N`` starts N busy processes for the whole measurement (a CPU shared with other programs) and stops them
 after. ``--sgemm`` prints how fast the update's matrix products run against this CPU's peak single-thread sgemm.
 """
@@ -127,6 +131,9 @@ def whole_run(model: Any, total: int) -> float:
 
 def child_main(spec: dict[str, Any]) -> None:
     """The measurement inside the child process: print one JSON line of steps/s per window and peak RSS."""
+    if spec.get("variants"):
+        same_process_main(spec)
+        return
     th.set_flush_denormal(spec["variant"] == "stock+ftz")  # before any parallel op: worker threads inherit it
     if spec["threads"] is not None:
         th.set_num_threads(spec["threads"])
@@ -138,6 +145,11 @@ def child_main(spec: dict[str, Any]) -> None:
         rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         print(json.dumps({"steps_per_s": spec["whole"] / seconds, "seconds": seconds, "rss_mib": rss}))
         return
+    print(json.dumps(learning_phase(model, spec)))
+
+
+def learning_phase(model: Any, spec: dict[str, Any]) -> dict[str, Any]:
+    """Fill the buffer, warm up, then time ``spec["chunks"]`` windows of ``spec["steps"]`` learning steps."""
     model.learn(spec["learning_starts"] + spec["warmup"])
     times = []
     for _ in range(spec["chunks"]):
@@ -146,7 +158,25 @@ def child_main(spec: dict[str, Any]) -> None:
         times.append(time.perf_counter() - start)
     rate = spec["steps"] * len(times) / sum(times)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(json.dumps({"steps_per_s": rate, "chunks": [spec["steps"] / t for t in times], "rss_mib": rss}))
+    return {"steps_per_s": rate, "chunks": [spec["steps"] / t for t in times], "rss_mib": rss}
+
+
+def same_process_main(spec: dict[str, Any]) -> None:
+    """``spec["rounds"]`` alternating rounds of ``spec["variants"]`` in this one process: one JSON line of each
+    variant's runs, each with the torch thread count and flush-denormal state it started with."""
+    runs: dict[str, list[dict[str, Any]]] = {v: [] for v in spec["variants"]}
+    for _ in range(spec["rounds"]):
+        for variant in spec["variants"]:
+            found = {"threads_found": th.get_num_threads(), "ftz_found": denormals_flushed()}
+            model = make_model(variant, spec["setting"], spec["learning_starts"], spec["device"])
+            runs[variant].append({**learning_phase(model, spec), **found})
+    print(json.dumps(runs))
+
+
+def denormals_flushed() -> bool:
+    """Whether this thread flushes denormal floats to zero (a subnormal input reads as 0)."""
+    tiny = th.tensor([1e-40], dtype=th.float32)
+    return bool((tiny * 1.0).item() == 0.0)
 
 
 def child_run(
@@ -174,6 +204,23 @@ def child_run(
         threads=threads,
         device=device,
         whole=whole,
+    )
+    cmd = [sys.executable, "-m", "sb3_cheetah.bench", "--child", json.dumps(spec)]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def same_process_run(args: argparse.Namespace, setting: str) -> dict[str, list[dict[str, Any]]]:
+    """All rounds of ``args.variants`` for ``setting`` in one fresh child process (:func:`same_process_main`)."""
+    spec = dict(
+        variants=args.variants,
+        rounds=args.rounds,
+        setting=setting,
+        steps=args.steps,
+        learning_starts=args.learning_starts,
+        warmup=args.warmup,
+        chunks=1,
+        device=args.device,
     )
     cmd = [sys.executable, "-m", "sb3_cheetah.bench", "--child", json.dumps(spec)]
     out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
@@ -380,6 +427,11 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="time whole runs of N steps instead (random steps to --learning-starts, evaluations as train makes them)",
     )
+    p.add_argument(
+        "--same-process",
+        action="store_true",
+        help="run all rounds of the variants in one process, alternating (stock, fast, fast-1t)",
+    )
     p.add_argument("--json", default=None, help="also write the raw numbers to this file")
     p.add_argument("--child", default=None, help=argparse.SUPPRESS)  # one measurement, inside its own process
     return p
@@ -404,6 +456,10 @@ def check(args: argparse.Namespace) -> str | None:
         return f"device={args.device!r} is invalid: cpu or cuda"
     if args.device == "cuda" and not th.cuda.is_available():
         return "device='cuda': no CUDA GPU is present here (torch.cuda.is_available() is False); use --device cpu"
+    if args.same_process and (odd := [v for v in args.variants if v not in ("stock", "fast", "fast-1t")]):
+        return f"variants={odd[0]!r} is invalid with --same-process: stock, fast or fast-1t"
+    if args.same_process and (args.whole or args.threads or args.drift):
+        return "same_process: not with --whole, --threads or --drift (each variant keeps the settings it finds)"
     peers = [v for v in args.variants if v in PEERS]
     if peers and not (args.cleanrl and (Path(args.cleanrl) / "cleanrl" / PEERS[peers[0]]).is_file()):
         return f"cleanrl={args.cleanrl!r}: {', '.join(peers)} need --cleanrl, a checkout of CleanRL holding cleanrl/"
@@ -434,7 +490,12 @@ def main(argv: list[str] | None = None) -> int:
             like_cleanrl = SETTINGS[setting]["net_arch"] == [256, 256] and SETTINGS[setting]["gradient_steps"] == 1
             variants = [v for v in args.variants if v not in PEERS or like_cleanrl]
             runs: dict[str, list[dict[str, Any]]] = {v: [] for v in variants}
-            for _ in range(args.rounds):
+            if args.same_process:
+                runs = same_process_run(args, setting)
+                for variant, measured in runs.items():
+                    rates = ", ".join(f"{r['steps_per_s']:.0f} ({r['threads_found']} threads found)" for r in measured)
+                    print(f"{setting} {variant}: {rates}", flush=True)
+            for _ in range(0 if args.same_process else args.rounds):
                 for variant in variants:
                     run = measure(args, setting, variant)
                     runs[variant].append(run)

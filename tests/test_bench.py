@@ -20,6 +20,22 @@ def test_child_run_windows_and_overall_rate_agree() -> None:
     assert 100 < run["rss_mib"] < 4096
 
 
+def test_same_process_rounds_find_what_the_previous_variant_left() -> None:
+    args = bench.build_parser().parse_args(
+        ["--same-process", "--variants", "stock", "fast", "--rounds", "2", "--steps", "20", "--warmup", "0"]
+    )
+    args.learning_starts = 30
+    runs = bench.same_process_run(args, "paper")
+    assert [len(runs["stock"]), len(runs["fast"])] == [2, 2]
+    first_stock, second_stock = runs["stock"]
+    # a fresh interpreter keeps denormals; PaperDDPG's first learn sets one thread (batch 32) and flush-denormal,
+    # process-wide, so the stock round after it runs with both
+    fresh = subprocess.run([sys.executable, "-c", "import torch; print(torch.get_num_threads())"], capture_output=True)
+    assert first_stock["ftz_found"] is False and first_stock["threads_found"] == int(fresh.stdout)
+    assert second_stock["ftz_found"] is True and second_stock["threads_found"] == 1
+    assert all(r["steps_per_s"] > 0 for rs in runs.values() for r in rs)
+
+
 def test_a_whole_run_counts_its_random_steps_and_evaluations() -> None:
     # 300 steps, all random (learning starts at 1,000), then the final 10-episode evaluation: 10,000 more
     # environment steps with action selection, so the whole run is far slower per training step than 300
@@ -55,15 +71,17 @@ def test_busy_processes_run_during_the_block_and_are_gone_after() -> None:
         ("--load", "-1"),
         ("--whole", "-5"),
         ("--device", "tpu"),
+        ("--same-process --variants", "cleanrl-jax"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(flag: str, value: str) -> None:
     result = subprocess.run(
-        [sys.executable, "-m", "sb3_cheetah.bench", flag, value], capture_output=True, text=True, timeout=120
+        [sys.executable, "-m", "sb3_cheetah.bench", *flag.split(), value], capture_output=True, text=True, timeout=120
     )
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and flag.lstrip("-").replace("-", "_") in lines[0] and value in lines[0]
+    setting = flag.split()[-1].lstrip("-").replace("-", "_")
+    assert len(lines) == 1 and setting in lines[0] and value in lines[0]
 
 
 @pytest.mark.skipif(th.cuda.is_available(), reason="a GPU is present")
