@@ -41,24 +41,27 @@ paper: &paper
 HalfCheetah-v5-paper: *paper
 HalfCheetah-v4: *paper
 
-# The default: the best setting of a search within the same 50,000 steps (python -m sb3_cheetah.tune, tuning
-# seeds 1000-1001), tested on fresh seeds 2000-2009 (docs/tuning.md). Versus the paper's entry: Gaussian noise
-# instead of the paper's OU (which is i.i.d. U[0, 0.1), see docs/noise.md), a buffer that keeps all 50,000 steps,
-# 5,000 random steps, and two gradient steps on batches of 64 per environment step.
+# The default: search trial 45 (python -m sb3_cheetah.tune, tuning seeds 1000-1002), which beat the earlier default
+# (Gaussian 0.1, batch 64 x 2, lr 1e-3, tau 0.005: search trial 0) on the fresh seeds 4000-4009 by the rule of
+# docs/tuning.md (a higher mean with Welch's p < 0.05). Versus the paper's entry: a buffer that keeps all 50,000
+# steps, 5,000 random steps, four gradient steps on batches of 32 per environment step, separate learning rates
+# for actor and critic that fall linearly to 0 over the run, a slower target update (tau 0.0016), and Gaussian
+# noise whose sigma falls linearly from 0.052 to 0 instead of the paper's OU (i.i.d. U[0, 0.1), docs/noise.md).
 HalfCheetah-v5:
   n_timesteps: 50000
   policy: MlpPolicy
   learning_starts: 5000
   buffer_size: 50000
   replay_buffer_kwargs: {timeout_as_terminal: false}
-  batch_size: 64
+  batch_size: 32
   gamma: 0.99
-  tau: 0.005
+  tau: 0.0015596463611928116
   train_freq: 1
-  gradient_steps: 2
+  gradient_steps: 4
   optimizer: adam
-  learning_rate: 1.0e-3
-  noise: {type: gaussian, sigma: 0.1, mean: 0.0}
+  learning_rate: lin_0.00015963785939882458
+  critic_learning_rate: lin_0.002833790310523676
+  noise: {type: adaptive-gaussian, sigma_max: 0.052461683612986525, sigma_min: 0.0, decay_period: 50000, mean: 0.0}
   policy_kwargs: {net_arch: [400, 300], init: paper, final_layer_bound: 3.0e-3}
 
 # The 1M-step setting (docs/scale.md): CleanRL's DDPG for MuJoCo (256-256 networks with PyTorch's default init,

@@ -40,6 +40,7 @@ from sb3_cheetah.sweep import train_command, train_each
 from sb3_cheetah.tune import (
     BASE_ENTRY,
     CONFIRM_STUDY,
+    DEFAULT_POINT,
     NETS,
     SEARCH_STUDY,
     UPDATES,
@@ -101,7 +102,7 @@ def run_record(folder: Path, label: str, seeds: list[int], version: str) -> Reco
         "label": label,
         "round": sorted(seeds),
         "seed": int(folder.name.removeprefix("seed_")),
-        "setting": cfg.canonical(yaml.safe_load((run / "HalfCheetah-v5" / "config.yml").read_text())),
+        "setting": run_setting(run),
         "command": (run / "HalfCheetah-v5" / "command.txt").read_text().strip(),
         "mean_return": final["mean_return"],
         "returns": final["returns"],
@@ -171,6 +172,17 @@ def round_table(runs: dict[str, list[Record]], name: Callable[[Setting], str]) -
     return "\n".join([*lines, "| mean ± 95% CI | " + " | ".join(summary) + " |"])
 
 
+def compare(mine: dict[int, float], theirs: dict[int, float]) -> tuple[int, int, float, float] | None:
+    """Two settings' final returns on the seeds both ran: (seeds where mine is higher, seeds, gain of the mean,
+    Welch's t-test p), or None below two shared seeds."""
+    both = sorted(set(mine) & set(theirs))
+    if len(both) < 2:
+        return None
+    a, b = [mine[s] for s in both], [theirs[s] for s in both]
+    wins = sum(x > y for x, y in zip(a, b, strict=True))
+    return wins, len(both), statistics.fmean(a) - statistics.fmean(b), stats.ttest_ind(a, b, equal_var=False).pvalue
+
+
 def verdict_text(setting: dict[int, float], others: dict[str, dict[int, float]]) -> str:
     """A setting's holdout against the targets (the paper's single run as the mean, a worst seed of 2,500,
     gymnasium's reward threshold for HalfCheetah, 4,800) and against each other setting on the same seeds.
@@ -186,16 +198,12 @@ def verdict_text(setting: dict[int, float], others: dict[str, dict[int, float]])
         f"{met(mean >= 4800)}."
     )
     for against, other in others.items():
-        both = sorted(set(setting) & set(other))
-        if len(both) < 2:
-            continue
-        wins = sum(setting[s] > other[s] for s in both)
-        welch = stats.ttest_ind([setting[s] for s in both], [other[s] for s in both], equal_var=False)
-        gain = statistics.fmean(setting[s] for s in both) - statistics.fmean(other[s] for s in both)
-        text += (
-            f" Against {against} on the same seeds: higher on {wins} of {len(both)} seeds, {gain:+,.0f} on the "
-            f"mean (Welch's t-test p = {welch.pvalue:.3f})."
-        )
+        if (compared := compare(setting, other)) is not None:
+            wins, n, gain, p = compared
+            text += (
+                f" Against {against} on the same seeds: higher on {wins} of {n} seeds, {gain:+,.0f} on the mean "
+                f"(Welch's t-test p = {p:.3f})."
+            )
     return text
 
 
@@ -342,12 +350,15 @@ def span(seeds: Sequence[int]) -> str:
 def holdout_text(grouped: dict[tuple[int, ...], dict[str, list[Record]]], name: Callable[[Setting], str]) -> str:
     """Every round of the record, latest first: its table, figure and, where the default ran, its verdict."""
     tuned, paper = (key(cfg.entry_setting(n)) for n in ENTRIES.values())
+    earlier = key(trial_setting(DEFAULT_POINT))  # the default before the search's winner replaced it
     parts = []
     for seeds, runs in sorted(grouped.items(), reverse=True):
         figure = f"holdout-{seeds[0]}.png"
         # Every setting but the paper's against the targets, the default first; the paper's entry beside each, and
         # the default beside the others (the comparison that decides whether one replaces it).
         beside = {"the paper's configuration": paper, "the default": tuned}
+        if earlier != tuned:
+            beside["the earlier default"] = earlier
         verdict = "\n\n".join(
             f"{name(rs[0]['setting'])}: "
             + verdict_text(finals(rs), {a: finals(runs[b]) for a, b in beside.items() if b in runs and b != k})
@@ -406,17 +417,34 @@ def since_text(
     )
     challenger, default = key(trial_setting(params)), key(cfg.entry_setting(ENTRIES["tuned"]))
     for seeds, runs in sorted(grouped.items()):
-        if challenger not in runs or default not in runs:
-            continue
-        mine, theirs = finals(runs[challenger]), finals(runs[default])
-        both = sorted(set(mine) & set(theirs))
-        if len(both) < 2:
-            continue
-        gain = statistics.fmean(mine[s] for s in both) - statistics.fmean(theirs[s] for s in both)
-        p = stats.ttest_ind([mine[s] for s in both], [theirs[s] for s in both], equal_var=False).pvalue
-        outcome = "it beats the default" if gain > 0 and p < 0.05 else "it does not beat the default; the default stays"
-        text += f" On seeds {span(seeds)}: {gain:+,.0f} on the mean, p = {p:.3f}, so {outcome}."
+        if (
+            challenger in runs
+            and default in runs
+            and (compared := compare(finals(runs[challenger]), finals(runs[default])))
+        ):
+            _, _, gain, p = compared
+            outcome = (
+                "it beats the default" if gain > 0 and p < 0.05 else "it does not beat the default; the default stays"
+            )
+            text += f" On seeds {span(seeds)}: {gain:+,.0f} on the mean, p = {p:.3f}, so {outcome}."
     return text
+
+
+def adoption_text(grouped: dict[tuple[int, ...], dict[str, list[Record]]], name: Callable[[Setting], str]) -> str:
+    """How the default came to be: the earlier searches' choice, or the first round of fresh seeds on which it beat
+    that earlier default by the rule (a higher mean, Welch's p < 0.05)."""
+    earlier, default = trial_setting(DEFAULT_POINT), key(cfg.entry_setting(ENTRIES["tuned"]))
+    if key(earlier) == default:
+        return "the earlier searches' choice, enqueued first"
+    for seeds, runs in sorted(grouped.items()):
+        if key(earlier) in runs and default in runs:
+            compared = compare(finals(runs[default]), finals(runs[key(earlier)]))
+            if compared is not None and compared[2] > 0 and compared[3] < 0.05:
+                return (
+                    f"it replaced the earlier default, {name(earlier)} (the earlier searches' choice), when it beat it "
+                    f"on the fresh seeds {span(seeds)}: {compared[2]:+,.0f} on the mean, Welch's p = {compared[3]:.3f}"
+                )
+    return f"it has not yet beaten the earlier default, {name(earlier)}, on fresh seeds"
 
 
 def write_report(storage: str, record: Path, docs: Path, commit: str) -> Path:
@@ -453,6 +481,7 @@ def write_report(storage: str, record: Path, docs: Path, commit: str) -> Path:
         holdout=holdout_text(grouped, name),
         pooled=pooled_text(pooled),
         since=since_text(storage, number, returns, grouped),
+        adoption=adoption_text(grouped, name),
         number=number,
         returns=", ".join(f"{r:,.0f}" for r in returns),
         entry=yaml.safe_dump(entry_of(search.trials[number].params), sort_keys=False, default_flow_style=None).strip(),
@@ -514,19 +543,19 @@ entry took {round_minutes:.0f} minutes of this 2-core CPU (two runs at a time). 
 steps.
 
 ```bash
-python -m sb3_cheetah.holdout run --label tuned --seeds 3000 3001 3002 3003 3004 3005 3006 3007 3008 3009 \\
+python -m sb3_cheetah.holdout run --label tuned --seeds 4000 4001 4002 4003 4004 4005 4006 4007 4008 4009 \\
+    --workers 2 -params num_threads:1    # an entry (tuned: HalfCheetah-v5, the default when the round ran)
+python -m sb3_cheetah.holdout run --label paper --seeds 4000 4001 4002 4003 4004 4005 4006 4007 4008 4009 \\
     --workers 2 -params num_threads:1
-python -m sb3_cheetah.holdout run --label paper --seeds 3000 3001 3002 3003 3004 3005 3006 3007 3008 3009 \\
-    --workers 2 -params num_threads:1
-python -m sb3_cheetah.holdout run --trial 29 --seeds 3000 3001 3002 3003 3004 3005 3006 3007 3008 3009 \\
+python -m sb3_cheetah.holdout run --trial 45 --seeds 4000 4001 4002 4003 4004 4005 4006 4007 4008 4009 \\
     --workers 2 -params num_threads:1    # a search trial's setting
-python -m sb3_cheetah.holdout report
+python -m sb3_cheetah.holdout report --ship tuned    # this page; the default's lower-median run as its model
 ```
 
 ## The tuned setting
 
-The default is search trial {number} (the earlier searches' choice, enqueued first); its final returns on the
-tuning seeds: {returns}. As the `HalfCheetah-v5` entry of `hyperparams/ddpg.yml`:
+The default is search trial {number}: {adoption}. Its final returns on the tuning seeds: {returns}. As the
+`HalfCheetah-v5` entry of `hyperparams/ddpg.yml`:
 
 ```yaml
 {entry}
@@ -548,7 +577,8 @@ and how they chose the default are in [tuning-earlier.md](tuning-earlier.md).
 ```bash
 python -m sb3_cheetah.tune --workers 2 -params num_threads:1   # resumes from the record on any checkout
 python -m sb3_cheetah.tune --confirm 3 --seeds 1003 1004 -params num_threads:1   # the best 3 on more seeds
-python -m sb3_cheetah.tune --best      # the best setting as a ddpg.yml entry
+python -m sb3_cheetah.tune --best      # the best setting on the tuning seeds as a ddpg.yml entry
+python -m sb3_cheetah.tune --best --trial 45   # a given trial's setting as one
 ```
 
 Compute: {runs_done} finished 50,000-step runs, {hours:.1f} hours of training (plus the partial runs of pruned
@@ -583,13 +613,30 @@ seeded run should). Since then each worker seeds its sampler by its index and ma
 """
 
 
-def ship(out: Path, label: str, commit: str, models: Path) -> Path:
-    """Ship the local holdout run of ``label`` whose final return is the lower median (a typical seed, not the
-    best) as ``<models>/<entry>.zip`` (weights only) with its provenance in ``<entry>.yml``."""
-    runs = {}
-    for folder in sorted((out / "holdout" / label).glob("seed_*")):
-        if (run := run_folder(folder)) is not None:
+def run_setting(run: Path) -> Setting:
+    """The resolved setting a finished run trained with (its ``config.yml``, as the record keeps it)."""
+    return cfg.canonical(yaml.safe_load((run / "HalfCheetah-v5" / "config.yml").read_text()))
+
+
+def entry_runs(out: Path, label: str) -> dict[int, tuple[Path, dict[str, Any]]]:
+    """The finished local holdout runs of ``label``'s entry as it is now, by seed (run folder, final evaluation).
+
+    They are the runs of the entry's present setting, under any label: when a search trial's setting becomes the
+    default, its ``trial-N`` runs are the default's, and the ``tuned`` runs of the earlier default are not.
+    """
+    wanted, runs = key(cfg.entry_setting(ENTRIES[label])), {}
+    for folder in sorted((out / "holdout").glob("*/seed_*")):
+        if (run := run_folder(folder)) is not None and key(run_setting(run)) == wanted:
             runs[int(folder.name.removeprefix("seed_"))] = (run, json.loads((run / "final_eval.json").read_text()))
+    if not runs:
+        raise ValueError(f"ship={label!r}: no finished run under {out / 'holdout'} has {ENTRIES[label]}'s setting")
+    return runs
+
+
+def ship(out: Path, label: str, commit: str, models: Path) -> Path:
+    """Ship the run of :func:`entry_runs` whose final return is the lower median (a typical seed, not the best) as
+    ``<models>/<entry>.zip`` (weights only) with its provenance in ``<entry>.yml``."""
+    runs = entry_runs(out, label)
     ranked = sorted(runs, key=lambda seed: runs[seed][1]["mean_return"])
     seed = ranked[(len(ranked) - 1) // 2]
     run, final = runs[seed]
@@ -647,6 +694,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         failed = run_holdout(label, args.seeds, args.workers, out, args.hyperparams, params)
         print(f"{record_runs(out, label, args.seeds, record)} runs in {record / RECORD}")
         return 1 if failed else 0
+    for label in args.ship:  # before anything is written
+        try:
+            entry_runs(out, label)
+        except ValueError as error:
+            return fail(str(error))
     commit = shipping.code_version()
     print(write_report(storage, record, Path(args.docs), commit))
     for label in args.ship:

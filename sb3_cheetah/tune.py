@@ -13,7 +13,8 @@ promising settings.
 
 **Confirm.** ``--confirm K`` reruns the K best settings of the search on further tuning seeds (a second study),
 so that the setting chosen rests on more seeds than one lucky pair. ``--best`` prints the setting with the
-highest mean over all its tuning seeds as a ``ddpg.yml`` entry.
+highest mean over all its tuning seeds as a ``ddpg.yml`` entry (``--best --trial N``: search trial N's setting).
+Which of them becomes the default is decided on fresh seeds (:mod:`sb3_cheetah.holdout`).
 
 Storage, workers, heartbeats and resuming work as in :mod:`sb3_cheetah.sweep` (SQLite by default, the same
 command with a PostgreSQL ``--storage`` on other machines joins the search; a dead worker's trial is retried).
@@ -148,7 +149,7 @@ DEFAULT_POINT: dict[str, Any] = {
     "net_arch": "400-300",
     "init": "paper",
 }
-"""The default entry (``HalfCheetah-v5``): the second search's trial 8."""
+"""The earlier default entry (the second search's trial 8; this search's trial 0), enqueued first."""
 STARTING_POINTS: list[dict[str, Any]] = [
     DEFAULT_POINT,
     # The second search's best on its tuning seeds after the holdout runs (trial 20, its rates and τ rounded).
@@ -166,6 +167,22 @@ STARTING_POINTS: list[dict[str, Any]] = [
     # Table 7's best schedule, σ from 0.2 to 0 over the run: every seed above 3,700 at 100,000 steps.
     {**DEFAULT_POINT, "noise": "adaptive-gaussian", "noise_scale": 0.2},
 ]
+TUNED_POINT: dict[str, Any] = {
+    "update": "32x4",
+    "noise": "adaptive-gaussian",
+    "noise_scale": 0.052461683612986525,
+    "buffer_size": 50_000,
+    "learning_starts": 5_000,
+    "actor_lr": 0.00015963785939882458,
+    "critic_lr": 0.002833790310523676,
+    "lr_schedule": "linear",
+    "tau": 0.0015596463611928116,
+    "gamma": 0.99,
+    "net_arch": "400-300",
+    "init": "paper",
+}
+"""The default entry (``HalfCheetah-v5``): this search's trial 45, which beat :data:`DEFAULT_POINT` on fresh seeds
+(``docs/tuning.md``)."""
 
 
 class Objective:
@@ -279,8 +296,11 @@ def counted(study: optuna.Study) -> int:
     return len(study.get_trials(deepcopy=False, states=states))
 
 
-def best_setting(storage: str | optuna.storages.BaseStorage) -> tuple[dict[str, Any], list[float], int]:
-    """The tuned setting: the highest mean final return over all its tuning seeds (search and confirm)."""
+def best_setting(
+    storage: str | optuna.storages.BaseStorage, number: int | None = None
+) -> tuple[dict[str, Any], list[float], int]:
+    """The best setting on the tuning seeds: the highest mean final return over all its tuning seeds (search and
+    confirm); with ``number``, that complete search trial's setting and returns."""
     search = optuna.load_study(study_name=SEARCH_STUDY, storage=storage)
     per_trial = {
         t.number: (t.params, list(t.user_attrs["returns"]))
@@ -292,7 +312,10 @@ def best_setting(storage: str | optuna.storages.BaseStorage) -> tuple[dict[str, 
             per_trial[t.user_attrs["search_trial"]][1].extend(t.user_attrs["returns"])
     except KeyError:
         pass
-    number = max(per_trial, key=lambda n: (len(per_trial[n][1]), statistics.fmean(per_trial[n][1])))
+    if number is None:
+        number = max(per_trial, key=lambda n: (len(per_trial[n][1]), statistics.fmean(per_trial[n][1])))
+    elif number not in per_trial:
+        raise cfg.ConfigError(f"trial={number} is invalid: a complete trial of {SEARCH_STUDY}")
     params, returns = per_trial[number]
     return params, returns, number
 
@@ -312,6 +335,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=int, nargs="+", default=[1000, 1001, 1002], help="tuning seeds (never reported on)")
     p.add_argument("--confirm", type=int, default=0, help="rerun the K best settings on --seeds instead of searching")
     p.add_argument("--best", action="store_true", help="print the tuned setting as a ddpg.yml entry and exit")
+    p.add_argument("--trial", type=int, default=None, help="with --best: this search trial's setting instead")
     p.add_argument("--workers", type=int, default=1, help="local worker processes")
     p.add_argument("--storage", default=None, help="Optuna storage URL (default: sqlite:///<out>/sweeps.db)")
     p.add_argument("--out", default="sweeps", help="folder for run folders and the default SQLite file")
@@ -336,7 +360,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except cfg.ConfigError as error:
         return fail(str(error))
     if args.best:
-        params, returns, number = best_setting(storage)
+        try:
+            params, returns, number = best_setting(storage, args.trial)
+        except cfg.ConfigError as error:
+            return fail(str(error))
         print(f"# search trial {number}: final returns {[round(r) for r in returns]} on the tuning seeds")
         print(yaml.safe_dump(entry_of(params), sort_keys=False, default_flow_style=None), end="")
         return 0

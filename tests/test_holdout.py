@@ -44,16 +44,27 @@ def test_run_trains_each_seed_once(tmp_path: Path) -> None:
     assert again == stamp
     holdout.record_runs(tmp_path, "paper", [4, 5], tmp_path / "record")  # recorded runs keep their records
     assert (tmp_path / "record" / holdout.RECORD).read_text() == text
+    # TINY changed the paper's setting: these runs are not the paper entry's, so none of them is shipped as it,
+    # and the report is not written either (nothing half-done)
+    with pytest.raises(ValueError, match="no finished run"):
+        holdout.entry_runs(tmp_path, "paper")
+    docs = tmp_path / "docs"
+    argv = ["report", "--ship", "paper", "--out", str(tmp_path), "--docs", str(docs)]
+    with pytest.raises(SystemExit) as exit_info:
+        holdout.main([*argv, "--ledger", str(tmp_path / "record")])
+    assert exit_info.value.code == 2 and not docs.exists()
 
 
 def test_the_default_entry_is_found_among_the_search_trials() -> None:
     study = optuna.create_study(direction="maximize")
-    for point in tune.STARTING_POINTS:
+    points = [*tune.STARTING_POINTS, tune.TUNED_POINT]
+    for point in points:
         study.enqueue_trial(point)
-    study.optimize(lambda trial: (tune.sample(trial), 0.0)[1], n_trials=len(tune.STARTING_POINTS))
-    # The default (HalfCheetah-v5) is the Gaussian starting point with batch 64 and two updates per step.
+    study.optimize(lambda trial: (tune.sample(trial), 0.0)[1], n_trials=len(points))
+    # The default (HalfCheetah-v5) is the search's trial 45: batch 32 × 4 updates, decaying Gaussian noise.
     number = holdout.default_trial(study)
-    assert study.trials[number].params["update"] == "64x2" and study.trials[number].params["noise"] == "gaussian"
+    assert number == len(points) - 1 and study.trials[number].params == tune.TUNED_POINT
+    assert study.trials[number].params["update"] == "32x4"
     with pytest.raises(ValueError, match="no search trial"):
         holdout.default_trial(optuna.create_study())
 
@@ -79,7 +90,8 @@ def test_starting_points_are_enqueued_once_and_a_schedule_reaches_the_yaml() -> 
 def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     storage = f"sqlite:///{tmp_path / 'db.sqlite'}"
     study = optuna.create_study(study_name=tune.SEARCH_STUDY, storage=storage, direction="maximize")
-    for point in tune.STARTING_POINTS[:3]:
+    # trial 0: the earlier default; trial 1: the default now; trial 2: the best on the tuning seeds
+    for point in (tune.DEFAULT_POINT, tune.TUNED_POINT, tune.STARTING_POINTS[1]):
         study.enqueue_trial(point)
 
     def objective(trial: optuna.Trial) -> float:
@@ -92,6 +104,7 @@ def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatc
     study.optimize(objective, n_trials=3)
     tuned, paper = (cfg.entry_setting(n) for n in holdout.ENTRIES.values())
     runner_up = holdout.trial_setting(study.trials[2].params)
+    earlier = holdout.trial_setting(study.trials[0].params)
     seeds = list(range(3000, 3010))
 
     def run(setting: dict, seed: int, value: float) -> dict:
@@ -112,16 +125,20 @@ def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatc
     records = [run(tuned, s, 1000.0 * (i + 1)) for i, s in enumerate(seeds)]  # 1,000 … 10,000
     records += [run(paper, s, 2000.0) for s in seeds[:9]] + [run(paper, seeds[9], 12000.0)]
     records += [run(runner_up, s, 3000.0) for s in seeds[:4]]
+    earlier_finals = [1000.0, 1400.0, 1200.0, 1600.0] * 2 + [1000.0, 1400.0]  # mean 1,280
+    records += [run(earlier, s, v) for s, v in zip(seeds, earlier_finals, strict=True)]
     records += [{**run(tuned, 2000, 500.0), "round": [2000]}]  # an earlier round of one seed
     ledger.merge(tmp_path / holdout.RECORD, records, holdout.run_key, lambda r: r["seed"])
     monkeypatch.setattr(cfg, "REFERENCE_FILE", tmp_path / "holdout.yml")
     text = holdout.write_report(storage, tmp_path, tmp_path / "docs", "abc1234").read_text()
 
     # mean 5,500, sd 3,027.65, t(0.975, 9) = 2.2622: ± 2,166
-    assert "| tuned (HalfCheetah-v5), search trial 0 | paper (HalfCheetah-v5-paper) | search trial 2 |" in text
-    assert "| 3003 | 4,000 | 2,000 | 3,000 |" in text and "| 3009 | 10,000 | 12,000 | – |" in text
+    header = next(line for line in text.splitlines() if line.startswith("| seed | "))
+    assert header.startswith("| seed | tuned (HalfCheetah-v5), search trial 1 | paper (HalfCheetah-v5-paper) | ")
+    assert {"search trial 2", "search trial 0"} <= {c.strip() for c in header.split("|")}
+    assert "| 3003 | 4,000 | 2,000 | " in text and "| 3009 | 10,000 | 12,000 | " in text
     assert "**5,500 ± 2,166** (worst 1,000; 10.0 min per run, two at a time)" in text
-    assert "tuned (HalfCheetah-v5), search trial 0: Against the targets: mean 5,500" in text
+    assert "tuned (HalfCheetah-v5), search trial 1: Against the targets: mean 5,500" in text
     assert "worst seed 1,000 ≥ 2,500 — not met; mean ≥ 4,800 (gymnasium's reward threshold) — met" in text
     assert "higher on 7 of 10 seeds, +2,500 on the mean" in text  # 5,500 against 3,000
     # The runner-up (3,000 on 3000–3003) against the default there (1,000 … 4,000): t = 500 / √(1,666,667 / 4),
@@ -132,6 +149,12 @@ def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatc
         in runner_up_text
     )
     assert "Against the paper's configuration on the same seeds: higher on 4 of 4 seeds, +1,000" in runner_up_text
+    # The default replaced the earlier default (1,280 on 3000–3009, sd 234.8): Welch's t = 4,220 /
+    # √(3,027.65² / 10 + 234.76² / 10) = 4.394 on 9.11 degrees of freedom, two-sided p = 0.0017.
+    assert (
+        "The default is search trial 1: it replaced the earlier default, search trial 0 (the earlier searches' "
+        "choice), when it beat it on the fresh seeds 3000–3009: +4,220 on the mean, Welch's p = 0.002." in text
+    )
     # The search's best (trial 2) does not replace the default on that evidence.
     assert (
         "On seeds 3000–3009: +500 on the mean, p = 0.495, so it does not beat the default; the default stays." in text
