@@ -65,11 +65,14 @@ def setting(batch_size: int, gradient_steps: int, net_arch: list[int], learning_
     )
 
 
-# The paper's best configuration (batch 32), the default entry (batch 64, two gradient steps), the zoo's batch
-# 256, and CleanRL's DDPG (256-256, Adam 3e-4, Gaussian 0.1) at its batch 256 and at 32.
+# The paper's best configuration (batch 32), the default entry's update (four gradient steps on batches of 32),
+# the earlier default's (two on batches of 64; "default" in the tables of earlier rounds), the zoo's batch 256, and
+# CleanRL's DDPG (256-256, Adam 3e-4, Gaussian 0.1) at its batch 256 and at 32. An update's cost depends on the
+# batch, the gradient steps and the networks, not on the learning rates, τ or the noise's schedule.
 SETTINGS: dict[str, dict[str, Any]] = {
     "paper": setting(32, 1, [400, 300], 1e-3, "ou"),
-    "default": setting(64, 2, [400, 300], 1e-3, "gaussian"),
+    "default": setting(32, 4, [400, 300], 1e-3, "gaussian"),
+    "earlier-default": setting(64, 2, [400, 300], 1e-3, "gaussian"),
     "zoo": setting(256, 1, [400, 300], 1e-3, "ou"),
     "cleanrl": setting(256, 1, [256, 256], 3e-4, "gaussian"),
     "cleanrl-32": setting(32, 1, [256, 256], 3e-4, "gaussian"),
