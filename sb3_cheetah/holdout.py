@@ -108,7 +108,8 @@ def run_record(folder: Path, label: str, seeds: list[int], version: str) -> Reco
         "returns": final["returns"],
         "wall_time_s": final["wall_time_s"],
         "curve": curve,
-        "code_version": version,
+        # what trained it (its starts), not what records it: the checkout may have moved on since the run began
+        "code_version": "+".join(shipping.trained_by(run, "HalfCheetah-v5")) or version,
         "date": date.fromtimestamp((run / "final_eval.json").stat().st_mtime).isoformat(),
     }
 

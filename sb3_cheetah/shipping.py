@@ -47,7 +47,8 @@ def code_commit(version: str, root: Path = ROOT) -> str:
 
 def record_start(params: Path) -> None:
     """Append the code version and command of this start (or resume) of a run to its ``<env>/starts.txt``."""
-    command = " ".join(getattr(sys, "orig_argv", sys.argv))
+    # one line per start: an argument holding a newline (a YAML value) must not split it
+    command = " ".join(getattr(sys, "orig_argv", sys.argv)).replace("\n", " ")
     with (params / "starts.txt").open("a") as f:
         f.write(f"{code_version()}\t{command}\n")
 
@@ -56,7 +57,8 @@ def trained_by(run: Path, env_id: str) -> list[str]:
     """The code versions that trained a run, in order (from its ``starts.txt``; empty for older runs)."""
     starts = run / env_id / "starts.txt"
     lines = starts.read_text().splitlines() if starts.is_file() else []
-    return list(dict.fromkeys(line.split("\t", 1)[0] for line in lines if line))
+    # A line without a tab continues the command of the line before it (written so by earlier versions).
+    return list(dict.fromkeys(line.split("\t", 1)[0] for line in lines if "\t" in line))
 
 
 def ship(run: Path, name: str, provenance: dict[str, Any], models: Path = MODELS_DIR) -> Path:

@@ -190,7 +190,9 @@ def read_curves(run: Path) -> dict[str, list[list[float]]]:
 
 def override(key: str, value: Any) -> str:
     """One ``-params`` item for a setting (the value as inline YAML)."""
-    return f"{key}:{yaml.safe_dump(value, default_flow_style=True).strip().removesuffix('...').strip()}"
+    # One line, however long: the argument is also written into logs a line per command.
+    flow = yaml.safe_dump(value, default_flow_style=True, width=float("inf"))
+    return f"{key}:{flow.strip().removesuffix('...').strip()}"
 
 
 def train_command(

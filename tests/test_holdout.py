@@ -27,6 +27,8 @@ def test_run_trains_each_seed_once(tmp_path: Path) -> None:
             next(holdout.seed_folder(tmp_path, "paper", r["seed"]).glob("ddpg/*/final_eval.json")).read_text()
         )
         assert r["mean_return"] == final["mean_return"] and len(r["returns"]) == 10
+        starts = next(holdout.seed_folder(tmp_path, "paper", r["seed"]).glob("ddpg/*/HalfCheetah-v5/starts.txt"))
+        assert r["code_version"] == starts.read_text().split("\t", 1)[0]  # the version that trained it
         assert r["curve"][0] == [5000]  # one periodic evaluation
         # The paper's entry as TINY changed it; the thread count is not part of a setting.
         assert r["setting"]["learning_starts"] == 4000 and r["setting"]["batch_size"] == 32

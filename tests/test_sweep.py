@@ -13,11 +13,12 @@ from pathlib import Path
 
 import optuna
 import pytest
+import yaml
 from optuna.trial import TrialState, create_trial
 
-from sb3_cheetah import ledger
+from sb3_cheetah import ledger, shipping
 from sb3_cheetah.report import write_report
-from sb3_cheetah.sweep import STUDY_PREFIX, Row, Table, load_tables, trial_curves, work
+from sb3_cheetah.sweep import STUDY_PREFIX, Row, Table, load_tables, override, trial_curves, work
 
 TINY = """
 base: HalfCheetah-v5
@@ -288,3 +289,19 @@ def test_a_worker_moves_on_while_another_runs_a_tables_last_point() -> None:
     study.tell(running, 1.0)
     threads[True].join(timeout=5)
     assert not threads[True].is_alive()
+
+
+def test_an_override_is_one_line_that_reads_back_as_its_value() -> None:
+    noise = {"type": "adaptive-gaussian", "sigma_max": 0.052461683612986525, "sigma_min": 0.0, "decay_period": 50000}
+    item = override("noise", {**noise, "mean": 0.0})
+    assert "\n" not in item and len(item) > 80  # PyYAML's default width would break a line this long
+    key, value = item.split(":", 1)
+    assert key == "noise" and yaml.safe_load(value) == {**noise, "mean": 0.0}
+
+
+def test_trained_by_reads_one_version_per_start(tmp_path: Path) -> None:
+    starts = tmp_path / "HalfCheetah-v5" / "starts.txt"
+    starts.parent.mkdir()
+    # an earlier version's start whose command held a newline, then two starts of one version and a resume
+    starts.write_text("d44692c\tpython -m sb3_cheetah.train -params noise:{a: 1,\n  b: 2}\n1545a7d\tx\n1545a7d\tx\n")
+    assert shipping.trained_by(tmp_path, "HalfCheetah-v5") == ["d44692c", "1545a7d"]
