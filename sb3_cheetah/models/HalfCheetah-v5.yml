@@ -1,19 +1,21 @@
 config:
-  batch_size: 64
+  batch_size: 32
   buffer_size: 50000
-  critic_learning_rate: null
-  env_kwargs: null
+  critic_learning_rate: lin_0.002833790310523676
+  env_kwargs: {}
   fast: true
   gamma: 0.99
-  gradient_steps: 2
-  learning_rate: 0.001
+  gradient_steps: 4
+  learning_rate: lin_0.00015963785939882458
   learning_starts: 5000
   n_envs: 1
   n_timesteps: 50000
   noise:
+    decay_period: 50000
     mean: 0.0
-    sigma: 0.1
-    type: gaussian
+    sigma_max: 0.052461683612986525
+    sigma_min: 0.0
+    type: adaptive-gaussian
   num_threads: 1
   optimize_memory_usage: false
   optimizer: adam
@@ -27,36 +29,43 @@ config:
     optimizer_kwargs: null
   replay_buffer_kwargs:
     timeout_as_terminal: false
-  tau: 0.005
+  tau: 0.0015596463611928116
   train_freq: 1
 provenance:
-  code_version: 646122e
-  command: /work/main/.venv/bin/python -m sb3_cheetah.train --algo ddpg --env HalfCheetah-v5
-    --entry HalfCheetah-v5 -f sweeps/holdout/tuned/seed_2002 --seed 2002 --verbose
-    0 --eval-freq 5000 --final-eval-episodes 10 -params num_threads:1
-  final_mean_return: 3570.6978972999996
+  code_version: 535801a-dirty
+  command: "/work/main/.venv/bin/python -m sb3_cheetah.train --algo ddpg --env HalfCheetah-v5\
+    \ --entry HalfCheetah-v5-paper -f sweeps/holdout/trial-45/seed_4000 --seed 4000\
+    \ --verbose 0 --eval-freq 5000 --final-eval-episodes 10 -params num_threads:1\
+    \ buffer_size:50000 learning_starts:5000 batch_size:32 gradient_steps:4 learning_rate:lin_0.00015963785939882458\
+    \ critic_learning_rate:lin_0.002833790310523676 tau:0.0015596463611928116 gamma:0.99\
+    \ noise:{decay_period: 50000, mean: 0.0, sigma_max: 0.052461683612986525, sigma_min:\
+    \ 0.0,\n  type: adaptive-gaussian} policy_kwargs:{init: paper, net_arch: [400,\
+    \ 300]}"
+  final_mean_return: 3886.8653233000005
   final_returns:
-  - 3683.838538
-  - 3580.996122
-  - 3212.066439
-  - 3828.363409
-  - 3570.5361
-  - 3779.601528
-  - 3378.95313
-  - 3613.511647
-  - 3333.370096
-  - 3725.741964
-  seed: 2002
+  - 3733.121659
+  - 4471.829436
+  - 4097.929139
+  - 4302.866741
+  - 4447.955292
+  - 3759.740668
+  - 4118.821715
+  - 4237.463982
+  - 1399.126727
+  - 4299.797874
+  seed: 4000
   seeds_of_this_entry:
-    2000: 4522.7
-    2001: 3622.6
-    2002: 3570.7
-    2003: 1396.9
-    2004: 3605.8
-    2005: 2493.1
-    2006: 2630.1
-    2007: 2875.7
-    2008: 3790.9
-    2009: 4643.5
+    4000: 3886.9
+    4001: 3320.4
+    4002: 1916.0
+    4003: 3523.1
+    4004: 4858.5
+    4005: 4290.8
+    4006: 4788.4
+    4007: 3614.6
+    4008: 4371.9
+    4009: 5125.2
   setting: the tuned default (HalfCheetah-v5), the lower median of its 10 holdout
     seeds
+  trained_by_code_versions:
+  - d44692c
