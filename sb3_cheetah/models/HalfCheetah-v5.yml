@@ -32,7 +32,7 @@ config:
   tau: 0.0015596463611928116
   train_freq: 1
 provenance:
-  code_version: 535801a-dirty
+  code_version: 57891c5
   command: "/work/main/.venv/bin/python -m sb3_cheetah.train --algo ddpg --env HalfCheetah-v5\
     \ --entry HalfCheetah-v5-paper -f sweeps/holdout/trial-45/seed_4000 --seed 4000\
     \ --verbose 0 --eval-freq 5000 --final-eval-episodes 10 -params num_threads:1\
