@@ -528,7 +528,9 @@ is the mean of 10 deterministic episodes after 50,000 steps.
 `HalfCheetah-v5` is the tuned setting (the default of `python -m sb3_cheetah.train`); the paper's best
 configuration is `--entry HalfCheetah-v5-paper`, unchanged. A setting is tried on seeds never used in tuning
 (the search's seeds are {tuning_seeds}{confirm}), ten at a time, with the paper's entry on the same seeds beside
-it; a round's seeds, once seen, are not used to choose between the settings it ran.
+it. A round's seeds are never used to tune a setting. When a round decides that a setting replaces the default (by
+the rule below), its mean for that setting is the best of the compared ones and so flatters it a little; the
+rounds after it, on seeds that decided nothing, are the unbiased estimate.
 
 {holdout}
 

@@ -44,13 +44,18 @@ def test_default_command_writes_zoo_layout_and_tensorboard(tmp_path: Path) -> No
     for name in ("HalfCheetah-v5.zip", "best_model.zip", "evaluations.npz", "final_eval.json", "0.monitor.csv"):
         assert (run / name).is_file(), name
     config = yaml.safe_load((run / "HalfCheetah-v5" / "config.yml").read_text())
-    # The default entry is the tuned setting, every key explicit in config.yml.
-    assert config["noise"] == {"type": "gaussian", "sigma": 0.1, "mean": 0.0}
-    assert (config["buffer_size"], config["batch_size"], config["learning_starts"]) == (50_000, 64, 1000)
-    assert config["gradient_steps"] == 2 and config["replay_buffer_kwargs"] == {"timeout_as_terminal": False}
-    assert config["n_timesteps"] == 2500 and config["tau"] == 0.005 and config["optimizer"] == "adam"
-    # What the entry leaves out is the constructor's default, written out: the critic takes the actor's rate.
-    assert config["critic_learning_rate"] is None and config["optimize_memory_usage"] is False
+    # The default entry is the tuned setting (search trial 45), every key explicit in config.yml.
+    sigma = {"sigma_max": 0.052461683612986525, "sigma_min": 0.0, "decay_period": 50_000, "mean": 0.0}
+    assert config["noise"] == {"type": "adaptive-gaussian", **sigma}
+    assert (config["buffer_size"], config["batch_size"], config["learning_starts"]) == (50_000, 32, 1000)
+    assert config["gradient_steps"] == 4 and config["replay_buffer_kwargs"] == {"timeout_as_terminal": False}
+    assert config["n_timesteps"] == 2500 and config["tau"] == 0.0015596463611928116 and config["optimizer"] == "adam"
+    assert (config["learning_rate"], config["critic_learning_rate"]) == (
+        "lin_0.00015963785939882458",
+        "lin_0.002833790310523676",
+    )
+    # What the entry leaves out is the constructor's default, written out.
+    assert config["optimize_memory_usage"] is False and config["num_threads"] is None
     args = yaml.safe_load((run / "HalfCheetah-v5" / "args.yml").read_text())
     assert args["seed"] == 0 and args["env"] == "HalfCheetah-v5"
 
