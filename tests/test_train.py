@@ -82,7 +82,7 @@ def test_default_command_writes_zoo_layout_and_tensorboard(tmp_path: Path) -> No
     hparams = plugin_data_pb2.HParamsPluginData.FromString(
         acc.PluginTagToContent("hparams")["_hparams_/session_start_info"]
     ).session_start_info.hparams
-    assert hparams["batch_size"].number_value == 64 and hparams["noise.type"].string_value == "gaussian"
+    assert hparams["batch_size"].number_value == 32 and hparams["noise.type"].string_value == "adaptive-gaussian"
     evaluations = np.load(run / "evaluations.npz")
     np.testing.assert_array_equal(evaluations["timesteps"], [1000, 2000])
     assert "Final return" in result.stdout and "tensorboard --logdir" in result.stdout
