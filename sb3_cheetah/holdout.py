@@ -23,7 +23,7 @@ import statistics
 from collections.abc import Callable, Sequence
 from datetime import date
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import optuna
@@ -173,15 +173,30 @@ def round_table(runs: dict[str, list[Record]], name: Callable[[Setting], str]) -
     return "\n".join([*lines, "| mean ± 95% CI | " + " | ".join(summary) + " |"])
 
 
-def compare(mine: dict[int, float], theirs: dict[int, float]) -> tuple[int, int, float, float] | None:
-    """Two settings' final returns on the seeds both ran: (seeds where mine is higher, seeds, gain of the mean,
-    Welch's t-test p), or None below two shared seeds."""
+class Comparison(NamedTuple):
+    """Two settings on the seeds both ran: where the first is higher, how many seeds, its gain on the mean and
+    Welch's t-test p."""
+
+    wins: int
+    seeds: int
+    gain: float
+    p: float
+
+    @property
+    def beats(self) -> bool:
+        """The rule for replacing the default: a higher mean with Welch's p < 0.05."""
+        return self.gain > 0 and self.p < 0.05
+
+
+def compare(mine: dict[int, float], theirs: dict[int, float]) -> Comparison | None:
+    """Two settings' final returns compared on the seeds both ran, or None below two shared seeds."""
     both = sorted(set(mine) & set(theirs))
     if len(both) < 2:
         return None
     a, b = [mine[s] for s in both], [theirs[s] for s in both]
     wins = sum(x > y for x, y in zip(a, b, strict=True))
-    return wins, len(both), statistics.fmean(a) - statistics.fmean(b), stats.ttest_ind(a, b, equal_var=False).pvalue
+    welch = stats.ttest_ind(a, b, equal_var=False)
+    return Comparison(wins, len(both), statistics.fmean(a) - statistics.fmean(b), float(welch.pvalue))
 
 
 def verdict_text(setting: dict[int, float], others: dict[str, dict[int, float]]) -> str:
@@ -423,11 +438,8 @@ def since_text(
             and default in runs
             and (compared := compare(finals(runs[challenger]), finals(runs[default])))
         ):
-            _, _, gain, p = compared
-            outcome = (
-                "it beats the default" if gain > 0 and p < 0.05 else "it does not beat the default; the default stays"
-            )
-            text += f" On seeds {span(seeds)}: {gain:+,.0f} on the mean, p = {p:.3f}, so {outcome}."
+            outcome = "it beats the default" if compared.beats else "it does not beat the default; the default stays"
+            text += f" On seeds {span(seeds)}: {compared.gain:+,.0f} on the mean, p = {compared.p:.3f}, so {outcome}."
     return text
 
 
@@ -440,10 +452,10 @@ def adoption_text(grouped: dict[tuple[int, ...], dict[str, list[Record]]], name:
     for seeds, runs in sorted(grouped.items()):
         if key(earlier) in runs and default in runs:
             compared = compare(finals(runs[default]), finals(runs[key(earlier)]))
-            if compared is not None and compared[2] > 0 and compared[3] < 0.05:
+            if compared is not None and compared.beats:
                 return (
                     f"it replaced the earlier default, {name(earlier)} (the earlier searches' choice), when it beat it "
-                    f"on the fresh seeds {span(seeds)}: {compared[2]:+,.0f} on the mean, Welch's p = {compared[3]:.3f}"
+                    f"on the fresh seeds {span(seeds)}: {compared.gain:+,.0f} on the mean, Welch's p = {compared.p:.3f}"
                 )
     return f"it has not yet beaten the earlier default, {name(earlier)}, on fresh seeds"
 
