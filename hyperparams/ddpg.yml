@@ -41,12 +41,15 @@ paper: &paper
 HalfCheetah-v5-paper: *paper
 HalfCheetah-v4: *paper
 
-# The default: search trial 45 (python -m sb3_cheetah.tune, tuning seeds 1000-1002), which beat the earlier default
-# (Gaussian 0.1, batch 64 x 2, lr 1e-3, tau 0.005: search trial 0) on the fresh seeds 4000-4009 by the rule of
-# docs/tuning.md (a higher mean with Welch's p < 0.05). Versus the paper's entry: a buffer that keeps all 50,000
-# steps, 5,000 random steps, four gradient steps on batches of 32 per environment step, separate learning rates
-# for actor and critic that fall linearly to 0 over the run, a slower target update (tau 0.0016), and Gaussian
-# noise whose sigma falls linearly from 0.052 to 0 instead of the paper's OU (i.i.d. U[0, 0.1), docs/noise.md).
+# The default: search trial 47 (python -m sb3_cheetah.tune, tuning seeds 1000-1002), the setting of trial 45 with
+# its critic's hidden layers layer-normalised (Linear -> LayerNorm -> ReLU). Trial 45 had replaced the earlier
+# default (Gaussian 0.1, batch 64 x 2, lr 1e-3, tau 0.005: search trial 0) on the fresh seeds 4000-4009 (a higher
+# mean with Welch's p < 0.05); trial 47 replaced trial 45 after it met both targets (mean >= 3,873, worst seed >=
+# 2,500) on the fresh seeds 6000-6009 and 7000-7009, where trial 45 missed the worst-seed one, with a higher mean
+# on both (docs/tuning.md). Versus the paper's entry: a buffer that keeps all 50,000 steps, 5,000 random steps,
+# four gradient steps on batches of 32 per environment step, separate learning rates for actor and critic that
+# fall linearly to 0 over the run, a slower target update (tau 0.0016), Gaussian noise whose sigma falls linearly
+# from 0.052 to 0 instead of the paper's OU (i.i.d. U[0, 0.1), docs/noise.md), and the critic's layer norm.
 HalfCheetah-v5:
   n_timesteps: 50000
   policy: MlpPolicy
@@ -62,7 +65,7 @@ HalfCheetah-v5:
   learning_rate: lin_0.00015963785939882458
   critic_learning_rate: lin_0.002833790310523676
   noise: {type: adaptive-gaussian, sigma_max: 0.052461683612986525, sigma_min: 0.0, decay_period: 50000, mean: 0.0}
-  policy_kwargs: {net_arch: [400, 300], init: paper, final_layer_bound: 3.0e-3}
+  policy_kwargs: {net_arch: [400, 300], init: paper, final_layer_bound: 3.0e-3, layer_norm: critic}
 
 # The 1M-step setting (docs/scale.md): CleanRL's DDPG for MuJoCo (256-256 networks with PyTorch's default init,
 # Adam 3e-4 for both networks, Gaussian noise 0.1, 25,000 random steps, a buffer that keeps every step), with the

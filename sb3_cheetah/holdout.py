@@ -16,6 +16,7 @@ which the training CLI compares a finished run with.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import shutil
@@ -40,7 +41,7 @@ from sb3_cheetah.sweep import train_command, train_each
 from sb3_cheetah.tune import (
     BASE_ENTRY,
     CONFIRM_STUDY,
-    DEFAULT_POINT,
+    EARLIER_DEFAULTS,
     NETS,
     SEARCH_STUDY,
     UPDATES,
@@ -184,7 +185,7 @@ class Comparison(NamedTuple):
 
     @property
     def beats(self) -> bool:
-        """The rule for replacing the default: a higher mean with Welch's p < 0.05."""
+        """The first rule for replacing the default (:func:`replaced_text`): a higher mean with Welch's p < 0.05."""
         return self.gain > 0 and self.p < 0.05
 
 
@@ -199,6 +200,15 @@ def compare(mine: dict[int, float], theirs: dict[int, float]) -> Comparison | No
     return Comparison(wins, len(both), statistics.fmean(a) - statistics.fmean(b), float(welch.pvalue))
 
 
+PAPER_RETURN, WORST_TARGET, THRESHOLD = 3873.0, 2500.0, 4800.0
+"""The targets: the paper's single run as the mean, a worst seed of 2,500, gymnasium's reward threshold."""
+
+
+def meets_targets(setting: dict[int, float]) -> bool:
+    """Both must-targets on one round: a mean of at least the paper's single run and no seed below 2,500."""
+    return statistics.fmean(setting.values()) >= PAPER_RETURN and min(setting.values()) >= WORST_TARGET
+
+
 def verdict_text(setting: dict[int, float], others: dict[str, dict[int, float]]) -> str:
     """A setting's holdout against the targets (the paper's single run as the mean, a worst seed of 2,500,
     gymnasium's reward threshold for HalfCheetah, 4,800) and against each other setting on the same seeds.
@@ -209,9 +219,9 @@ def verdict_text(setting: dict[int, float], others: dict[str, dict[int, float]])
     values = list(setting.values())
     mean, worst = statistics.fmean(values), min(values)
     text = (
-        f"Against the targets: mean {mean:,.0f} ≥ 3,873 (the paper's single run) — {met(mean >= 3873)}; worst seed "
-        f"{worst:,.0f} ≥ 2,500 — {met(worst >= 2500)}; mean ≥ 4,800 (gymnasium's reward threshold) — "
-        f"{met(mean >= 4800)}."
+        f"Against the targets: mean {mean:,.0f} ≥ 3,873 (the paper's single run) — {met(mean >= PAPER_RETURN)}; "
+        f"worst seed {worst:,.0f} ≥ 2,500 — {met(worst >= WORST_TARGET)}; mean ≥ 4,800 (gymnasium's reward "
+        f"threshold) — {met(mean >= THRESHOLD)}."
     )
     for against, other in others.items():
         if (compared := compare(setting, other)) is not None:
@@ -366,15 +376,16 @@ def span(seeds: Sequence[int]) -> str:
 def holdout_text(grouped: dict[tuple[int, ...], dict[str, list[Record]]], name: Callable[[Setting], str]) -> str:
     """Every round of the record, latest first: its table, figure and, where the default ran, its verdict."""
     tuned, paper = (key(cfg.entry_setting(n)) for n in ENTRIES.values())
-    earlier = key(trial_setting(DEFAULT_POINT))  # the default before the search's winner replaced it
+    earlier = [key(trial_setting(point)) for point in EARLIER_DEFAULTS]  # the defaults before this one
     parts = []
     for seeds, runs in sorted(grouped.items(), reverse=True):
         figure = f"holdout-{seeds[0]}.png"
         # Every setting but the paper's against the targets, the default first; the paper's entry beside each, and
         # the default beside the others (the comparison that decides whether one replaces it).
         beside = {"the paper's configuration": paper, "the default": tuned}
-        if earlier != tuned:
-            beside["the earlier default"] = earlier
+        for k in earlier[::-1]:
+            if k != tuned and k in runs:
+                beside[f"the earlier default, {name(runs[k][0]['setting'])}"] = k
         verdict = "\n\n".join(
             f"{name(rs[0]['setting'])}: "
             + verdict_text(finals(rs), {a: finals(runs[b]) for a, b in beside.items() if b in runs and b != k})
@@ -415,9 +426,9 @@ def since_text(
 ) -> str:
     """A sentence on the search's best setting, when it is not the default's trial, and what its holdout decided.
 
-    The best setting replaces the default only when, on a round of seeds neither was tuned on, its mean final
-    return is higher with Welch's t-test p < 0.05: with a spread of about 1,000 between seeds, a smaller or
-    unsure gain is as likely the seeds' as the setting's, and the default keeps its documented seeds.
+    The best setting replaces the default only by one of :func:`replaced_text`'s rules, on rounds of seeds neither
+    was tuned on: with a spread of about 1,000 between seeds, a smaller or unsure gain is as likely the seeds' as
+    the setting's, and the default keeps its documented seeds.
     """
     params, best_returns, best = best_setting(storage)
     if best == number:
@@ -429,7 +440,8 @@ def since_text(
         f"The search's best setting on the tuning seeds is trial {best} ({describe(params)}; mean over its "
         f"{len(best_returns)} tuning seeds {statistics.fmean(best_returns):,.0f} against the default's "
         f"{statistics.fmean(returns):,.0f}). It replaces the default only when it beats it on seeds neither has "
-        "seen: a higher mean with Welch's t-test p < 0.05."
+        "seen: a higher mean with Welch's t-test p < 0.05 on one round, or a higher mean and both must-targets "
+        "(mean ≥ 3,873, worst seed ≥ 2,500) met where the default misses them, on two rounds."
     )
     challenger, default = key(trial_setting(params)), key(cfg.entry_setting(ENTRIES["tuned"]))
     for seeds, runs in sorted(grouped.items()):
@@ -438,26 +450,64 @@ def since_text(
             and default in runs
             and (compared := compare(finals(runs[challenger]), finals(runs[default])))
         ):
-            outcome = "it beats the default" if compared.beats else "it does not beat the default; the default stays"
+            outcome = "it beats the default on the mean" if compared.beats else "not a replacement by the mean rule"
             text += f" On seeds {span(seeds)}: {compared.gain:+,.0f} on the mean, p = {compared.p:.3f}, so {outcome}."
     return text
 
 
-def adoption_text(grouped: dict[tuple[int, ...], dict[str, list[Record]]], name: Callable[[Setting], str]) -> str:
-    """How the default came to be: the earlier searches' choice, or the first round of fresh seeds on which it beat
-    that earlier default by the rule (a higher mean, Welch's p < 0.05)."""
-    earlier, default = trial_setting(DEFAULT_POINT), key(cfg.entry_setting(ENTRIES["tuned"]))
-    if key(earlier) == default:
-        return "the earlier searches' choice, enqueued first"
+def replaced_text(
+    earlier: Setting,
+    later: Setting,
+    grouped: dict[tuple[int, ...], dict[str, list[Record]]],
+    name: Callable[[Setting], str],
+) -> str | None:
+    """How ``later`` replaced the default ``earlier``, or None where no round shows it. Either rule, on rounds of
+    fresh seeds that ran both: a higher mean with Welch's p < 0.05 on one round; or, on two rounds, a higher mean
+    and both must-targets met by ``later`` and not by ``earlier``. (With a spread of about 1,000 between seeds, the
+    first rule needs a gain of about 900 on ten seeds; the second adopts a setting that twice meets the targets the
+    default misses without being lower on the mean.)"""
+    old, new = key(earlier), key(later)
+    target_rounds: list[tuple[int, ...]] = []
     for seeds, runs in sorted(grouped.items()):
-        if key(earlier) in runs and default in runs:
-            compared = compare(finals(runs[default]), finals(runs[key(earlier)]))
-            if compared is not None and compared.beats:
+        if old not in runs or new not in runs:
+            continue
+        mine, theirs = finals(runs[new]), finals(runs[old])
+        if (compared := compare(mine, theirs)) is None:
+            continue
+        if compared.beats:
+            return (
+                f"{name(later)} replaced {name(earlier)} when it beat it on the fresh seeds {span(seeds)}: "
+                f"{compared.gain:+,.0f} on the mean, Welch's p = {compared.p:.3f}"
+            )
+        if compared.gain > 0 and meets_targets(mine) and not meets_targets(theirs):
+            target_rounds.append(seeds)
+            if len(target_rounds) == 2:
+                gains = [compare(finals(grouped[r][new]), finals(grouped[r][old])) for r in target_rounds]
                 return (
-                    f"it replaced the earlier default, {name(earlier)} (the earlier searches' choice), when it beat it "
-                    f"on the fresh seeds {span(seeds)}: {compared.gain:+,.0f} on the mean, Welch's p = {compared.p:.3f}"
+                    f"{name(later)} replaced {name(earlier)} when it met both must-targets (mean ≥ 3,873, worst seed "
+                    f"≥ 2,500) on two rounds of fresh seeds, {' and '.join(span(r) for r in target_rounds)}, where "
+                    f"{name(earlier)} did not, with a higher mean on both ("
+                    + ", ".join(f"{c.gain:+,.0f}, p = {c.p:.2f}" for c in gains if c is not None)
+                    + ")"
                 )
-    return f"it has not yet beaten the earlier default, {name(earlier)}, on fresh seeds"
+    return None
+
+
+def adoption_text(grouped: dict[tuple[int, ...], dict[str, list[Record]]], name: Callable[[Setting], str]) -> str:
+    """How the default came to be: from the earlier searches' choice (:data:`~sb3_cheetah.tune.DEFAULT_POINT`),
+    each later default replacing the one before it by :func:`replaced_text`'s rules."""
+    chain = [trial_setting(point) for point in EARLIER_DEFAULTS] + [cfg.entry_setting(ENTRIES["tuned"])]
+    while len(chain) > 1 and key(chain[-2]) == key(chain[-1]):
+        chain.pop()  # the entry is still the last earlier default
+    if len(chain) == 1:
+        return "the earlier searches' choice, enqueued first"
+    steps = []
+    for earlier, later in itertools.pairwise(chain):
+        text = replaced_text(earlier, later, grouped, name)
+        if text is None:
+            return f"{name(later)} has not yet replaced {name(earlier)} by either rule on fresh seeds"
+        steps.append(text)
+    return f"{name(chain[0])} was the earlier searches' choice; " + "; then ".join(steps)
 
 
 def write_report(storage: str, record: Path, docs: Path, commit: str) -> Path:
@@ -585,9 +635,9 @@ not decide a ranking. While a run trains, its periodic evaluations (5 episodes e
 median pruner, which stops a trial below the median of earlier trials at the same point from 25,000 steps of a
 run on. The first {n_enqueued} trials were enqueued: the default, the best settings of the earlier searches and
 the best rows of the paper's tables (Gaussian σ 0.05; σ decaying from 0.2 to 0); the rest are TPE's own samples,
-but for trial 47, enqueued as a candidate: the default with its critic's hidden layers layer-normalised (Linear →
-LayerNorm → ReLU, the layer of OpenAI Baselines' DDPG with `layer_norm=True`), against the late collapses of the
-default's worst seeds.
+but for trial 47, enqueued as a candidate: trial 45 (then the default) with its critic's hidden layers
+layer-normalised (Linear → LayerNorm → ReLU, the layer of OpenAI Baselines' DDPG with `layer_norm=True`), against
+the late collapses and slow starts of trial 45's worst seeds.
 The algorithm is DDPG throughout: one critic, a deterministic actor, target networks, a FIFO buffer (no twin
 critics, no target-policy smoothing, no delayed actor). The two earlier searches, with two tuning seeds a trial,
 and how they chose the default are in [tuning-earlier.md](tuning-earlier.md).

@@ -182,7 +182,7 @@ STARTING_POINTS: list[dict[str, Any]] = [
     # Table 7's best schedule, σ from 0.2 to 0 over the run: every seed above 3,700 at 100,000 steps.
     {**DEFAULT_POINT, "noise": "adaptive-gaussian", "noise_scale": 0.2},
 ]
-TUNED_POINT: dict[str, Any] = {
+EARLIER_TUNED_POINT: dict[str, Any] = {
     "update": "32x4",
     "noise": "adaptive-gaussian",
     "noise_scale": 0.052461683612986525,
@@ -197,12 +197,16 @@ TUNED_POINT: dict[str, Any] = {
     "init": "paper",
     "layer_norm": "none",
 }
-"""The default entry (``HalfCheetah-v5``): this search's trial 45, which beat :data:`DEFAULT_POINT` on fresh seeds
-(``docs/tuning.md``)."""
-CANDIDATES: list[dict[str, Any]] = [{**TUNED_POINT, "layer_norm": "critic"}]
-"""Settings enqueued after the starting points: the default with its critic's hidden layers layer-normalised (the
-seeds the default loses, it loses by collapsing late or never leaving a poor start: what normalised critic
-features are known to prevent at several updates per step)."""
+"""This search's trial 45, which beat :data:`DEFAULT_POINT` on fresh seeds and was the default until
+:data:`TUNED_POINT` replaced it (``docs/tuning.md``)."""
+TUNED_POINT: dict[str, Any] = {**EARLIER_TUNED_POINT, "layer_norm": "critic"}
+"""The default entry (``HalfCheetah-v5``): this search's trial 47, trial 45 with its critic's hidden layers
+layer-normalised (the seeds trial 45 loses, it loses by collapsing late or never leaving a poor start: what
+normalised critic features are known to prevent at several updates per step)."""
+EARLIER_DEFAULTS: list[dict[str, Any]] = [DEFAULT_POINT, EARLIER_TUNED_POINT]
+"""The settings the default entry had before :data:`TUNED_POINT`, oldest first."""
+CANDIDATES: list[dict[str, Any]] = [TUNED_POINT]
+"""Settings enqueued after the starting points (enqueued as a candidate when trial 45 was the default)."""
 
 
 class Objective:

@@ -121,7 +121,7 @@ def test_the_effective_configuration_reads_back_to_itself() -> None:
 
 
 def test_a_setting_recorded_before_layer_norm_existed_is_the_same_setting() -> None:
-    setting = cfg.entry_setting("HalfCheetah-v5")
+    setting = cfg.entry_setting("HalfCheetah-v5-paper")
     assert setting["policy_kwargs"]["layer_norm"] == "none"
     recorded = {**setting, "policy_kwargs": {k: v for k, v in setting["policy_kwargs"].items() if k != "layer_norm"}}
     assert cfg.setting_key(recorded) == cfg.setting_key(setting)

@@ -63,10 +63,11 @@ def test_the_default_entry_is_found_among_the_search_trials() -> None:
     for point in points:
         study.enqueue_trial(point)
     study.optimize(lambda trial: (tune.sample(trial), 0.0)[1], n_trials=len(points))
-    # The default (HalfCheetah-v5) is the search's trial 45: batch 32 × 4 updates, decaying Gaussian noise.
+    # The default (HalfCheetah-v5) is the search's trial 47: batch 32 × 4 updates, decaying Gaussian noise, the
+    # critic layer-normalised.
     number = holdout.default_trial(study)
     assert number == len(points) - 1 and study.trials[number].params == tune.TUNED_POINT
-    assert study.trials[number].params["update"] == "32x4"
+    assert study.trials[number].params["update"] == "32x4" and study.trials[number].params["layer_norm"] == "critic"
     with pytest.raises(ValueError, match="no search trial"):
         holdout.default_trial(optuna.create_study())
 
@@ -91,23 +92,23 @@ def test_starting_points_are_enqueued_once_and_a_schedule_reaches_the_yaml() -> 
 
 def test_layer_norm_joined_the_space_without_changing_earlier_trials() -> None:
     # A trial from before the choice (its parameters have no layer_norm) ran without one: same overrides as before.
-    earlier = {k: v for k, v in tune.TUNED_POINT.items() if k != "layer_norm"}
-    assert tune.overrides(earlier) == tune.overrides(tune.TUNED_POINT)
+    earlier = {k: v for k, v in tune.EARLIER_TUNED_POINT.items() if k != "layer_norm"}
+    assert tune.overrides(earlier) == tune.overrides(tune.EARLIER_TUNED_POINT)
     assert "layer_norm" not in tune.overrides(earlier)["policy_kwargs"]
     (candidate,) = tune.CANDIDATES
     entry = tune.entry_of(candidate)
     assert entry["policy_kwargs"]["layer_norm"] == "critic" and "critic layer norm" in tune.describe(candidate)
-    # and everything else is the default's setting
-    default = tune.entry_of(tune.TUNED_POINT)
+    # and everything else is trial 45's setting, the default before it
+    default = tune.entry_of(tune.EARLIER_TUNED_POINT)
     assert {**entry, "policy_kwargs": default["policy_kwargs"]} == default
     # enqueued once, also beside an earlier trial whose parameters lack the choice
     study = optuna.create_study(direction="maximize")
-    study.enqueue_trial(tune.TUNED_POINT)
+    study.enqueue_trial(tune.EARLIER_TUNED_POINT)
     study.optimize(lambda trial: (tune.sample(trial), 0.0)[1], n_trials=1)
     spaces = {k: v for k, v in study.trials[0].distributions.items() if k != "layer_norm"}
     old = optuna.create_study(direction="maximize")  # a search whose trial ran before the choice existed
     old.add_trial(optuna.trial.create_trial(params=earlier, distributions=spaces, value=0.0))
-    tune.enqueue_once(old, [tune.TUNED_POINT, *tune.CANDIDATES])
+    tune.enqueue_once(old, [tune.EARLIER_TUNED_POINT, *tune.CANDIDATES])
     waiting = [t.system_attrs["fixed_params"] for t in old.get_trials(states=(optuna.trial.TrialState.WAITING,))]
     assert waiting == tune.CANDIDATES
 
@@ -115,8 +116,8 @@ def test_layer_norm_joined_the_space_without_changing_earlier_trials() -> None:
 def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     storage = f"sqlite:///{tmp_path / 'db.sqlite'}"
     study = optuna.create_study(study_name=tune.SEARCH_STUDY, storage=storage, direction="maximize")
-    # trial 0: the earlier default; trial 1: the default now; trial 2: the best on the tuning seeds
-    for point in (tune.DEFAULT_POINT, tune.TUNED_POINT, tune.STARTING_POINTS[1]):
+    # trials 0 and 1: the earlier defaults; trial 2: the default now; trial 3: the best on the tuning seeds
+    for point in (*tune.EARLIER_DEFAULTS, tune.TUNED_POINT, tune.STARTING_POINTS[1]):
         study.enqueue_trial(point)
 
     def objective(trial: optuna.Trial) -> float:
@@ -126,16 +127,16 @@ def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatc
         trial.set_user_attr("steps_per_s_1000", 100.0)  # 500 s
         return 1000.0
 
-    study.optimize(objective, n_trials=3)
+    study.optimize(objective, n_trials=4)
     tuned, paper = (cfg.entry_setting(n) for n in holdout.ENTRIES.values())
-    runner_up = holdout.trial_setting(study.trials[2].params)
-    earlier = holdout.trial_setting(study.trials[0].params)
+    runner_up = holdout.trial_setting(study.trials[3].params)
+    first, earlier = (holdout.trial_setting(study.trials[n].params) for n in (0, 1))
     seeds = list(range(3000, 3010))
 
-    def run(setting: dict, seed: int, value: float) -> dict:
+    def run(setting: dict, seed: int, value: float, round_seeds: list[int] = seeds) -> dict:
         return {
             "label": "x",
-            "round": seeds,
+            "round": round_seeds,
             "seed": seed,
             "setting": setting,
             "command": "python -m sb3_cheetah.train",
@@ -153,38 +154,44 @@ def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatc
     earlier_finals = [1000.0, 1400.0, 1200.0, 1600.0] * 2 + [1000.0, 1400.0]  # mean 1,280
     records += [run(earlier, s, v) for s, v in zip(seeds, earlier_finals, strict=True)]
     records += [{**run(tuned, 2000, 500.0), "round": [2000]}]  # an earlier round of one seed
+    # and a round before it on which trial 1 replaced trial 0, the earlier searches' choice
+    first_round = list(range(1500, 1510))
+    records += [run(first, s, v, first_round) for s, v in zip(first_round, earlier_finals, strict=True)]
+    records += [run(earlier, s, v + 2000.0, first_round) for s, v in zip(first_round, earlier_finals, strict=True)]
     ledger.merge(tmp_path / holdout.RECORD, records, holdout.run_key, lambda r: r["seed"])
     monkeypatch.setattr(cfg, "REFERENCE_FILE", tmp_path / "holdout.yml")
     text = holdout.write_report(storage, tmp_path, tmp_path / "docs", "abc1234").read_text()
 
     # mean 5,500, sd 3,027.65, t(0.975, 9) = 2.2622: ± 2,166
     header = next(line for line in text.splitlines() if line.startswith("| seed | "))
-    assert header.startswith("| seed | tuned (HalfCheetah-v5), search trial 1 | paper (HalfCheetah-v5-paper) | ")
-    assert {"search trial 2", "search trial 0"} <= {c.strip() for c in header.split("|")}
+    assert header.startswith("| seed | tuned (HalfCheetah-v5), search trial 2 | paper (HalfCheetah-v5-paper) | ")
+    assert {"search trial 3", "search trial 1"} <= {c.strip() for c in header.split("|")}
     assert "| 3003 | 4,000 | 2,000 | " in text and "| 3009 | 10,000 | 12,000 | " in text
     assert "**5,500 ± 2,166** (worst 1,000; 10.0 min per run, two at a time)" in text
-    assert "tuned (HalfCheetah-v5), search trial 1: Against the targets: mean 5,500" in text
+    assert "tuned (HalfCheetah-v5), search trial 2: Against the targets: mean 5,500" in text
     assert "worst seed 1,000 ≥ 2,500 — not met; mean ≥ 4,800 (gymnasium's reward threshold) — met" in text
     assert "higher on 7 of 10 seeds, +2,500 on the mean" in text  # 5,500 against 3,000
     # The runner-up (3,000 on 3000–3003) against the default there (1,000 … 4,000): t = 500 / √(1,666,667 / 4),
     # 3 degrees of freedom (Welch–Satterthwaite with one constant sample), two-sided p = 0.495.
-    runner_up_text = text.split("search trial 2: Against the targets")[1].split("\n")[0]
+    runner_up_text = text.split("search trial 3: Against the targets")[1].split("\n")[0]
     assert (
         "Against the default on the same seeds: higher on 2 of 4 seeds, +500 on the mean (Welch's t-test p = 0.495)"
         in runner_up_text
     )
     assert "Against the paper's configuration on the same seeds: higher on 4 of 4 seeds, +1,000" in runner_up_text
+    assert "Against the earlier default, search trial 1 on the same seeds: higher on 4 of 4 seeds" in runner_up_text
     # The default replaced the earlier default (1,280 on 3000–3009, sd 234.8): Welch's t = 4,220 /
-    # √(3,027.65² / 10 + 234.76² / 10) = 4.394 on 9.11 degrees of freedom, two-sided p = 0.0017.
+    # √(3,027.65² / 10 + 234.76² / 10) = 4.394 on 9.11 degrees of freedom, two-sided p = 0.0017; trial 1 had
+    # replaced trial 0 on 1500–1509 (+2,000 with the same spread: t = 19.05, p < 0.0005).
     assert (
-        "The default is search trial 1: it replaced the earlier default, search trial 0 (the earlier searches' "
-        "choice), when it beat it on the fresh seeds 3000–3009: +4,220 on the mean, Welch's p = 0.002." in text
+        "The default is search trial 2: search trial 0 was the earlier searches' choice; search trial 1 replaced "
+        "search trial 0 when it beat it on the fresh seeds 1500–1509: +2,000 on the mean, Welch's p = 0.000; then "
+        "tuned (HalfCheetah-v5), search trial 2 replaced search trial 1 when it beat it on the fresh seeds "
+        "3000–3009: +4,220 on the mean, Welch's p = 0.002." in text
     )
-    # The search's best (trial 2) does not replace the default on that evidence.
-    assert (
-        "On seeds 3000–3009: +500 on the mean, p = 0.495, so it does not beat the default; the default stays." in text
-    )
-    assert "3 finished 50,000-step runs, 0.4 hours" in text  # 3 × 500 s
+    # The search's best (trial 3) does not replace the default on that evidence.
+    assert "On seeds 3000–3009: +500 on the mean, p = 0.495, so not a replacement by the mean rule." in text
+    assert "4 finished 50,000-step runs, 0.6 hours" in text  # 4 × 500 s
     assert "entry took 100 minutes of this 2-core CPU" in text  # 20 runs × 600 s, two at a time
     assert (tmp_path / "docs" / "tuning" / "holdout-3000.png").stat().st_size > 10_000
     reference = yaml.safe_load((tmp_path / "holdout.yml").read_text())
@@ -198,6 +205,44 @@ def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatc
     ledger.merge(tmp_path / holdout.RECORD, [run(paper, 1001, 1.0)], holdout.run_key, lambda r: r["seed"])
     with pytest.raises(ValueError, match="overlap the tuning seeds"):
         holdout.write_report(storage, tmp_path, tmp_path / "docs", "abc1234")
+
+
+def test_a_default_is_replaced_on_two_rounds_that_meet_the_targets_it_misses() -> None:
+    earlier, later = (holdout.trial_setting(p) for p in (tune.EARLIER_TUNED_POINT, tune.TUNED_POINT))
+
+    def rounds(*pairs: tuple[list[float], list[float]]) -> dict:
+        grouped = {}
+        for n, (mine, theirs) in enumerate(pairs):
+            seeds = tuple(range(5000 + 100 * n, 5010 + 100 * n))
+            grouped[seeds] = {
+                holdout.key(setting): [{"seed": s, "mean_return": v} for s, v in zip(seeds, values, strict=True)]
+                for setting, values in ((later, mine), (earlier, theirs))
+            }
+        return grouped
+
+    def name(setting: dict) -> str:
+        return "later" if holdout.key(setting) == holdout.key(later) else "earlier"
+
+    meets = [4100.0] * 9 + [2600.0]  # mean 3,950 ≥ 3,873, worst 2,600 ≥ 2,500
+    misses = [4000.0] * 9 + [1800.0]  # mean 3,780, worst 1,800: +170 against it, Welch's p ≈ 0.53
+    assert holdout.meets_targets(dict(enumerate(meets))) and not holdout.meets_targets(dict(enumerate(misses)))
+    assert not holdout.meets_targets(dict(enumerate([3872.0] * 10)))  # the mean alone falls short by one
+    # one such round is not enough; two are, and the text names both
+    assert holdout.replaced_text(earlier, later, rounds((meets, misses)), name) is None
+    text = holdout.replaced_text(earlier, later, rounds((meets, misses), (meets, misses)), name)
+    assert text is not None and text.startswith("later replaced earlier when it met both must-targets")
+    assert "5000–5009 and 5100–5109, where earlier did not, with a higher mean on both (+170, p = 0.53, +170" in text
+    # not when the earlier default also meets them on a round, nor when it is higher on the mean there
+    also = [4040.0] * 9 + [2500.0]  # mean 3,886, worst 2,500: meets both (and 3,950 is higher)
+    assert holdout.replaced_text(earlier, later, rounds((meets, misses), (meets, also)), name) is None
+    higher_mean = [4300.0] * 9 + [0.0]  # mean 3,870, worst 0: misses both, yet higher on the mean
+    assert (
+        holdout.replaced_text(earlier, later, rounds((meets, misses), (meets, [v + 81 for v in higher_mean])), name)
+        is None
+    )
+    # a mean gain with p < 0.05 on one round is enough by itself
+    text = holdout.replaced_text(earlier, later, rounds(([v + 1000 for v in misses], [v - 1000 for v in misses])), name)
+    assert text is not None and "when it beat it on the fresh seeds 5000–5009: +2,000 on the mean" in text
 
 
 def test_two_workers_do_not_sample_the_same_settings() -> None:

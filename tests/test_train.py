@@ -44,7 +44,8 @@ def test_default_command_writes_zoo_layout_and_tensorboard(tmp_path: Path) -> No
     for name in ("HalfCheetah-v5.zip", "best_model.zip", "evaluations.npz", "final_eval.json", "0.monitor.csv"):
         assert (run / name).is_file(), name
     config = yaml.safe_load((run / "HalfCheetah-v5" / "config.yml").read_text())
-    # The default entry is the tuned setting (search trial 45), every key explicit in config.yml.
+    # The default entry is the tuned setting (search trial 47), every key explicit in config.yml.
+    assert config["policy_kwargs"]["layer_norm"] == "critic" and config["policy_kwargs"]["net_arch"] == [400, 300]
     sigma = {"sigma_max": 0.052461683612986525, "sigma_min": 0.0, "decay_period": 50_000, "mean": 0.0}
     assert config["noise"] == {"type": "adaptive-gaussian", **sigma}
     assert (config["buffer_size"], config["batch_size"], config["learning_starts"]) == (50_000, 32, 1000)
