@@ -467,7 +467,7 @@ def replaced_text(
     first rule needs a gain of about 900 on ten seeds; the second adopts a setting that twice meets the targets the
     default misses without being lower on the mean.)"""
     old, new = key(earlier), key(later)
-    target_rounds: list[tuple[int, ...]] = []
+    target_rounds: list[tuple[tuple[int, ...], Comparison]] = []
     for seeds, runs in sorted(grouped.items()):
         if old not in runs or new not in runs:
             continue
@@ -480,14 +480,13 @@ def replaced_text(
                 f"{compared.gain:+,.0f} on the mean, Welch's p = {compared.p:.3f}"
             )
         if compared.gain > 0 and meets_targets(mine) and not meets_targets(theirs):
-            target_rounds.append(seeds)
+            target_rounds.append((seeds, compared))
             if len(target_rounds) == 2:
-                gains = [compare(finals(grouped[r][new]), finals(grouped[r][old])) for r in target_rounds]
                 return (
                     f"{name(later)} replaced {name(earlier)} when it met both must-targets (mean ≥ 3,873, worst seed "
-                    f"≥ 2,500) on two rounds of fresh seeds, {' and '.join(span(r) for r in target_rounds)}, where "
+                    f"≥ 2,500) on two rounds of fresh seeds, {' and '.join(span(r) for r, _ in target_rounds)}, where "
                     f"{name(earlier)} did not, with a higher mean on both ("
-                    + ", ".join(f"{c.gain:+,.0f}, p = {c.p:.2f}" for c in gains if c is not None)
+                    + ", ".join(f"{c.gain:+,.0f}, p = {c.p:.2f}" for _, c in target_rounds)
                     + ")"
                 )
     return None
