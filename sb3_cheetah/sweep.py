@@ -356,14 +356,42 @@ def work(study: optuna.Study, objective: Objective, poll: float, wait: bool = Tr
 
 
 def interruptible(main: Callable[[], int]) -> int:
-    """Run a sweep or search command; on Ctrl-C, one line instead of a traceback and exit status 130. Nothing is
-    lost: each finished run is in the database and the record as it lands, and the interrupted one is marked failed
-    and runs again when the same command goes on (a sampled search trial is sampled anew)."""
+    """Run a sweep or search command; on Ctrl-C (SIGINT) or SIGTERM, one line instead of a traceback and exit
+    status 128 + the signal's number (130, 143). Nothing is lost: each finished run is in the database and the
+    record as it lands, and the interrupted one is marked failed and runs again when the same command goes on (a
+    sampled search trial is sampled anew).
+
+    Both signals are handled even where the command started with them ignored: a shell starts a background job
+    (``sweep ... &`` in a script) with SIGINT ignored, and ``kill -INT`` must still stop it as Ctrl-C does."""
+    received: list[int] = []
+
+    def stop(signum: int, frame: object) -> None:
+        received.append(signum)
+        raise KeyboardInterrupt
+
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, stop)
     try:
         return main()
     except KeyboardInterrupt:
         print("interrupted: the finished runs are recorded; the same command goes on from them", file=sys.stderr)
-        return 130
+        return 128 + (received[0] if received else signal.SIGINT)
+
+
+def run_workers(cmds: list[list[str]]) -> int:
+    """Run worker commands side by side until all end; their highest exit status. Each worker is its own
+    process group, so a Ctrl-C at the terminal reaches this process only, which passes it on to every worker
+    once (a worker interrupted twice could be stopped while it marks its trial failed) and waits for them."""
+    procs = [subprocess.Popen(cmd, start_new_session=True) for cmd in cmds]
+    try:
+        return max(p.wait() for p in procs)
+    except KeyboardInterrupt:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        for proc in procs:
+            proc.wait()
+        raise
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -505,8 +533,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.workers > 1 and not args.worker:
         child = [a for a in (argv if argv is not None else sys.argv[1:]) if a != "--worker"]
         cmd = [sys.executable, "-m", "sb3_cheetah.sweep", *child, "--workers", "1", "--worker"]
-        procs = [subprocess.Popen(cmd) for _ in range(args.workers)]
-        return max(p.wait() for p in procs)
+        return run_workers([cmd] * args.workers)
     status = 0
     studies = []
     for name, _, seeds in work_list:

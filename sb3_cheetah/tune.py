@@ -26,7 +26,6 @@ import argparse
 import os
 import socket
 import statistics
-import subprocess
 import sys
 import zlib
 from collections.abc import Callable, Sequence
@@ -46,6 +45,7 @@ from sb3_cheetah.sweep import (
     interruptible,
     open_storage,
     read_curves,
+    run_workers,
     store_curves,
     train_command,
     train_run,
@@ -400,10 +400,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     study = open_confirm(storage, search, args.confirm) if args.confirm else search
     if args.workers > 1 and args.worker is None:
         child = [*(argv if argv is not None else sys.argv[1:]), "--workers", "1", "--worker"]
-        procs = [
-            subprocess.Popen([sys.executable, "-m", "sb3_cheetah.tune", *child, str(i)]) for i in range(args.workers)
-        ]
-        return max(p.wait() for p in procs)
+        return run_workers([[sys.executable, "-m", "sb3_cheetah.tune", *child, str(i)] for i in range(args.workers)])
     folder = out / "tune" / ("confirm" if args.confirm else "search")
     objective = Objective(args.seeds, folder, args.hyperparams, args.n_timesteps, args.eval_freq, not args.confirm)
     while True:

@@ -29,6 +29,7 @@ tables:
       - {label: "0.9", params: {gamma: 0.9}, paper: 1555}
       - {label: "0.99", params: {gamma: 0.99}, paper: 3873}
 """
+INTERRUPTED = "interrupted: the finished runs are recorded; the same command goes on from them"
 # One episode and a bit per run (so a log dump holds losses), learning from step 100.
 BUDGET = ["-n", "1100", "-params", "learning_starts:100", "--eval-freq", "0"]
 
@@ -123,7 +124,8 @@ def _safe_trials(storage: str) -> list[optuna.trial.FrozenTrial]:
 def test_sqlite_sweep_resumes_after_interrupt(tmp_path: Path) -> None:
     storage = f"sqlite:///{tmp_path / 'sweeps.db'}"
     cmd = sweep_cmd(tmp_path, storage, "--ledger", str(tmp_path / "trials"))
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # Started as a shell script's background job is (``sweep ... &``): with SIGINT ignored. It must stop anyway.
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=ignore_sigint)
 
     def mid_sweep() -> bool:  # a trial running with another still to come, so the sweep cannot end first
         states = [t.state for t in _safe_trials(storage)]
@@ -132,14 +134,9 @@ def test_sqlite_sweep_resumes_after_interrupt(tmp_path: Path) -> None:
     wait_for(mid_sweep)
     proc.send_signal(signal.SIGINT)  # Ctrl-C mid-trial
     _, err = proc.communicate(timeout=60)
-    if proc.returncode == 0:  # a known bug, about one run in two on an idle machine: to be fixed, not hidden
-        pytest.xfail("known bug: the Ctrl-C was swallowed (the interrupted trial failed, was retried, sweep ended 0)")
     # One line to end on (Optuna's own warning about the failed trial comes before it), status 130.
     assert proc.returncode == 130
-    assert (
-        err.strip().splitlines()[-1]
-        == "interrupted: the finished runs are recorded; the same command goes on from them"
-    )
+    assert err.strip().splitlines()[-1] == INTERRUPTED
     before = {t.number: t for t in trials_of(storage) if t.state == TrialState.COMPLETE}
     assert 1 <= len(before) < 4
 
@@ -191,6 +188,43 @@ def test_sqlite_sweep_resumes_after_interrupt(tmp_path: Path) -> None:
     md = write_report(fresh, tmp_path / "docs", tables, ["tiny"]).read_text()
     assert "1 recovered runs were trained again: 1 gave the same final return" in md
     assert "known only by their final return" not in md  # the rerun, with its curves, replaced it
+
+
+def ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def test_sigterm_stops_two_workers_and_their_trainings(tmp_path: Path) -> None:
+    """``kill`` of a two-worker sweep: each worker's running trial is marked failed (not left running for the
+    heartbeat to notice), status 143, and no worker or training process is left behind."""
+    storage = f"sqlite:///{tmp_path / 'sweeps.db'}"
+    proc = subprocess.Popen(
+        [*sweep_cmd(tmp_path, storage, "-n", "20000"), "--workers", "2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    wait_for(lambda: [t.state for t in _safe_trials(storage)].count(TrialState.RUNNING) == 2)
+    time.sleep(2)  # the trainings are under way
+    assert len(set(processes_under(tmp_path)) - {proc.pid}) == 4  # two workers, two trainings
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert err.strip().splitlines()[-1] == INTERRUPTED
+    assert sorted(t.state.name for t in trials_of(storage)) == ["FAIL", "FAIL", "WAITING", "WAITING"]
+    wait_for(lambda: not processes_under(tmp_path), timeout=10)
+
+
+def processes_under(folder: Path) -> list[int]:
+    """Pids of the processes whose command line names ``folder`` (a sweep's workers and trainings)."""
+    pids = []
+    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            if str(folder) in cmdline.read_bytes().decode(errors="replace"):
+                pids.append(int(cmdline.parent.name))
+        except OSError:
+            continue
+    return pids
 
 
 def dashboard_shows_readable_trials(storage: str, trials: list[optuna.trial.FrozenTrial]) -> None:
