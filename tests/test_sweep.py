@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import signal
 import statistics
 import subprocess
@@ -204,15 +206,20 @@ def test_sigterm_stops_two_workers_and_their_trainings(tmp_path: Path) -> None:
         stderr=subprocess.PIPE,
         text=True,
     )
-    wait_for(lambda: [t.state for t in _safe_trials(storage)].count(TrialState.RUNNING) == 2)
-    time.sleep(2)  # the trainings are under way
-    assert len(set(processes_under(tmp_path)) - {proc.pid}) == 4  # two workers, two trainings
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 143, err
-    assert err.strip().splitlines()[-1] == INTERRUPTED
-    assert sorted(t.state.name for t in trials_of(storage)) == ["FAIL", "FAIL", "WAITING", "WAITING"]
-    wait_for(lambda: not processes_under(tmp_path), timeout=10)
+    try:
+        wait_for(lambda: [t.state for t in _safe_trials(storage)].count(TrialState.RUNNING) == 2)
+        time.sleep(2)  # the trainings are under way
+        assert len(set(processes_under(tmp_path)) - {proc.pid}) == 4  # two workers, two trainings
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 143, err
+        assert err.strip().splitlines()[-1] == INTERRUPTED
+        assert sorted(t.state.name for t in trials_of(storage)) == ["FAIL", "FAIL", "WAITING", "WAITING"]
+        wait_for(lambda: not processes_under(tmp_path), timeout=10)
+    finally:  # a failed assertion must not leave trainings running for the rest of the suite
+        for pid in processes_under(tmp_path):
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
 
 
 def processes_under(folder: Path) -> list[int]:
