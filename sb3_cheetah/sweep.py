@@ -162,10 +162,18 @@ def point_states(study: optuna.Study) -> dict[tuple[str, int], list[TrialState]]
     return out
 
 
-def die_with_parent() -> None:
-    """In the training child: get SIGKILL when the worker dies, so no orphan keeps training (Linux)."""
+def die_with_parent(signum: int = signal.SIGKILL) -> None:
+    """In a child process: get ``signum`` when the parent dies, so no orphan keeps training (Linux)."""
     with contextlib.suppress(OSError):
-        ctypes.CDLL("libc.so.6").prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        ctypes.CDLL("libc.so.6").prctl(1, signum)  # PR_SET_PDEATHSIG
+
+
+def stop_with_parent() -> None:
+    """In a worker: its own session (a Ctrl-C at the terminal reaches the parent only, which passes it on), and
+    SIGTERM when the parent dies however it dies (a closed terminal's SIGHUP, SIGKILL), so the worker still marks
+    its running trial failed and ends its training."""
+    os.setsid()
+    die_with_parent(signal.SIGTERM)
 
 
 def store_curves(trial: optuna.Trial, key: str, curves: dict[str, list[list[float]]]) -> None:
@@ -379,10 +387,10 @@ def interruptible(main: Callable[[], int]) -> int:
 
 
 def run_workers(cmds: list[list[str]]) -> int:
-    """Run worker commands side by side until all end; their highest exit status. Each worker is its own
-    process group, so a Ctrl-C at the terminal reaches this process only, which passes it on to every worker
-    once (a worker interrupted twice could be stopped while it marks its trial failed) and waits for them."""
-    procs = [subprocess.Popen(cmd, start_new_session=True) for cmd in cmds]
+    """Run worker commands side by side until all end; their highest exit status. A signal this process stops on
+    is passed on to every worker once (:func:`stop_with_parent`: a worker interrupted twice could be stopped while
+    it marks its trial failed), then it waits for them."""
+    procs = [subprocess.Popen(cmd, preexec_fn=stop_with_parent) for cmd in cmds]
     try:
         return max(p.wait() for p in procs)
     except KeyboardInterrupt:

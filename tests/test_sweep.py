@@ -196,9 +196,11 @@ def ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def test_sigterm_stops_two_workers_and_their_trainings(tmp_path: Path) -> None:
-    """``kill`` of a two-worker sweep: each worker's running trial is marked failed (not left running for the
-    heartbeat to notice), status 143, and no worker or training process is left behind."""
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_stopping_the_parent_stops_two_workers_and_their_trainings(tmp_path: Path, sig: signal.Signals) -> None:
+    """``kill`` (or ``kill -9``) of a two-worker sweep: each worker's running trial is marked failed (not left
+    running for the heartbeat to notice), and no worker or training process is left behind. SIGTERM: the one
+    line, status 143."""
     storage = f"sqlite:///{tmp_path / 'sweeps.db'}"
     proc = subprocess.Popen(
         [*sweep_cmd(tmp_path, storage, "-n", "20000"), "--workers", "2"],
@@ -210,12 +212,15 @@ def test_sigterm_stops_two_workers_and_their_trainings(tmp_path: Path) -> None:
         wait_for(lambda: [t.state for t in _safe_trials(storage)].count(TrialState.RUNNING) == 2)
         time.sleep(2)  # the trainings are under way
         assert len(set(processes_under(tmp_path)) - {proc.pid}) == 4  # two workers, two trainings
-        proc.send_signal(signal.SIGTERM)
+        proc.send_signal(sig)
         _, err = proc.communicate(timeout=60)
-        assert proc.returncode == 143, err
-        assert err.strip().splitlines()[-1] == INTERRUPTED
+        if sig == signal.SIGTERM:
+            assert proc.returncode == 143, err
+            assert err.strip().splitlines()[-1] == INTERRUPTED
+        else:
+            assert proc.returncode == -signal.SIGKILL
+        wait_for(lambda: not processes_under(tmp_path), timeout=20)
         assert sorted(t.state.name for t in trials_of(storage)) == ["FAIL", "FAIL", "WAITING", "WAITING"]
-        wait_for(lambda: not processes_under(tmp_path), timeout=10)
     finally:  # a failed assertion must not leave trainings running for the rest of the suite
         for pid in processes_under(tmp_path):
             with contextlib.suppress(ProcessLookupError):
