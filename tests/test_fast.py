@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
@@ -15,7 +16,7 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 from sb3_cheetah.algorithm import PaperDDPG
 from sb3_cheetah.buffers import FIFOReplayBuffer
-from sb3_cheetah.fast import Batch, BufferSampler
+from sb3_cheetah.fast import Batch, BufferSampler, native
 
 
 def random_batch(rng: th.Generator, size: int = 32) -> ReplayBufferSamples:
@@ -115,6 +116,47 @@ def test_fast_update_with_layer_norm_equals_sb3s_autograd_update(cheetah, layer_
             np.testing.assert_allclose(ours[key].numpy(), theirs[key].numpy(), rtol=1e-4, atol=2e-6, err_msg=key)
             moved += ".1." in key and not th.equal(ours[key], initial[key])  # a LayerNorm gain or shift learned
     assert moved >= 2  # the critic's and its target's first LayerNorm parameters, at least
+
+
+@pytest.mark.parametrize("layer_norm", ["none", "critic", "both"])
+def test_cpp_update_computes_the_python_update_to_the_bit(cheetah, layer_norm: str) -> None:
+    """The C++ step (compiled here: CI has the compiler) against the Python step, 40 updates from the same weights
+    on the same batches: every parameter, target, Adam moment and logged mean equal to the last bit."""
+    assert native.module() is not None, "the C++ update did not build"
+    cpp, python = (PaperDDPG(env=cheetah, seed=0, device="cpu", policy_kwargs={"layer_norm": layer_norm}) for _ in "ab")
+    python._fast_update._native = None  # type: ignore[union-attr]
+    rng = th.Generator().manual_seed(3)
+    for i in range(40):
+        samples = random_batch(rng)
+        batch = Batch(
+            samples.observations, samples.actions, samples.rewards, samples.next_observations, 1 - samples.dones
+        )
+        if i == 0:  # the first step creates the optimizers' state, through optimizer.step() on both
+            cpp._fast_update.step(batch, 0.99, 0.005)  # type: ignore[union-attr]
+        else:
+            assert cpp._fast_update._native_step(batch, 0.99, 0.005)  # type: ignore[union-attr]
+        python._fast_update.step(batch, 0.99, 0.005)  # type: ignore[union-attr]
+    a, b = cpp._fast_update, python._fast_update
+    assert a is not None and b is not None
+    assert th.equal(a.online, b.online) and th.equal(a.target, b.target)
+    for opt_a, opt_b in ((a.actor_optimizer, b.actor_optimizer), (a.critic_optimizer, b.critic_optimizer)):
+        (state_a,), (state_b,) = opt_a.state.values(), opt_b.state.values()
+        assert all(th.equal(state_a[k], state_b[k]) for k in ("exp_avg", "exp_avg_sq", "step"))
+        assert float(state_a["step"]) == 40
+    assert a.pop_means() == b.pop_means()
+    assert not th.equal(a.online, PaperDDPG(env=cheetah, seed=0, device="cpu")._fast_update.online)  # type: ignore[union-attr]
+
+
+def test_without_the_cpp_update_the_python_update_runs() -> None:
+    """``SB3_CHEETAH_NATIVE=0`` (as where no compiler is at hand): no extension, and the fast path still works."""
+    code = (
+        "from sb3_cheetah.fast import native; from sb3_cheetah.algorithm import PaperDDPG; "
+        "m = PaperDDPG(env='HalfCheetah-v5', seed=0, learning_starts=50); m.learn(80); "
+        "print(native.module() is None, m._fast_update._native is None, m._n_updates)"
+    )
+    env = {**os.environ, "SB3_CHEETAH_NATIVE": "0"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert out.stdout.split() == ["True", "True", "30"], out.stderr
 
 
 @pytest.mark.parametrize("timeout_as_terminal", [False, True])

@@ -1,14 +1,16 @@
 """Pinned returns: a short seeded run of the paper's entry gives exactly these numbers.
 
 Refactors and speed work must not change what the algorithm computes. These values were recorded by the code
-before the settings/fast-path reshaping, the lean rollout loop and the thread choice; a change that moves them is
-a change of behaviour and needs its own justification. They are exact per machine kind (the float rounding of
-the matrix products depends on the CPU's kernels); the thread count must not change them.
+before the settings/fast-path reshaping, the lean rollout loop, the thread choice and the C++ update; a change
+that moves them is a change of behaviour and needs its own justification. They are exact per machine kind (the
+float rounding of the matrix products depends on the CPU's kernels); neither the thread count nor the choice of
+the C++ or the Python update may change them.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import shlex
 import subprocess
 import sys
@@ -47,12 +49,17 @@ def cpu_name() -> str:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("threads", [[], ["num_threads:1"]], ids=["default-threads", "one-thread"])
-def test_paper_entry_returns_are_pinned(tmp_path: Path, threads: list[str]) -> None:
+@pytest.mark.parametrize(
+    ("threads", "native"),
+    [([], "1"), (["num_threads:1"], "1"), ([], "0")],
+    ids=["default-threads", "one-thread", "python-update"],
+)
+def test_paper_entry_returns_are_pinned(tmp_path: Path, threads: list[str], native: str) -> None:
     cmd = [sys.executable, "-m", "sb3_cheetah.train", *shlex.split("--algo ddpg --entry HalfCheetah-v5-paper -n 3000")]
     cmd += ["-params", "learning_starts:1000", *threads, "--seed", "7", "--eval-freq", "1000", "--eval-episodes", "1"]
     cmd += ["--final-eval-episodes", "2", "--verbose", "0", "-f", str(tmp_path)]
-    result = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    env = {**os.environ, "SB3_CHEETAH_NATIVE": native}  # "0": the Python update instead of the C++ one
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
     assert result.returncode == 0, result.stderr
     run = tmp_path / "ddpg" / "HalfCheetah-v5_1"
     got = (

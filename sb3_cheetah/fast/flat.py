@@ -87,6 +87,19 @@ class OptimizerStep:
             and getattr(optimizer, "found_inf", None) is None
         )
 
+    def fused_state(self) -> tuple[list[th.Tensor], list[float]] | None:
+        """For a direct fused Adam step without amsgrad or maximize: [parameter, gradient, exp_avg, exp_avg_sq,
+        step] and [lr, β1, β2, weight decay, eps], what the C++ update needs; else None."""
+        state = self.optimizer.state.get(self.param)
+        if not self.direct or not state:
+            return None
+        g = self.optimizer.param_groups[0]  # not cached: load_state_dict replaces the group dicts
+        if g["amsgrad"] or g["maximize"]:
+            return None
+        beta1, beta2 = g["betas"]
+        tensors = [self.data, self.grad, state["exp_avg"], state["exp_avg_sq"], state["step"]]
+        return tensors, [g["lr"], beta1, beta2, g["weight_decay"], g["eps"]]
+
     def __call__(self) -> None:
         state = self.optimizer.state.get(self.param)
         if not self.direct or not state:

@@ -6,6 +6,7 @@ import torch as th
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.td3.policies import TD3Policy
 
+from sb3_cheetah.fast import native
 from sb3_cheetah.fast.flat import OptimizerStep, flatten_modules_, make_optimizer
 from sb3_cheetah.fast.mlp import MLP, is_plain_mlp
 from sb3_cheetah.fast.private import tanh_backward
@@ -45,6 +46,13 @@ class FastUpdate:
         self.action_rows = slice(policy.actor.features_dim, None)  # the critic's input is [s, a]
         self.device = self.online.device
         self._stats_size = -1  # batch size the per-step accumulators below are allocated for
+        ext = native.module()
+        nets = (self.mu, self.mu_target, self.q, self.q_target)
+        self._native = (
+            None
+            if ext is None
+            else ext.Update(*map(native.net, nets), self.online, self.target, self.action_rows.start)
+        )
 
     def _allocate_stats(self, batch_size: int) -> None:
         # Per-sample running sums, reduced only when logged: three fused ops per step instead of five reductions.
@@ -53,12 +61,27 @@ class FastUpdate:
         self._stat_count = 0
         self._minus_mean_grad = th.full((batch_size, 1), -1.0 / batch_size, device=self.device)
         self._stats_size = batch_size
+        self._native_stats = [self._q_pi_sum, self._sq_error_sum, self._q_sum, self._minus_mean_grad]
+
+    def _native_step(self, batch: Batch, gamma: float, tau: float) -> bool:
+        """The step below as one C++ call (:mod:`~sb3_cheetah.fast.native`) where that computes the same floats;
+        False where it does not apply (no extension, oneDNN's batch sizes, another device or optimizer step)."""
+        if self._native is None or not native.applies(self.device, batch.observations.shape[0]):
+            return False
+        critic, actor = self.critic_step.fused_state(), self.actor_step.fused_state()
+        if critic is None or actor is None:
+            return False
+        self._native.step(list(batch), gamma, tau, *critic, *actor, self._native_stats)
+        self._stat_count += 1
+        return True
 
     def step(self, batch: Batch, gamma: float, tau: float) -> None:
         """One gradient step of critic then actor, then the soft target update (eqs. 4, 5, 11)."""
         obs, batch_size = batch.observations, batch.observations.shape[0]
         if batch_size != self._stats_size:
             self._allocate_stats(batch_size)
+        if self._native_step(batch, gamma, tau):
+            return
         # Critic, eq. (4): L = mean((Q(s, a) - y)^2), y = r + γ (1 - d) Q'(s', μ'(s')).
         next_actions = self.mu_target.forward(batch.next_observations)[0]
         next_q = self.q_target.forward(th.cat([batch.next_observations, next_actions], 1))[0]

@@ -1,0 +1,72 @@
+""":class:`~sb3_cheetah.fast.update.FastUpdate`'s step as one C++ call (``native.cpp``), compiled on first use.
+
+The C++ step calls the same ATen ops on the same tensors in the same order as the Python step, so it computes the
+same floats (``tests/test_fast.py`` checks that to the bit); what it saves is the interpreter between the ops, a
+sixth of an update at batch 32 (``docs/benchmarks.md``). torch's extension loader compiles it once per machine
+and torch version (about 30 s, with the C++ compiler and ninja; the build is cached under
+``~/.cache/torch_extensions``). Where that fails (no compiler), or with ``SB3_CHEETAH_NATIVE=0``, the Python step
+runs, with one warning in the first case.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from pathlib import Path
+from typing import Any
+
+import torch as th
+
+from sb3_cheetah.fast.mlp import MLP, ONEDNN_MIN_BATCH
+
+_SOURCE = Path(__file__).with_name("native.cpp")
+_loaded: list[Any] = []  # [module or None] once tried
+
+
+def module() -> Any | None:
+    """The compiled extension, or None (disabled, or it could not be built: then a warning, once)."""
+    if not _loaded:
+        _loaded.append(_build())
+    return _loaded[0]
+
+
+def _build() -> Any | None:
+    if os.environ.get("SB3_CHEETAH_NATIVE", "1") == "0":
+        return None
+    tag = th.__version__.replace(".", "_").replace("+", "_")
+    try:
+        from torch.utils.cpp_extension import load
+
+        return load(name=f"sb3_cheetah_update_{tag}", sources=[str(_SOURCE)], extra_cflags=["-O2"], verbose=False)
+    except Exception as error:  # no compiler, no ninja, a build error: the Python step does the same
+        first = str(error).strip().splitlines()[:1]
+        warnings.warn(f"the C++ update could not be built ({first}); using the Python update", stacklevel=2)
+        return None
+
+
+def applies(device: th.device, batch_size: int) -> bool:
+    """Whether the C++ step computes what the Python step would: on the CPU, below the batch size from which the
+    Python step switches to oneDNN's fused linear + ReLU (the C++ step has no such switch)."""
+    return device.type == "cpu" and batch_size < ONEDNN_MIN_BATCH
+
+
+def net(mlp: MLP) -> Any:
+    """``mlp`` as the extension's ``Net`` (the same tensors, not copies; an empty tensor where ``mlp`` has None)."""
+    nothing = th.empty(0)
+    norms = mlp.norms
+
+    def each(values: list[Any]) -> list[th.Tensor]:
+        return [nothing if v is None else v for v in values]
+
+    return module().Net(  # type: ignore[union-attr]
+        mlp.weights_t,
+        mlp.biases,
+        each(mlp.weight_grads_t),
+        each(mlp.bias_grads),
+        [nothing if n is None else n.gain for n in norms],
+        [nothing if n is None else n.shift for n in norms],
+        [nothing if n is None else each([n.gain_grad])[0] for n in norms],
+        [nothing if n is None else each([n.shift_grad])[0] for n in norms],
+        [1e-5 if n is None else n.eps for n in norms],
+        mlp.tanh,
+    )
