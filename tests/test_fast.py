@@ -147,6 +147,17 @@ def test_cpp_update_computes_the_python_update_to_the_bit(cheetah, layer_norm: s
     assert not th.equal(a.online, PaperDDPG(env=cheetah, seed=0, device="cpu")._fast_update.online)  # type: ignore[union-attr]
 
 
+def test_a_build_killed_while_it_held_torchs_lock_does_not_hang_later_runs() -> None:
+    """torch's loader leaves its lock file behind when the process holding it is killed, and every later load
+    waits on it forever; the next run here goes on (and loads the built extension)."""
+    assert native.module() is not None, "the C++ update did not build"
+    (native.build_directory() / "lock").touch()  # what a run killed with SIGKILL while loading leaves
+    code = "from sb3_cheetah.fast import native; print(native.module() is not None)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.stdout.split() == ["True"], out.stderr
+    assert not (native.build_directory() / "lock").exists()
+
+
 def test_without_the_cpp_update_the_python_update_runs() -> None:
     """``SB3_CHEETAH_NATIVE=0`` (as where no compiler is at hand): no extension, and the fast path still works."""
     code = (

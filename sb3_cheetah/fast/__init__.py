@@ -9,6 +9,8 @@ Same maths as ``TD3.train`` with DDPG's settings (one critic, no target smoothin
 The parts, one job each (``tests/test_fast.py`` checks an update against SB3's from the same weights and batch):
 
 * :mod:`~sb3_cheetah.fast.update`: the step itself, on the policy's networks, with γ and τ given per step;
+* :mod:`~sb3_cheetah.fast.native`: the same step as one C++ call (the same ops, the same floats), compiled on
+  first use, where it applies;
 * :mod:`~sb3_cheetah.fast.mlp`: forward and backward of the ReLU MLPs written out (``addmm``, ``relu_``,
   ``mm(out=...)`` into the flat gradient; LayerNorm through the kernels autograd calls): no autograd graph, and
   the actor's loss does not compute gradients for the critic's weights that would be thrown away;

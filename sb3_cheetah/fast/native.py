@@ -3,13 +3,14 @@
 The C++ step calls the same ATen ops on the same tensors in the same order as the Python step, so it computes the
 same floats (``tests/test_fast.py`` checks that to the bit); what it saves is the interpreter between the ops, a
 sixth of an update at batch 32 (``docs/benchmarks.md``). torch's extension loader compiles it once per machine
-and torch version (about 30 s, with the C++ compiler and ninja; the build is cached under
-``~/.cache/torch_extensions``). Where that fails (no compiler), or with ``SB3_CHEETAH_NATIVE=0``, the Python step
-runs, with one warning in the first case.
+and torch version (about 30 s, with the C++ compiler and ninja; the build is kept in :func:`build_directory`).
+Where that fails (no compiler), or with ``SB3_CHEETAH_NATIVE=0``, the Python step runs, with one warning in the
+first case.
 """
 
 from __future__ import annotations
 
+import fcntl
 import os
 import warnings
 from pathlib import Path
@@ -30,14 +31,35 @@ def module() -> Any | None:
     return _loaded[0]
 
 
+def build_directory() -> Path:
+    """Where the extension is built: ``$TORCH_EXTENSIONS_DIR`` (torch's own setting) or
+    ``~/.cache/torch_extensions``, one folder per torch version."""
+    root = os.environ.get("TORCH_EXTENSIONS_DIR") or Path.home() / ".cache" / "torch_extensions"
+    return Path(root) / f"sb3_cheetah_update_{th.__version__.replace('.', '_').replace('+', '_')}"
+
+
 def _build() -> Any | None:
     if os.environ.get("SB3_CHEETAH_NATIVE", "1") == "0":
         return None
-    tag = th.__version__.replace(".", "_").replace("+", "_")
     try:
         from torch.utils.cpp_extension import load
 
-        return load(name=f"sb3_cheetah_update_{tag}", sources=[str(_SOURCE)], extra_cflags=["-O2"], verbose=False)
+        folder = build_directory()
+        folder.mkdir(parents=True, exist_ok=True)
+        with open(folder / "sb3_cheetah.flock", "w") as flock:
+            # torch's loader takes its lock as a file that only the process that made it removes: one killed while
+            # it held it (a training ended by SIGKILL in its first second) would make every later run wait forever.
+            # An OS lock dies with its holder; holding it, no other run of ours is building, so a torch lock file
+            # found now was left by a killed one.
+            fcntl.flock(flock, fcntl.LOCK_EX)
+            (folder / "lock").unlink(missing_ok=True)
+            return load(
+                name=folder.name,
+                sources=[str(_SOURCE)],
+                extra_cflags=["-O2"],
+                build_directory=str(folder),
+                verbose=False,
+            )
     except Exception as error:  # no compiler, no ninja, a build error: the Python step does the same
         first = str(error).strip().splitlines()[:1]
         warnings.warn(f"the C++ update could not be built ({first}); using the Python update", stacklevel=2)
