@@ -11,6 +11,7 @@ first case.
 from __future__ import annotations
 
 import fcntl
+import functools
 import os
 import warnings
 from pathlib import Path
@@ -21,14 +22,12 @@ import torch as th
 from sb3_cheetah.fast.mlp import MLP, ONEDNN_MIN_BATCH
 
 _SOURCE = Path(__file__).with_name("native.cpp")
-_loaded: list[Any] = []  # [module or None] once tried
 
 
+@functools.cache
 def module() -> Any | None:
     """The compiled extension, or None (disabled, or it could not be built: then a warning, once)."""
-    if not _loaded:
-        _loaded.append(_build())
-    return _loaded[0]
+    return _build()
 
 
 def build_directory() -> Path:
@@ -75,20 +74,22 @@ def applies(device: th.device, batch_size: int) -> bool:
 def net(mlp: MLP) -> Any:
     """``mlp`` as the extension's ``Net`` (the same tensors, not copies; an empty tensor where ``mlp`` has None)."""
     nothing = th.empty(0)
-    norms = mlp.norms
 
     def each(values: list[Any]) -> list[th.Tensor]:
         return [nothing if v is None else v for v in values]
+
+    def of_norms(field: str) -> list[th.Tensor]:
+        return each([None if n is None else getattr(n, field) for n in mlp.norms])
 
     return module().Net(  # type: ignore[union-attr]
         mlp.weights_t,
         mlp.biases,
         each(mlp.weight_grads_t),
         each(mlp.bias_grads),
-        [nothing if n is None else n.gain for n in norms],
-        [nothing if n is None else n.shift for n in norms],
-        [nothing if n is None else each([n.gain_grad])[0] for n in norms],
-        [nothing if n is None else each([n.shift_grad])[0] for n in norms],
-        [1e-5 if n is None else n.eps for n in norms],
+        of_norms("gain"),
+        of_norms("shift"),
+        of_norms("gain_grad"),
+        of_norms("shift_grad"),
+        [1e-5 if n is None else n.eps for n in mlp.norms],  # unread where a layer has no LayerNorm
         mlp.tanh,
     )
