@@ -162,6 +162,7 @@ class PaperDDPG(DDPG):
             self.seed_noise(self.seed)
         self._fast_update: FastUpdate | None = None
         self._auto_threads = False  # set by learn(): whether the thread count is this class's choice
+        self._threads = 1  # threads the update runs on (set by learn())
         if self.fast and not supports(self.policy):
             warnings.warn("fast=True needs plain ReLU MLPs on flat observations: using SB3's update", stacklevel=2)
         elif self.fast:
@@ -187,12 +188,23 @@ class PaperDDPG(DDPG):
             self.seed_noise(self.seed)
         self._auto_threads = self.num_threads is None and self.device.type == "cpu"
         if self.num_threads is not None:
-            th.set_num_threads(self.num_threads)
+            self._use_threads(self.num_threads)
         elif self._auto_threads:
-            th.set_num_threads(default_threads(self.batch_size * self.gradient_steps))
+            self._use_threads(self._default_threads())
         if self._fast_update is not None:
             flush_denormals()  # again: the thread count may have changed, or something turned it off since
         return result
+
+    def _default_threads(self) -> int:
+        native = self._fast_update is not None and self._fast_update.native_applies(self.batch_size)
+        return default_threads(self.batch_size * self.gradient_steps, native)
+
+    def _use_threads(self, threads: int) -> None:
+        """Train on ``threads`` threads: the C++ update's own (at most two) with torch on one, or torch's."""
+        self._threads = threads
+        if self._fast_update is not None:
+            threads = self._fast_update.use_threads(threads, self.batch_size)
+        th.set_num_threads(threads)
 
     @classmethod
     def load(cls: type[SelfPaperDDPG], path: Any, *args: Any, **kwargs: Any) -> SelfPaperDDPG:  # type: ignore[override]
@@ -257,8 +269,8 @@ class PaperDDPG(DDPG):
         # No set_training_mode(True): the MLPs have no dropout or batch norm, and the toggle walks every module.
         self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
         # Other programs started since the start: two threads that wait on each other would cost several-fold.
-        if self._auto_threads and self._n_updates % 5000 == 0 and (threads := th.get_num_threads()) > 1:
-            th.set_num_threads(default_threads(self.batch_size * self.gradient_steps, threads))
+        if self._auto_threads and self._n_updates % 5000 == 0 and self._threads > 1:
+            self._use_threads(self._default_threads())
         for _ in range(gradient_steps):
             self._n_updates += 1
             batch = self._sampler.sample(self.replay_buffer, batch_size, self._vec_normalize_env)  # type: ignore[arg-type]

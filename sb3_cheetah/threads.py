@@ -1,15 +1,21 @@
 """How many torch threads a training run uses when ``num_threads`` is not given.
 
-The matrices of a DDPG update on MuJoCo are small: at batch 32 a second intra-op thread gains a few percent on an
-idle CPU, and OpenMP threads that wait on each other make training several times slower as soon as other programs
-share the CPU. So the default is one thread, two only for large updates on a CPU that is idle, and a run that
-started with two drops to one when other load appears (never back: a rising and falling thread count would
-follow its own load). The thread count does not change the computed numbers.
+The matrices of a DDPG update on MuJoCo are small: at batch 32 a second torch (intra-op) thread gains a few
+percent on an idle CPU, and OpenMP threads that wait on each other make training several times slower as soon as
+other programs share the CPU. The C++ update's own second thread, which runs the update's independent products
+side by side, gains about a quarter of the update at any batch size. So the default is two threads on an idle CPU
+where they pay (the C++ update, or large updates), else one; a run that started with two drops to one when other
+load appears (never back: a rising and falling thread count would follow its own load), and the C++ update also
+goes back to one thread by itself when its two stall on each other. The thread count does not change the computed
+numbers.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+import time
+from pathlib import Path
 
 # From this many samples per environment step (batch size × gradient steps) a second thread pays on an idle CPU.
 TWO_THREADS_FROM = 256
@@ -20,19 +26,39 @@ def usable_cpus() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
-def load_of_others(own_threads: int) -> float:
-    """Runnable threads of other programs: the 1-minute load average less this run's own busy threads."""
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
-    return max(load - own_threads, 0.0)
+def own_running() -> int:
+    """This process's threads that are running or runnable now (state R in ``/proc/self/task/*/stat``)."""
+    count = 0
+    for stat in Path("/proc/self/task").glob("*/stat"):
+        with contextlib.suppress(OSError):  # a thread that ended meanwhile
+            count += stat.read_text().rsplit(")", 1)[1].split()[0] == "R"
+    return count
 
 
-def default_threads(samples_per_step: int, own_threads: int = 0) -> int:
-    """One thread, or two when an environment step's updates reach :data:`TWO_THREADS_FROM` samples and two usable
-    CPUs are idle.
+def load_of_others(looks: int = 5, interval: float = 2e-4) -> float:
+    """Threads of other programs running or runnable now: the kernel's count (``procs_running`` in /proc/stat)
+    less this process's own, the mean of ``looks`` looks ``interval`` seconds apart. Unlike the load average,
+    which follows a minute behind, it sees the load of this moment, and it never counts this run's own threads.
+    Where /proc is missing: the 1-minute load average less one thread (this one)."""
+    if not Path("/proc/stat").exists():
+        return max((os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0) - 1.0, 0.0)
+    total = 0
+    for i in range(looks):
+        if i:
+            time.sleep(interval)
+        lines = Path("/proc/stat").read_text().splitlines()
+        running = next(int(line.split()[1]) for line in lines if line.startswith("procs_running"))
+        total += max(running - own_running(), 0)
+    return total / looks
+
+
+def default_threads(samples_per_step: int, native: bool = False) -> int:
+    """One thread, or two when they pay (the C++ update, or an environment step's updates of at least
+    :data:`TWO_THREADS_FROM` samples) and two usable CPUs are idle.
 
     :param samples_per_step: batch size × gradient steps per environment step
-    :param own_threads: busy threads of this run already counted in the load average (0 before training)
+    :param native: whether the C++ update runs the updates (its second thread pays at any batch size)
     """
-    wanted = 2 if samples_per_step >= TWO_THREADS_FROM else 1
-    idle = usable_cpus() - load_of_others(own_threads)
+    wanted = 2 if native or samples_per_step >= TWO_THREADS_FROM else 1
+    idle = usable_cpus() - load_of_others()
     return max(1, min(wanted, usable_cpus(), int(idle + 0.5)))

@@ -6,6 +6,7 @@ import glob
 import os
 import subprocess
 import sys
+import time
 
 import gymnasium as gym
 import numpy as np
@@ -108,17 +109,46 @@ def test_default_threads_follow_the_update_size_and_the_cpus_this_process_may_us
 
 def test_a_run_with_two_threads_drops_to_one_when_other_programs_load_the_cpu(monkeypatch) -> None:
     monkeypatch.setattr(threads, "usable_cpus", lambda: 2)
-    monkeypatch.setattr(threads.os, "getloadavg", lambda: (0.1, 0.1, 0.1))
+    monkeypatch.setattr(threads, "load_of_others", lambda: 0.1)
     assert threads.default_threads(256) == 2 and threads.default_threads(64) == 1
+    assert threads.default_threads(32, native=True) == 2  # the C++ update's own second thread pays at batch 32
     model = PaperDDPG(
         "MlpPolicy", "Pendulum-v1", learning_starts=100, batch_size=256, seed=0, policy_kwargs={"net_arch": [8]}
     )
     try:
         model.learn(200)
         assert th.get_num_threads() == 2  # idle at the start: two threads for batch 256
-        # Two busy programs besides this run's two threads: load 4 on 2 CPUs.
-        monkeypatch.setattr(threads.os, "getloadavg", lambda: (4.0, 4.0, 4.0))
+        monkeypatch.setattr(threads, "load_of_others", lambda: 2.0)  # two busy programs on the 2 CPUs
         model.learn(5200, reset_num_timesteps=False)  # the check runs every 5,000 updates
         assert th.get_num_threads() == 1
     finally:
         th.set_num_threads(1)
+
+
+def test_the_cpp_update_takes_its_second_thread_on_an_idle_cpu_and_torch_one(monkeypatch) -> None:
+    monkeypatch.setattr(threads, "usable_cpus", lambda: 2)
+    monkeypatch.setattr(threads, "load_of_others", lambda: 0.1)
+    model = PaperDDPG("MlpPolicy", "Pendulum-v1", learning_starts=100, seed=0, policy_kwargs={"net_arch": [8]})
+    assert model._fast_update is not None and model._fast_update.native_applies(32)
+    try:
+        model.learn(200)
+        assert model._threads == 2 and model._fast_update.two_threads and th.get_num_threads() == 1
+        monkeypatch.setattr(threads, "load_of_others", lambda: 1.0)  # one busy program: one idle CPU left
+        model.learn(100)
+        assert model._threads == 1 and not model._fast_update.two_threads
+    finally:
+        th.set_num_threads(1)
+
+
+def test_load_of_others_sees_busy_programs_now_and_not_this_processs_threads() -> None:
+    before = threads.load_of_others()
+    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    try:
+        time.sleep(1.0)  # both started and spinning
+        during = threads.load_of_others()
+    finally:
+        for p in busy:
+            p.kill()
+            p.wait()
+    assert during >= before + 1.5  # the two busy programs, seen at once (the load average takes a minute)
+    assert threads.own_running() >= 1  # the thread reading it, excluded from the count above

@@ -118,13 +118,17 @@ def test_fast_update_with_layer_norm_equals_sb3s_autograd_update(cheetah, layer_
     assert moved >= 2  # the critic's and its target's first LayerNorm parameters, at least
 
 
+@pytest.mark.parametrize("two_threads", [False, True], ids=["one-thread", "two-threads"])
 @pytest.mark.parametrize("layer_norm", ["none", "critic", "both"])
-def test_cpp_update_computes_the_python_update_to_the_bit(cheetah, layer_norm: str) -> None:
-    """The C++ step (compiled here: CI has the compiler) against the Python step, 40 updates from the same weights
-    on the same batches: every parameter, target, Adam moment and logged mean equal to the last bit."""
+def test_cpp_update_computes_the_python_update_to_the_bit(cheetah, layer_norm: str, two_threads: bool) -> None:
+    """The C++ step (compiled here: CI has the compiler), on one thread and on two, against the Python step, 40
+    updates from the same weights on the same batches: every parameter, target, Adam moment and logged mean equal
+    to the last bit."""
     assert native.module() is not None, "the C++ update did not build"
     cpp, python = (PaperDDPG(env=cheetah, seed=0, device="cpu", policy_kwargs={"layer_norm": layer_norm}) for _ in "ab")
     python._fast_update._native = None  # type: ignore[union-attr]
+    assert cpp._fast_update.use_threads(2 if two_threads else 1, 32) == 1  # type: ignore[union-attr]
+    assert cpp._fast_update.two_threads is two_threads  # type: ignore[union-attr]
     rng = th.Generator().manual_seed(3)
     for i in range(40):
         samples = random_batch(rng)
@@ -241,3 +245,42 @@ def test_fast_actor_with_layer_norm_acts_as_the_policy(cheetah) -> None:
     ours = model._fast_actor(obs)  # type: ignore[union-attr]
     np.testing.assert_allclose(ours, theirs, rtol=1e-5, atol=1e-6)
     assert np.abs(ours - before).max() > 1e-4  # it reads the live LayerNorm parameters, not copies
+
+
+def test_two_thread_cpp_update_goes_back_to_one_thread_on_a_busy_cpu() -> None:
+    """Three busy programs on the two CPUs this run uses: the two threads stall on each other, and the C++ update
+    turns to one thread by itself (where one busy program at a handover would cost a scheduler time slice)."""
+    cpus = sorted(os.sched_getaffinity(0))[:2]
+    if len(cpus) < 2:
+        pytest.skip("needs two usable CPUs")
+    code = f"""
+import os, torch as th
+from sb3_cheetah.algorithm import PaperDDPG
+from sb3_cheetah.fast import Batch
+os.sched_setaffinity(0, {set(cpus)})
+model = PaperDDPG(env="HalfCheetah-v5", seed=0, device="cpu")
+update = model._fast_update
+update.use_threads(2, 32)
+g = th.Generator().manual_seed(0)
+batch = Batch(th.randn(32, 17, generator=g), th.rand(32, 6, generator=g) * 2 - 1, th.randn(32, 1, generator=g),
+              th.randn(32, 17, generator=g), th.ones(32, 1))
+update.step(batch, 0.99, 0.005)  # creates Adam's state
+steps = 0
+while not update.contended and steps < 3000:
+    update.step(batch, 0.99, 0.005)
+    steps += 1
+print(update.two_threads, update.contended, steps)
+"""
+    busy = [
+        subprocess.Popen([sys.executable, "-c", f"import os; os.sched_setaffinity(0, {set(cpus)})\nwhile True: pass"])
+        for _ in range(3)
+    ]
+    try:
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    finally:
+        for p in busy:
+            p.kill()
+            p.wait()
+    two_threads, contended, steps = out.stdout.split()
+    assert (two_threads, contended) == ("True", "True"), out.stderr
+    assert int(steps) < 3000

@@ -3,8 +3,8 @@
 Refactors and speed work must not change what the algorithm computes. These values were recorded by the code
 before the settings/fast-path reshaping, the lean rollout loop, the thread choice and the C++ update; a change
 that moves them is a change of behaviour and needs its own justification. They are exact per machine kind (the
-float rounding of the matrix products depends on the CPU's kernels); neither the thread count nor the choice of
-the C++ or the Python update may change them.
+float rounding of the matrix products depends on the CPU's kernels); neither the thread count (one thread, or the C++
+update's two) nor the choice of the C++ or the Python update may change them.
 """
 
 from __future__ import annotations
@@ -51,8 +51,8 @@ def cpu_name() -> str:
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("threads", "native"),
-    [([], "1"), (["num_threads:1"], "1"), ([], "0")],
-    ids=["default-threads", "one-thread", "python-update"],
+    [([], "1"), (["num_threads:1"], "1"), (["num_threads:2"], "1"), ([], "0")],
+    ids=["default-threads", "one-thread", "two-threads", "python-update"],
 )
 def test_paper_entry_returns_are_pinned(tmp_path: Path, threads: list[str], native: str) -> None:
     cmd = [sys.executable, "-m", "sb3_cheetah.train", *shlex.split("--algo ddpg --entry HalfCheetah-v5-paper -n 3000")]

@@ -46,6 +46,7 @@ class FastUpdate:
         self.action_rows = slice(policy.actor.features_dim, None)  # the critic's input is [s, a]
         self.device = self.online.device
         self._stats_size = -1  # batch size the per-step accumulators below are allocated for
+        self.two_threads = False  # the C++ step on two threads of its own (see use_threads)
         ext = native.module()
         nets = (self.mu, self.mu_target, self.q, self.q_target)
         self._native = (
@@ -71,9 +72,30 @@ class FastUpdate:
         critic, actor = self.critic_step.fused_state(), self.actor_step.fused_state()
         if critic is None or actor is None:
             return False
-        self._native.step(list(batch), gamma, tau, *critic, *actor, self._native_stats)
+        self._native.step(list(batch), gamma, tau, *critic, *actor, self._native_stats, self.two_threads)
         self._stat_count += 1
         return True
+
+    def native_applies(self, batch_size: int) -> bool:
+        """Whether the C++ step runs the updates of this batch size (from the second: the first creates Adam's
+        state through ``optimizer.step()``)."""
+        steps = (self.critic_step, self.actor_step)
+        return self._native is not None and native.applies(self.device, batch_size) and all(s.direct for s in steps)
+
+    def use_threads(self, threads: int, batch_size: int) -> int:
+        """Run the update on ``threads`` threads; returns torch's intra-op thread count to set for that.
+
+        The C++ step runs on at most two threads of its own (its independent products side by side), with torch
+        on one, which beats torch's two intra-op threads at these sizes (``docs/benchmarks.md``); the Python step
+        uses torch's intra-op threads.
+        """
+        self.two_threads = threads >= 2 and self.native_applies(batch_size)
+        return 1 if self.two_threads else threads
+
+    @property
+    def contended(self) -> bool:
+        """Whether the two-thread C++ step stalled on a busy CPU and went back to one thread for good."""
+        return self._native is not None and bool(self._native.contended)
 
     def step(self, batch: Batch, gamma: float, tau: float) -> None:
         """One gradient step of critic then actor, then the soft target update (eqs. 4, 5, 11)."""
