@@ -64,8 +64,8 @@ class PaperDDPG(DDPG):
     :param critic_learning_rate: critic learning rate (default: ``learning_rate``)
     :param optimizer: ``"adam"``, ``"rmsprop"`` or ``"sgd"``
     :param fast: use the fast update path
-    :param num_threads: torch intra-op threads while training (None: :func:`~sb3_cheetah.threads.default_threads`
-        on CPU)
+    :param num_threads: threads the update runs on (None: :func:`~sb3_cheetah.threads.default_threads` on CPU):
+        the C++ update's own, at most two, with torch on one thread; else torch's intra-op threads
     :param args: see :class:`~stable_baselines3.DDPG`
     """
 

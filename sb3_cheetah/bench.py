@@ -176,7 +176,11 @@ def learning_phase(model: Any, spec: dict[str, Any]) -> dict[str, Any]:
         times.append(time.perf_counter() - start)
     rate = spec["steps"] * len(times) / sum(times)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    return {"steps_per_s": rate, "chunks": [spec["steps"] / t for t in times], "rss_mib": rss}
+    result = {"steps_per_s": rate, "chunks": [spec["steps"] / t for t in times], "rss_mib": rss}
+    update = getattr(model, "_fast_update", None)
+    if update is not None:  # the thread count it chose, and whether the C++ update's two threads stalled
+        result.update(threads=model._threads, stalled=update.contended)
+    return result
 
 
 def same_process_main(spec: dict[str, Any]) -> None:
@@ -355,6 +359,13 @@ def sgemm_report(setting: str) -> str:
     )
 
 
+def threads_note(run: dict[str, Any]) -> str:
+    """``(2 threads)``, or ``(2 threads, stalled: then 1)`` where the C++ update went back to one thread."""
+    if "threads" not in run:
+        return ""
+    return f"({run['threads']} threads{', stalled: then 1' if run['stalled'] else ''})"
+
+
 def spread(values: list[float]) -> str:
     return f"{statistics.median(values):.0f} [{min(values):.0f}–{max(values):.0f}]"
 
@@ -519,7 +530,8 @@ def main(argv: list[str] | None = None) -> int:
                     runs[variant].append(run)
                     windows = ", ".join(f"{r:.0f}" for r in run.get("chunks", [])) if args.drift else ""
                     took = f"({run['seconds']:.0f} s)" if args.whole else ""
-                    print(f"{setting} {variant}: {run['steps_per_s']:.0f} steps/s {windows}{took}", flush=True)
+                    notes = " ".join(n for n in (windows, took, threads_note(run)) if n)
+                    print(f"{setting} {variant}: {run['steps_per_s']:.0f} steps/s {notes}", flush=True)
             for variant in (v for v in args.variants if v not in variants):
                 runs[variant] = [{"steps_per_s": float("nan")}] * args.rounds
             results["settings"][setting] = {"batch_size": SETTINGS[setting]["batch_size"], "runs": runs}

@@ -272,7 +272,9 @@ struct Update {
   // step() on two threads: the same ops on the same tensors, each computed by one thread, in an order the data
   // allows. The helper runs the target branch beside the critic's and actor's forward passes, the input-gradient
   // chains beside the weight gradients, half of each Adam step and the soft update of each target beside the
-  // main thread's work. After 8 stalls within 256 updates (other programs busy on the CPU) it stays on one thread.
+  // main thread's work. After 64 stalls within 256 updates it stays on one thread: on a CPU that other programs keep
+  // busy, an update stalls several times (each update then takes 10-45 ms instead of 1), while a training run on an
+  // idle machine showed about 20 in 4,000 updates, some of them close together.
   void step_two_threads(const Tensors& batch, double gamma, double tau, const Tensors& critic_state,
                         const std::vector<double>& critic_hyper, const Tensors& actor_state,
                         const std::vector<double>& actor_hyper, const Tensors& stats) {
@@ -361,7 +363,7 @@ struct Update {
 
   void count_stalls(int stalls) {
     stalls_in_window += stalls;
-    if (stalls_in_window >= 8) contended = true;
+    if (stalls_in_window >= 64) contended = true;
     if (++steps_in_window == 256) stalls_in_window = 0, steps_in_window = 0;
   }
 };

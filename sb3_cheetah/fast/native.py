@@ -2,10 +2,12 @@
 
 The C++ step calls the same ATen ops on the same tensors in the same order as the Python step, so it computes the
 same floats (``tests/test_fast.py`` checks that to the bit); what it saves is the interpreter between the ops, a
-sixth of an update at batch 32 (``docs/benchmarks.md``). torch's extension loader compiles it once per machine
-and torch version (about 30 s, with the C++ compiler and ninja; the build is kept in :func:`build_directory`).
-Where that fails (no compiler), or with ``SB3_CHEETAH_NATIVE=0``, the Python step runs, with one warning in the
-first case.
+sixth of an update at batch 32 (``docs/benchmarks.md``). With ``two_threads`` it runs the update's independent ops
+on a second thread of its own, each op whole on one thread (so again the same floats), about a quarter less time
+on an idle CPU; when the two threads stall on each other (other programs busy on the CPU) it goes back to one.
+torch's extension loader compiles it once per machine and torch version (about 30 s, with the C++ compiler and
+ninja; the build is kept in :func:`build_directory`). Where that fails (no compiler), or with
+``SB3_CHEETAH_NATIVE=0``, the Python step runs, with one warning in the first case.
 """
 
 from __future__ import annotations
