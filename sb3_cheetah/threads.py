@@ -35,21 +35,23 @@ def own_running() -> int:
     return count
 
 
-def load_of_others(looks: int = 5, interval: float = 2e-4) -> float:
+def load_of_others(looks: int = 10, interval: float = 1e-3) -> float:
     """Threads of other programs running or runnable now: the kernel's count (``procs_running`` in /proc/stat)
-    less this process's own, the mean of ``looks`` looks ``interval`` seconds apart. Unlike the load average,
-    which follows a minute behind, it sees the load of this moment, and it never counts this run's own threads.
-    Where /proc is missing: the 1-minute load average less one thread (this one)."""
+    less this process's own, the least of ``looks`` looks ``interval`` seconds apart. Unlike the load average,
+    which follows a minute behind, it sees the load of this moment; a busy program shows in every look, a
+    passing one (or one of this run's threads falling asleep between the two reads) not in all. Where /proc is
+    missing: the 1-minute load average less one thread (this one)."""
     if not Path("/proc/stat").exists():
         return max((os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0) - 1.0, 0.0)
-    total = 0
+    least = float("inf")
     for i in range(looks):
         if i:
             time.sleep(interval)
+        own_before = own_running()
         lines = Path("/proc/stat").read_text().splitlines()
         running = next(int(line.split()[1]) for line in lines if line.startswith("procs_running"))
-        total += max(running - own_running(), 0)
-    return total / looks
+        least = min(least, max(running - max(own_before, own_running()), 0))
+    return float(least)
 
 
 def default_threads(samples_per_step: int, native: bool = False) -> int:

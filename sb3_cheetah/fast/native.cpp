@@ -321,24 +321,12 @@ struct Update {
       Tensor pi = forward(mu, obs, &mu_saved);  // the actor before its update, as step() uses it
       h.wait(h.helper_stage, 1);
       Tensor error = q_value.sub(target_q);
-      critic_chain.dz.back() = error.mul(2.0 / static_cast<double>(obs.size(0)));
-      h.main_stage.store(1, std::memory_order_release);
-      weight_grads(q, q_saved, critic_chain, h);
-      critic_state[4].add_(1);
-      h.main_stage.store(2, std::memory_order_release);
-      adam_range(critic_state, critic_hyper, 0, critic_cut);
-      h.wait(h.helper_stage, 2);
-      h.main_stage.store(3, std::memory_order_release);
+      Tensor d_q = error.mul(2.0 / static_cast<double>(obs.size(0)));
+      gradient_step(q, q_saved, critic_chain, d_q, critic_state, critic_hyper, critic_cut, 1, h);
       Tensor q_pi = forward(q, at::cat({obs, pi}, 1), &q_pi_saved);
       Tensor d_actions = backward(q, stats[3], q_pi_saved, false, action_row);
-      actor_chain.dz.back() = at::tanh_backward(d_actions, pi);
-      h.main_stage.store(4, std::memory_order_release);
-      weight_grads(mu, mu_saved, actor_chain, h);
-      actor_state[4].add_(1);
-      h.main_stage.store(5, std::memory_order_release);
-      adam_range(actor_state, actor_hyper, 0, actor_cut);
-      h.wait(h.helper_stage, 3);
-      h.main_stage.store(6, std::memory_order_release);
+      Tensor d_mu = at::tanh_backward(d_actions, pi);
+      gradient_step(mu, mu_saved, actor_chain, d_mu, actor_state, actor_hyper, actor_cut, 4, h);
       stats[0].add_(q_pi);
       stats[1].addcmul_(error, error);
       stats[2].add_(q_value);
@@ -349,6 +337,22 @@ struct Update {
     }
     h.finish();
     count_stalls(h.stalls.exchange(0));
+  }
+
+  // The main thread's part of one network's gradient step, from main stage `stage` on: the loss gradient handed to
+  // the helper's chain (stage), the weight gradients, the step count (stage + 1: the helper may start its half of
+  // Adam), this thread's half of Adam, then the helper's half awaited (its stage 2 for the critic, 3 for the actor)
+  // before stage + 2 (the network is updated).
+  static void gradient_step(const Net& net, const Saved& saved, Chain& chain, Tensor d_out, const Tensors& state,
+                            const std::vector<double>& hyper, int64_t cut, int stage, Helper& h) {
+    chain.dz.back() = std::move(d_out);
+    h.main_stage.store(stage, std::memory_order_release);
+    weight_grads(net, saved, chain, h);
+    state[4].add_(1);
+    h.main_stage.store(stage + 1, std::memory_order_release);
+    adam_range(state, hyper, 0, cut);
+    h.wait(h.helper_stage, stage == 1 ? 2 : 3);
+    h.main_stage.store(stage + 2, std::memory_order_release);
   }
 
   // The main thread's half of a split backward: layer i's weight and bias gradients once dz[i] is ready.
