@@ -268,8 +268,9 @@ class PaperDDPG(DDPG):
             return
         # No set_training_mode(True): the MLPs have no dropout or batch norm, and the toggle walks every module.
         self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
-        # Other programs started since the start: two threads that wait on each other would cost several-fold.
-        if self._auto_threads and self._n_updates % 5000 == 0 and self._threads > 1:
+        # Other programs started or ended since the last choice: two threads that wait on each other would cost
+        # several-fold, and one thread on an idle CPU a quarter.
+        if self._auto_threads and self._n_updates % 5000 == 0:
             self._use_threads(self._default_threads())
         for _ in range(gradient_steps):
             self._n_updates += 1

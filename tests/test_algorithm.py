@@ -121,6 +121,9 @@ def test_a_run_with_two_threads_drops_to_one_when_other_programs_load_the_cpu(mo
         monkeypatch.setattr(threads, "load_of_others", lambda: 2.0)  # two busy programs on the 2 CPUs
         model.learn(5200, reset_num_timesteps=False)  # the check runs every 5,000 updates
         assert th.get_num_threads() == 1
+        monkeypatch.setattr(threads, "load_of_others", lambda: 0.0)  # they ended: two threads again
+        model.learn(5000, reset_num_timesteps=False)
+        assert th.get_num_threads() == 2
     finally:
         th.set_num_threads(1)
 

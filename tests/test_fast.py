@@ -269,7 +269,9 @@ steps = 0
 while not update.contended and steps < 3000:
     update.step(batch, 0.99, 0.005)
     steps += 1
-print(update.two_threads, update.contended, steps)
+stalled = update.contended
+update.use_threads(2, 32)  # the next choice of two threads tries them again
+print(update.two_threads, stalled, steps, update.contended)
 """
     busy = [
         subprocess.Popen([sys.executable, "-c", f"import os; os.sched_setaffinity(0, {set(cpus)})\nwhile True: pass"])
@@ -281,6 +283,6 @@ print(update.two_threads, update.contended, steps)
         for p in busy:
             p.kill()
             p.wait()
-    two_threads, contended, steps = out.stdout.split()
-    assert (two_threads, contended) == ("True", "True"), out.stderr
+    two_threads, stalled, steps, after = out.stdout.split()
+    assert (two_threads, stalled, after) == ("True", "True", "False"), out.stderr
     assert int(steps) < 3000

@@ -229,7 +229,7 @@ struct Update {
   int64_t action_row;
   std::unique_ptr<Helper> helper;
   int stalls_in_window = 0, steps_in_window = 0;
-  bool contended = false;  // two threads stalled on each other: one thread from then on
+  bool contended = false;  // two threads stalled on each other: one thread until Python resets it
 
   Update(Net mu, Net mu_target, Net q, Net q_target, Tensor online, Tensor target, int64_t action_row)
       : mu(std::move(mu)), mu_target(std::move(mu_target)), q(std::move(q)), q_target(std::move(q_target)),
@@ -272,9 +272,9 @@ struct Update {
   // step() on two threads: the same ops on the same tensors, each computed by one thread, in an order the data
   // allows. The helper runs the target branch beside the critic's and actor's forward passes, the input-gradient
   // chains beside the weight gradients, half of each Adam step and the soft update of each target beside the
-  // main thread's work. After 64 stalls within 256 updates it stays on one thread: on a CPU that other programs keep
-  // busy, an update stalls several times (each update then takes 10-45 ms instead of 1), while a training run on an
-  // idle machine showed about 20 in 4,000 updates, some of them close together.
+  // main thread's work. After 64 stalls within 256 updates it runs on one thread until Python resets `contended`:
+  // on a CPU that other programs keep busy, an update stalls several times (each update then takes 10-45 ms
+  // instead of 1), while a training run on an idle machine showed about 20 in 4,000 updates, some close together.
   void step_two_threads(const Tensors& batch, double gamma, double tau, const Tensors& critic_state,
                         const std::vector<double>& critic_hyper, const Tensors& actor_state,
                         const std::vector<double>& actor_hyper, const Tensors& stats) {
@@ -379,5 +379,5 @@ PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
   pybind11::class_<Update>(m, "Update")
       .def(pybind11::init<Net, Net, Net, Net, Tensor, Tensor, int64_t>())
       .def("step", &Update::step)
-      .def_readonly("contended", &Update::contended);
+      .def_readwrite("contended", &Update::contended);
 }

@@ -90,11 +90,14 @@ class FastUpdate:
         uses torch's intra-op threads.
         """
         self.two_threads = threads >= 2 and self.native_applies(batch_size)
+        if self.two_threads and self._native is not None:
+            self._native.contended = False  # stalled before: try two threads again
         return 1 if self.two_threads else threads
 
     @property
     def contended(self) -> bool:
-        """Whether the two-thread C++ step stalled on a busy CPU and went back to one thread for good."""
+        """Whether the two-thread C++ step stalled on a busy CPU and went back to one thread (until the next
+        :meth:`use_threads`)."""
         return self._native is not None and bool(self._native.contended)
 
     def step(self, batch: Batch, gamma: float, tau: float) -> None:
