@@ -23,7 +23,7 @@ from sb3_cheetah.fast import Actor, BufferSampler, FastUpdate, flush_denormals, 
 from sb3_cheetah.noise import AdaptiveGaussianNoise, OrnsteinUhlenbeckNoise, SeededNoise
 from sb3_cheetah.policies import OPTIMIZERS, PaperPolicy
 from sb3_cheetah.rollout import applies, collect_steps
-from sb3_cheetah.threads import default_threads
+from sb3_cheetah.threads import default_threads, usable_cpus
 
 SelfPaperDDPG = TypeVar("SelfPaperDDPG", bound="PaperDDPG")
 
@@ -269,9 +269,11 @@ class PaperDDPG(DDPG):
         # No set_training_mode(True): the MLPs have no dropout or batch norm, and the toggle walks every module.
         self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
         # Other programs started or ended since the last choice: two threads that wait on each other would cost
-        # several-fold, and one thread on an idle CPU a quarter.
-        if self._auto_threads and self._n_updates % 5000 == 0:
-            self._use_threads(self._default_threads())
+        # several-fold, and one thread on an idle CPU a quarter. The C++ update's second thread notices a busy CPU
+        # itself (its stalls, within a few updates), so it is simply tried again; torch's threads are chosen anew.
+        if self._auto_threads and self._n_updates % 5000 == 0 and self._n_updates > 0:
+            native = self._threads > 1 and self._fast_update.native_applies(self.batch_size)
+            self._use_threads(min(2, usable_cpus()) if native else self._default_threads())
         for _ in range(gradient_steps):
             self._n_updates += 1
             batch = self._sampler.sample(self.replay_buffer, batch_size, self._vec_normalize_env)  # type: ignore[arg-type]

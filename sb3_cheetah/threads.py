@@ -4,10 +4,11 @@ The matrices of a DDPG update on MuJoCo are small: at batch 32 a second torch (i
 percent on an idle CPU, and OpenMP threads that wait on each other make training several times slower as soon as
 other programs share the CPU. The C++ update's own second thread, which runs the update's independent products
 side by side, gains about a quarter of the update at any batch size. So the default is two threads on an idle CPU
-where they pay (the C++ update, or large updates), else one. A run makes the choice again every 5,000 updates from
-the load of that moment (its own threads not counted, so it does not follow its own load), and the C++ update goes
-back to one thread by itself as soon as its two stall on each other, until the next choice. The thread count does
-not change the computed numbers (but for a layer-normalised network on torch's intra-op threads: README).
+where they pay (the C++ update, or large updates), else one. The C++ update goes back to one thread by itself as
+soon as its two stall on each other, and tries two again every 5,000 updates; torch's threads are chosen again
+every 5,000 updates from the load of that moment (its own threads not counted, so it does not follow its own
+load). The thread count does not change the computed numbers (but for a layer-normalised network on torch's
+intra-op threads: README).
 """
 
 from __future__ import annotations
