@@ -60,6 +60,7 @@ PLAN_STEPS_PER_S = 250.0
 warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
 CURVE_TAGS = ("rollout/episode_return", "train/actor_loss", "train/critic_loss", "eval/mean_reward")
 MAX_CURVE_POINTS = 200
+RECEIVED: list[int] = []  # the signals :func:`interruptible`'s handler has seen, first first
 
 
 @dataclass(frozen=True)
@@ -238,6 +239,7 @@ def train_run(
         seen = 0
         while child.poll() is None:
             time.sleep(poll)
+            stop_if_signalled()
             if study is not None:
                 fail_stale_trials(study)
             if on_eval is None:
@@ -348,6 +350,7 @@ def work(study: optuna.Study, objective: Objective, poll: float, wait: bool = Tr
     :param record: the ledger folder each finished point is saved to as it lands (None: none)
     """
     while True:
+        stop_if_signalled()
         fail_stale_trials(study)  # a dead worker's trial: failed, then re-enqueued by the retry callback
         states = point_states(study)
         pending = [s for s in states.values() if TrialState.COMPLETE not in s]
@@ -371,19 +374,29 @@ def interruptible(main: Callable[[], int]) -> int:
 
     Both signals are handled even where the command started with them ignored: a shell starts a background job
     (``sweep ... &`` in a script) with SIGINT ignored, and ``kill -INT`` must still stop it as Ctrl-C does."""
-    received: list[int] = []
 
     def stop(signum: int, frame: object) -> None:
-        received.append(signum)
+        RECEIVED.append(signum)
         raise KeyboardInterrupt
 
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, stop)
     try:
-        return main()
+        status = main()
+        stop_if_signalled()  # the handler's KeyboardInterrupt was swallowed and ``main`` went on to its end
+        return status
     except KeyboardInterrupt:
         print("interrupted: the finished runs are recorded; the same command goes on from them", file=sys.stderr)
-        return 128 + (received[0] if received else signal.SIGINT)
+        return 128 + (RECEIVED[0] if RECEIVED else signal.SIGINT)
+
+
+def stop_if_signalled() -> None:
+    """Raise KeyboardInterrupt when :func:`interruptible`'s handler has seen a signal. Called where a sweep waits
+    (between trials, while a child trains): the handler's own KeyboardInterrupt can land inside a finaliser or a
+    weakref callback (SQLAlchemy's connection pool has both), where Python prints and drops it, and the sweep would
+    otherwise go on to its end and exit 0."""
+    if RECEIVED:
+        raise KeyboardInterrupt
 
 
 def run_workers(cmds: list[list[str]]) -> int:

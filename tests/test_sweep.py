@@ -20,7 +20,17 @@ from optuna.trial import TrialState, create_trial
 
 from sb3_cheetah import ledger, shipping
 from sb3_cheetah.report import write_report
-from sb3_cheetah.sweep import STUDY_PREFIX, Row, Table, load_tables, override, trial_curves, work
+from sb3_cheetah.sweep import (
+    RECEIVED,
+    STUDY_PREFIX,
+    Row,
+    Table,
+    interruptible,
+    load_tables,
+    override,
+    trial_curves,
+    work,
+)
 
 TINY = """
 base: HalfCheetah-v5
@@ -194,6 +204,35 @@ def test_sqlite_sweep_resumes_after_interrupt(tmp_path: Path) -> None:
 
 def ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class SignalsItself:
+    """An object whose finaliser sends this process SIGINT: the handler then runs inside ``__del__``, where Python
+    prints and drops the KeyboardInterrupt it raises (as inside SQLAlchemy's pool finalisers during a sweep)."""
+
+    def __del__(self) -> None:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.1)  # the handler runs here, inside the finaliser
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the dropped interrupt, reported
+def test_a_signal_whose_interrupt_was_dropped_still_stops_with_130(capsys: pytest.CaptureFixture[str]) -> None:
+    later: list[str] = []
+
+    def main() -> int:
+        SignalsItself()  # collected at once: SIGINT lands in its finaliser and its KeyboardInterrupt is dropped
+        later.append("went on")
+        return 0
+
+    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        assert interruptible(main) == 130
+    finally:
+        RECEIVED.clear()
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+    assert later == ["went on"]  # the interrupt was indeed dropped where it was raised
+    assert capsys.readouterr().err.strip().splitlines() == [INTERRUPTED]
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
