@@ -26,10 +26,15 @@ import torch
 # kernels MKL and oneDNN pick for the CPU (vector width, cache sizes), and a 3,000-step training run turns a last-bit
 # difference into a different cheetah. Two Intel Xeon kinds with the same AVX-512 capability round differently,
 # so the kind cannot be told from torch's capability string: the run must give exactly one of these records. The
-# AMD record was made by the code before the reshaping, the two Intel ones by the code of 020a296 (after it, the
-# first version run on those machines); every later version gives each of them on its machine.
+# first AMD record was made by the code before the reshaping, the two Intel ones by the code of 020a296 (after it,
+# the first version run on those machines); a second AMD kind (Zen 3) rounds differently again, and the code that
+# made the first AMD record (e50ac46) gives its record there too. Every later version gives each on its machine.
 PINNED = {
     "AMD EPYC, 2 cores, AVX2": ([-987.26093, -987.697176], [[-0.81918], [-598.785613], [-1120.10589]]),
+    "AMD EPYC, 2 cores, AVX2 (family 25 model 1, 1 MiB L2 a core)": (
+        [-595.978667, -593.765343],
+        [[-0.81918], [-595.573718], [-594.254294]],
+    ),
     "Intel Xeon, 2 cores, AVX-512 (the first kind met)": (
         [-553.29794, -558.42296],
         [[-0.81918], [-607.228552], [-547.279468]],
