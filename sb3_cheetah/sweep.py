@@ -60,7 +60,7 @@ PLAN_STEPS_PER_S = 250.0
 warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
 CURVE_TAGS = ("rollout/episode_return", "train/actor_loss", "train/critic_loss", "eval/mean_reward")
 MAX_CURVE_POINTS = 200
-RECEIVED: list[int] = []  # the signals :func:`interruptible`'s handler has seen, first first
+RECEIVED: list[int] = []  # the signals :func:`interruptible`'s handler has seen, in the order they came
 
 
 @dataclass(frozen=True)
