@@ -196,8 +196,8 @@ class PaperDDPG(DDPG):
         return result
 
     def _default_threads(self) -> int:
-        native = self._fast_update is not None and self._fast_update.native_applies(self.batch_size)
-        return default_threads(self.batch_size * self.gradient_steps, native)
+        own = self._fast_update is not None and self._fast_update.own_threads(self.batch_size)
+        return default_threads(self.batch_size * self.gradient_steps, own)
 
     def _use_threads(self, threads: int) -> None:
         """Train on ``threads`` threads: the C++ update's own (at most two) with torch on one, or torch's."""
@@ -272,8 +272,8 @@ class PaperDDPG(DDPG):
         # several-fold, and one thread on an idle CPU a quarter. The C++ update's second thread notices a busy CPU
         # itself (its stalls, within a few updates), so it is simply tried again; torch's threads are chosen anew.
         if self._auto_threads and self._n_updates % 5000 == 0 and self._n_updates > 0:
-            native = self._threads > 1 and self._fast_update.native_applies(self.batch_size)
-            self._use_threads(min(2, usable_cpus()) if native else self._default_threads())
+            own = self._threads > 1 and self._fast_update.own_threads(self.batch_size)
+            self._use_threads(min(2, usable_cpus()) if own else self._default_threads())
         for _ in range(gradient_steps):
             self._n_updates += 1
             batch = self._sampler.sample(self.replay_buffer, batch_size, self._vec_normalize_env)  # type: ignore[arg-type]

@@ -3,8 +3,9 @@
 The matrices of a DDPG update on MuJoCo are small: at batch 32 a second torch (intra-op) thread gains a few
 percent on an idle CPU, and OpenMP threads that wait on each other make training several times slower as soon as
 other programs share the CPU. The C++ update's own second thread, which runs the update's independent products
-side by side, gains about a quarter of the update at any batch size. So the default is two threads on an idle CPU
-where they pay (the C++ update, or large updates), else one. The C++ update goes back to one thread by itself as
+side by side, gains about a quarter of the update at batches below 128 (from there the update runs on torch's
+threads). So the default is two threads on an idle CPU where they pay (the C++ update's own, or large updates),
+else one. The C++ update goes back to one thread by itself as
 soon as its two stall on each other, and tries two again every 5,000 updates; torch's threads are chosen again
 every 5,000 updates from the load of that moment (its own threads not counted, so it does not follow its own
 load). The thread count does not change the computed numbers (but for a layer-normalised network on torch's
@@ -55,13 +56,14 @@ def load_of_others(looks: int = 10, interval: float = 1e-3) -> float:
     return float(least)
 
 
-def default_threads(samples_per_step: int, native: bool = False) -> int:
-    """One thread, or two when they pay (the C++ update, or an environment step's updates of at least
-    :data:`TWO_THREADS_FROM` samples) and two usable CPUs are idle.
+def default_threads(samples_per_step: int, own_threads: bool = False) -> int:
+    """One thread, or two when they pay (the C++ update's own, or torch's for an environment step's updates of at
+    least :data:`TWO_THREADS_FROM` samples) and two usable CPUs are idle.
 
     :param samples_per_step: batch size × gradient steps per environment step
-    :param native: whether the C++ update runs the updates (its second thread pays at any batch size)
+    :param own_threads: whether the C++ update runs on threads of its own (its second thread pays at any batch
+        size it does so)
     """
-    wanted = 2 if native or samples_per_step >= TWO_THREADS_FROM else 1
+    wanted = 2 if own_threads or samples_per_step >= TWO_THREADS_FROM else 1
     idle = usable_cpus() - load_of_others()
     return max(1, min(wanted, usable_cpus(), int(idle + 0.5)))

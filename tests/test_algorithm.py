@@ -111,7 +111,7 @@ def test_a_run_with_two_threads_drops_to_one_when_other_programs_load_the_cpu(mo
     monkeypatch.setattr(threads, "usable_cpus", lambda: 2)
     monkeypatch.setattr(threads, "load_of_others", lambda: 0.1)
     assert threads.default_threads(256) == 2 and threads.default_threads(64) == 1
-    assert threads.default_threads(32, native=True) == 2  # the C++ update's own second thread pays at batch 32
+    assert threads.default_threads(32, own_threads=True) == 2  # the C++ update's own second thread pays at batch 32
     model = PaperDDPG(
         "MlpPolicy", "Pendulum-v1", learning_starts=100, batch_size=256, seed=0, policy_kwargs={"net_arch": [8]}
     )
@@ -132,7 +132,7 @@ def test_the_cpp_update_takes_its_second_thread_on_an_idle_cpu_and_torch_one(mon
     monkeypatch.setattr(threads, "usable_cpus", lambda: 2)
     monkeypatch.setattr(threads, "load_of_others", lambda: 0.1)
     model = PaperDDPG("MlpPolicy", "Pendulum-v1", learning_starts=100, seed=0, policy_kwargs={"net_arch": [8]})
-    assert model._fast_update is not None and model._fast_update.native_applies(32)
+    assert model._fast_update is not None and model._fast_update.own_threads(32)
     try:
         model.learn(200)
         assert model._threads == 2 and model._fast_update.two_threads and th.get_num_threads() == 1

@@ -118,28 +118,39 @@ def test_fast_update_with_layer_norm_equals_sb3s_autograd_update(cheetah, layer_
     assert moved >= 2  # the critic's and its target's first LayerNorm parameters, at least
 
 
+@pytest.mark.parametrize("batch_size", [32, 256])
 @pytest.mark.parametrize("two_threads", [False, True], ids=["one-thread", "two-threads"])
 @pytest.mark.parametrize("layer_norm", ["none", "critic", "both"])
-def test_cpp_update_computes_the_python_update_to_the_bit(cheetah, layer_norm: str, two_threads: bool) -> None:
+def test_cpp_update_computes_the_python_update_to_the_bit(
+    cheetah, layer_norm: str, two_threads: bool, batch_size: int
+) -> None:
     """The C++ step (compiled here: CI has the compiler), on one thread and on two, against the Python step, 40
     updates from the same weights on the same batches: every parameter, target, Adam moment and logged mean equal
-    to the last bit."""
+    to the last bit. Two threads are the C++ step's own at batch 32 and torch's intra-op threads (both steps on
+    them) at batch 256, where the forward passes use oneDNN's linear + ReLU."""
     assert native.module() is not None, "the C++ update did not build"
     cpp, python = (PaperDDPG(env=cheetah, seed=0, device="cpu", policy_kwargs={"layer_norm": layer_norm}) for _ in "ab")
     python._fast_update._native = None  # type: ignore[union-attr]
-    assert cpp._fast_update.use_threads(2 if two_threads else 1, 32) == 1  # type: ignore[union-attr]
-    assert cpp._fast_update.two_threads is two_threads  # type: ignore[union-attr]
-    rng = th.Generator().manual_seed(3)
-    for i in range(40):
-        samples = random_batch(rng)
-        batch = Batch(
-            samples.observations, samples.actions, samples.rewards, samples.next_observations, 1 - samples.dones
-        )
-        if i == 0:  # the first step creates the optimizers' state, through optimizer.step() on both
-            cpp._fast_update.step(batch, 0.99, 0.005)  # type: ignore[union-attr]
-        else:
-            assert cpp._fast_update._native_step(batch, 0.99, 0.005)  # type: ignore[union-attr]
-        python._fast_update.step(batch, 0.99, 0.005)  # type: ignore[union-attr]
+    own = two_threads and batch_size < native.OWN_THREADS_BELOW
+    torch_threads = cpp._fast_update.use_threads(2 if two_threads else 1, batch_size)  # type: ignore[union-attr]
+    assert cpp._fast_update.two_threads is own  # type: ignore[union-attr]
+    assert torch_threads == (2 if two_threads and not own else 1)
+    previous = th.get_num_threads()
+    th.set_num_threads(torch_threads)
+    try:
+        rng = th.Generator().manual_seed(3)
+        for i in range(40):
+            samples = random_batch(rng, batch_size)
+            batch = Batch(
+                samples.observations, samples.actions, samples.rewards, samples.next_observations, 1 - samples.dones
+            )
+            if i == 0:  # the first step creates the optimizers' state, through optimizer.step() on both
+                cpp._fast_update.step(batch, 0.99, 0.005)  # type: ignore[union-attr]
+            else:
+                assert cpp._fast_update._native_step(batch, 0.99, 0.005)  # type: ignore[union-attr]
+            python._fast_update.step(batch, 0.99, 0.005)  # type: ignore[union-attr]
+    finally:
+        th.set_num_threads(previous)
     a, b = cpp._fast_update, python._fast_update
     assert a is not None and b is not None
     assert th.equal(a.online, b.online) and th.equal(a.target, b.target)

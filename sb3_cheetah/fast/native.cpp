@@ -4,6 +4,7 @@
 // on one thread, so the floats are again the same; only independent ops run side by side. sb3_cheetah/fast/native.py
 // compiles it on first use; the Python update in update.py and mlp.py is the reference and the fallback, and
 // tests/test_fast.py checks that all agree to the bit.
+#include <ATen/core/dispatch/Dispatcher.h>
 #include <torch/extension.h>
 
 #include <atomic>
@@ -39,12 +40,23 @@ struct Net {
 // Python hands an empty tensor where mlp.MLP has None (no LayerNorm, a target network's gradients).
 static bool present(const Tensor& t) { return t.defined() && t.numel() > 0; }
 
+// oneDNN's linear + bias + ReLU (mkldnn::_linear_pointwise, private.LINEAR_RELU in Python), which mlp.MLP uses for
+// a hidden layer without LayerNorm from mlp.ONEDNN_MIN_BATCH rows up: called through the dispatcher, as Python
+// calls it, so the same kernel on the same tensors.
+static Tensor linear_relu(const Tensor& x, const Tensor& w_t, const Tensor& b) {
+  static const c10::OperatorHandle op = c10::Dispatcher::singleton().findSchemaOrThrow("mkldnn::_linear_pointwise", "");
+  torch::jit::Stack stack{x, w_t.t(), b, std::string("relu"), c10::List<std::optional<c10::Scalar>>(), std::string()};
+  op.callBoxed(&stack);
+  return stack[0].toTensor();
+}
+
 struct Saved {
   Tensors inputs;                   // input of each linear layer
   Tensors normalized, means, rstds; // per hidden layer with a LayerNorm (else undefined)
 };
 
-static Tensor forward(const Net& net, Tensor x, Saved* saved) {
+// mlp.MLP.forward; `fused`: oneDNN's linear + ReLU for the hidden layers without LayerNorm (see linear_relu).
+static Tensor forward(const Net& net, Tensor x, Saved* saved, bool fused) {
   if (saved) saved->inputs.push_back(x);
   const size_t hidden = net.weights_t.size() - 1;
   for (size_t i = 0; i < hidden; ++i) {
@@ -54,7 +66,8 @@ static Tensor forward(const Net& net, Tensor x, Saved* saved) {
       x = y.relu_();
       if (saved) saved->normalized.push_back(z), saved->means.push_back(mean), saved->rstds.push_back(rstd);
     } else {
-      x = at::addmm(net.biases[i], x, net.weights_t[i]).relu_();
+      x = fused ? linear_relu(x, net.weights_t[i], net.biases[i])
+                : at::addmm(net.biases[i], x, net.weights_t[i]).relu_();
       if (saved) saved->normalized.emplace_back(), saved->means.emplace_back(), saved->rstds.emplace_back();
     }
     if (saved) saved->inputs.push_back(x);
@@ -226,14 +239,15 @@ class Helper {
 struct Update {
   Net mu, mu_target, q, q_target;
   Tensor online, target;
-  int64_t action_row;
+  int64_t action_row, fused_from;  // fused_from: the batch size from which `forward` uses oneDNN (see linear_relu)
   std::unique_ptr<Helper> helper;
   int stalls_in_window = 0, steps_in_window = 0;
   bool contended = false;  // two threads stalled on each other: one thread until Python resets it
 
-  Update(Net mu, Net mu_target, Net q, Net q_target, Tensor online, Tensor target, int64_t action_row)
+  Update(Net mu, Net mu_target, Net q, Net q_target, Tensor online, Tensor target, int64_t action_row,
+         int64_t fused_from)
       : mu(std::move(mu)), mu_target(std::move(mu_target)), q(std::move(q)), q_target(std::move(q_target)),
-        online(std::move(online)), target(std::move(target)), action_row(action_row) {}
+        online(std::move(online)), target(std::move(target)), action_row(action_row), fused_from(fused_from) {}
 
   // update.FastUpdate.step; batch = [s, a, r, s', 1 - d]; stats = [Q(s, μ(s)) sum, TD error² sum, Q(s, a) sum,
   // the actor loss's gradient -1/batch].
@@ -246,19 +260,20 @@ struct Update {
     }
     const Tensor &obs = batch[0], &actions = batch[1], &rewards = batch[2], &next_obs = batch[3],
                  &not_done = batch[4];
+    const bool fused = obs.size(0) >= fused_from;
     // Critic, eq. (4).
-    Tensor next_actions = forward(mu_target, next_obs, nullptr);
-    Tensor next_q = forward(q_target, at::cat({next_obs, next_actions}, 1), nullptr);
+    Tensor next_actions = forward(mu_target, next_obs, nullptr, fused);
+    Tensor next_q = forward(q_target, at::cat({next_obs, next_actions}, 1), nullptr, fused);
     Tensor target_q = at::addcmul(rewards, not_done, next_q, gamma);
     Saved q_saved;
-    Tensor q_value = forward(q, at::cat({obs, actions}, 1), &q_saved);
+    Tensor q_value = forward(q, at::cat({obs, actions}, 1), &q_saved, fused);
     Tensor error = q_value.sub(target_q);
     backward(q, error.mul(2.0 / static_cast<double>(obs.size(0))), q_saved, true, -1);
     adam(critic_state, critic_hyper);
     // Actor, eq. (5), with the critic just updated.
     Saved mu_saved, q_pi_saved;
-    Tensor pi = forward(mu, obs, &mu_saved);
-    Tensor q_pi = forward(q, at::cat({obs, pi}, 1), &q_pi_saved);
+    Tensor pi = forward(mu, obs, &mu_saved, fused);
+    Tensor q_pi = forward(q, at::cat({obs, pi}, 1), &q_pi_saved, fused);
     Tensor d_actions = backward(q, stats[3], q_pi_saved, false, action_row);
     backward(mu, at::tanh_backward(d_actions, pi), mu_saved, true, -1);
     adam(actor_state, actor_hyper);
@@ -283,6 +298,7 @@ struct Update {
     Helper& h = *helper;
     const Tensor &obs = batch[0], &actions = batch[1], &rewards = batch[2], &next_obs = batch[3],
                  &not_done = batch[4];
+    const bool fused = obs.size(0) >= fused_from;
     const int64_t critic_size = critic_state[0].numel(), critic_cut = cut(critic_size);
     const int64_t actor_cut = cut(actor_state[0].numel()), target_cut = critic_size / 1024 * 1024;
     Tensor target_q;
@@ -296,8 +312,8 @@ struct Update {
     h.post([&] {
       at::NoGradGuard no_grad;  // grad mode is per thread; nothing here needs autograd
       // Critic, eq. (4): the target branch.
-      Tensor next_actions = forward(mu_target, next_obs, nullptr);
-      Tensor next_q = forward(q_target, at::cat({next_obs, next_actions}, 1), nullptr);
+      Tensor next_actions = forward(mu_target, next_obs, nullptr, fused);
+      Tensor next_q = forward(q_target, at::cat({next_obs, next_actions}, 1), nullptr, fused);
       target_q = at::addcmul(rewards, not_done, next_q, gamma);
       h.helper_stage.store(1, std::memory_order_release);
       h.wait(h.main_stage, 1);
@@ -317,13 +333,13 @@ struct Update {
       target.slice(0, target_cut).lerp_(online.slice(0, target_cut), tau);  // eq. (11), the rest
     });
     try {
-      Tensor q_value = forward(q, at::cat({obs, actions}, 1), &q_saved);
-      Tensor pi = forward(mu, obs, &mu_saved);  // the actor before its update, as step() uses it
+      Tensor q_value = forward(q, at::cat({obs, actions}, 1), &q_saved, fused);
+      Tensor pi = forward(mu, obs, &mu_saved, fused);  // the actor before its update, as step() uses it
       h.wait(h.helper_stage, 1);
       Tensor error = q_value.sub(target_q);
       Tensor d_q = error.mul(2.0 / static_cast<double>(obs.size(0)));
       gradient_step(q, q_saved, critic_chain, d_q, critic_state, critic_hyper, critic_cut, 1, h);
-      Tensor q_pi = forward(q, at::cat({obs, pi}, 1), &q_pi_saved);
+      Tensor q_pi = forward(q, at::cat({obs, pi}, 1), &q_pi_saved, fused);
       Tensor d_actions = backward(q, stats[3], q_pi_saved, false, action_row);
       Tensor d_mu = at::tanh_backward(d_actions, pi);
       gradient_step(mu, mu_saved, actor_chain, d_mu, actor_state, actor_hyper, actor_cut, 4, h);
@@ -377,7 +393,7 @@ PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
       .def(pybind11::init<Tensors, Tensors, Tensors, Tensors, Tensors, Tensors, Tensors, Tensors,
                           std::vector<double>, bool>());
   pybind11::class_<Update>(m, "Update")
-      .def(pybind11::init<Net, Net, Net, Net, Tensor, Tensor, int64_t>())
+      .def(pybind11::init<Net, Net, Net, Net, Tensor, Tensor, int64_t, int64_t>())
       .def("step", &Update::step)
       .def_readwrite("contended", &Update::contended);
 }

@@ -2,9 +2,11 @@
 
 The C++ step calls the same ATen ops on the same tensors in the same order as the Python step, so it computes the
 same floats (``tests/test_fast.py`` checks that to the bit); what it saves is the interpreter between the ops, a
-sixth of an update at batch 32 (``docs/benchmarks.md``). With ``two_threads`` it runs the update's independent ops
-on a second thread of its own, each op whole on one thread (so again the same floats), about a quarter less time
-on an idle CPU; when the two threads stall on each other (other programs busy on the CPU) it goes back to one.
+sixth of an update at batch 32 and an eighth at batch 256 (``docs/benchmarks.md``). With ``two_threads`` (batches
+below :data:`OWN_THREADS_BELOW`) it runs the update's independent ops on a second thread of its own, each op whole
+on one thread (so again the same floats), about a quarter less time on an idle CPU; when the two threads stall on
+each other (other programs busy on the CPU) it goes back to one. From that batch size up it runs on torch's
+intra-op threads, as the Python step does.
 torch's extension loader compiles it once per machine and torch version (about 30 s, with the C++ compiler and
 ninja; the build is kept in :func:`build_directory`). Where that fails (no compiler), or with
 ``SB3_CHEETAH_NATIVE=0``, the Python step runs, with one warning in the first case.
@@ -22,6 +24,7 @@ from typing import Any
 import torch as th
 
 from sb3_cheetah.fast.mlp import MLP, ONEDNN_MIN_BATCH
+from sb3_cheetah.fast.private import LINEAR_RELU
 
 _SOURCE = Path(__file__).with_name("native.cpp")
 
@@ -67,10 +70,20 @@ def _build() -> Any | None:
         return None
 
 
-def applies(device: th.device, batch_size: int) -> bool:
-    """Whether the C++ step computes what the Python step would: on the CPU, below the batch size from which the
-    Python step switches to oneDNN's fused linear + ReLU (the C++ step has no such switch)."""
-    return device.type == "cpu" and batch_size < ONEDNN_MIN_BATCH
+def applies(device: th.device) -> bool:
+    """Whether the C++ step runs on ``device``: the CPU (it calls oneDNN's fused linear + ReLU from the same batch
+    size as the Python step, :data:`~sb3_cheetah.fast.mlp.ONEDNN_MIN_BATCH`)."""
+    return device.type == "cpu"
+
+
+# From this batch size torch's two intra-op threads, each product split between them, run the C++ step faster than
+# its own two threads, each product whole on one (batch 256: 1.39× against 1.00× one thread; docs/benchmarks.md).
+OWN_THREADS_BELOW = 128
+
+
+def fused_from() -> int:
+    """The batch size from which the C++ step's forward passes use oneDNN's linear + ReLU, as the Python step's."""
+    return ONEDNN_MIN_BATCH if LINEAR_RELU is not None else 2**62
 
 
 def net(mlp: MLP) -> Any:

@@ -52,7 +52,9 @@ class FastUpdate:
         self._native = (
             None
             if ext is None
-            else ext.Update(*map(native.net, nets), self.online, self.target, self.action_rows.start)
+            else ext.Update(
+                *map(native.net, nets), self.online, self.target, self.action_rows.start, native.fused_from()
+            )
         )
 
     def _allocate_stats(self, batch_size: int) -> None:
@@ -65,31 +67,37 @@ class FastUpdate:
         self._native_stats = [self._q_pi_sum, self._sq_error_sum, self._q_sum, self._minus_mean_grad]
 
     def _native_step(self, batch: Batch, gamma: float, tau: float) -> bool:
-        """The step below as one C++ call (:mod:`~sb3_cheetah.fast.native`) where that computes the same floats;
-        False where it does not apply (no extension, oneDNN's batch sizes, another device or optimizer step)."""
-        if self._native is None or not native.applies(self.device, batch.observations.shape[0]):
+        """The step below as one C++ call (:mod:`~sb3_cheetah.fast.native`), which computes the same floats;
+        False where it does not apply (no extension, another device or optimizer step)."""
+        if not self.native_applies():
             return False
         critic, actor = self.critic_step.fused_state(), self.actor_step.fused_state()
         if critic is None or actor is None:
             return False
-        self._native.step(list(batch), gamma, tau, *critic, *actor, self._native_stats, self.two_threads)
+        self._native.step(list(batch), gamma, tau, *critic, *actor, self._native_stats, self.two_threads)  # type: ignore[union-attr]
         self._stat_count += 1
         return True
 
-    def native_applies(self, batch_size: int) -> bool:
-        """Whether the C++ step runs the updates of this batch size (from the second: the first creates Adam's
-        state through ``optimizer.step()``)."""
+    def native_applies(self) -> bool:
+        """Whether the C++ step runs the updates (from the second: the first creates Adam's state through
+        ``optimizer.step()``)."""
         steps = (self.critic_step, self.actor_step)
-        return self._native is not None and native.applies(self.device, batch_size) and all(s.direct for s in steps)
+        return self._native is not None and native.applies(self.device) and all(s.direct for s in steps)
+
+    def own_threads(self, batch_size: int) -> bool:
+        """Whether two threads run the C++ step on threads of its own at this batch size (below
+        :data:`~sb3_cheetah.fast.native.OWN_THREADS_BELOW`), rather than on torch's intra-op threads."""
+        return self.native_applies() and batch_size < native.OWN_THREADS_BELOW
 
     def use_threads(self, threads: int, batch_size: int) -> int:
         """Run the update on ``threads`` threads; returns torch's intra-op thread count to set for that.
 
-        The C++ step runs on at most two threads of its own (its independent products side by side), with torch
-        on one, which beats torch's two intra-op threads at these sizes (``docs/benchmarks.md``); the Python step
-        uses torch's intra-op threads.
+        Below :data:`~sb3_cheetah.fast.native.OWN_THREADS_BELOW` the C++ step runs on at most two threads of its
+        own (its independent products side by side), with torch on one, which beats torch's two intra-op threads
+        at these sizes; from there, and for the Python step, torch's intra-op threads split each product
+        (``docs/benchmarks.md``).
         """
-        self.two_threads = threads >= 2 and self.native_applies(batch_size)
+        self.two_threads = threads >= 2 and self.own_threads(batch_size)
         if self.two_threads and self._native is not None:
             self._native.contended = False  # stalled before: try two threads again
         return 1 if self.two_threads else threads
