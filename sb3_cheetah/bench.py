@@ -11,6 +11,8 @@ drift of the machine hits them alike. Variants:
   changes (what it alone gives stock SB3);
 * ``fast``: ``PaperDDPG`` as users run it (its own thread choice, :mod:`sb3_cheetah.threads`);
 * ``fast-1t``: ``PaperDDPG`` with ``num_threads=1``;
+* ``fast-py``: ``PaperDDPG`` with its Python update instead of the C++ one (``SB3_CHEETAH_NATIVE=0``), the same
+  floats: what the C++ step gains;
 * ``cleanrl-torch``, ``cleanrl-jax``: CleanRL's ``ddpg_continuous_action.py`` and ``ddpg_continuous_action_jax.py``
   (``--cleanrl`` names a checkout of CleanRL; they run with ``--policy-frequency 1``, i.e. DDPG, and their
   learning-phase rate is read from the cumulative ``SPS:`` lines they print). CleanRL's networks are 256-256,
@@ -89,7 +91,7 @@ SETTINGS: dict[str, dict[str, Any]] = {
     "cleanrl": setting(256, 1, [256, 256], 3e-4, "gaussian"),
     "cleanrl-32": setting(32, 1, [256, 256], 3e-4, "gaussian"),
 }
-VARIANTS = ("stock", "stock+ftz", "fast", "fast-1t", "cleanrl-torch", "cleanrl-jax")
+VARIANTS = ("stock", "stock+ftz", "fast", "fast-1t", "fast-py", "cleanrl-torch", "cleanrl-jax")
 PEERS = {"cleanrl-torch": "ddpg_continuous_action.py", "cleanrl-jax": "ddpg_continuous_action_jax.py"}
 BUFFER_SIZE = 10_000
 # CleanRL pins gymnasium 0.29, which has HalfCheetah up to v4 (v5 is the same model and reward, gymnasium 1.x).
@@ -126,6 +128,8 @@ def make_model(variant: str, setting: str, learning_starts: int, device: str = "
     )
     if s["layer_norm"] != "none":  # SB3's MlpPolicy has no layer norm: both variants take PaperPolicy
         common["policy_kwargs"].update(layer_norm=s["layer_norm"], init="torch")
+    if variant == "fast-py":
+        os.environ["SB3_CHEETAH_NATIVE"] = "0"  # read once, when the first PaperDDPG builds its update
     if variant.startswith("fast"):
         return PaperDDPG("MlpPolicy", env, fast=True, num_threads=1 if variant == "fast-1t" else None, **common)
     return DDPG(PaperPolicy if s["layer_norm"] != "none" else "MlpPolicy", env, **common)
@@ -178,8 +182,8 @@ def learning_phase(model: Any, spec: dict[str, Any]) -> dict[str, Any]:
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     result = {"steps_per_s": rate, "chunks": [spec["steps"] / t for t in times], "rss_mib": rss}
     update = getattr(model, "_fast_update", None)
-    if update is not None:  # the thread count it chose, and whether the C++ update's two threads stalled
-        result.update(threads=model._threads, stalled=update.contended)
+    if update is not None:  # the thread count it chose, the C++ or Python step, whether the C++ one's threads stalled
+        result.update(threads=model._threads, native=update.native_applies(), stalled=update.contended)
     return result
 
 

@@ -20,6 +20,13 @@ def test_child_run_windows_and_overall_rate_agree() -> None:
     assert 100 < run["rss_mib"] < 4096
 
 
+@pytest.mark.parametrize(("variant", "native"), [("fast", True), ("fast-py", False)])
+def test_fast_py_measures_the_python_step_and_fast_the_cpp_one(variant: str, native: bool) -> None:
+    """The child process as the bench runs it: ``fast-py`` turns the C++ step off before the model exists."""
+    run = bench.child_run(variant, "cleanrl", steps=20, learning_starts=300, warmup=5)
+    assert run["native"] is native and run["threads"] >= 1
+
+
 def test_same_process_rounds_find_what_the_previous_variant_left() -> None:
     args = bench.build_parser().parse_args(
         ["--same-process", "--variants", "stock", "fast", "--rounds", "2", "--steps", "20", "--warmup", "0"]
