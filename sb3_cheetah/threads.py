@@ -5,11 +5,10 @@ percent on an idle CPU, and OpenMP threads that wait on each other make training
 other programs share the CPU. The C++ update's own second thread, which runs the update's independent products
 side by side, gains about a quarter of the update at batches below 128 (from there the update runs on torch's
 threads). So the default is two threads on an idle CPU where they pay (the C++ update's own, or large updates),
-else one. The C++ update goes back to one thread by itself as
-soon as its two stall on each other, and tries two again every 5,000 updates; torch's threads are chosen again
-every 5,000 updates from the load of that moment (its own threads not counted, so it does not follow its own
-load). The thread count does not change the computed numbers (but for a layer-normalised network on torch's
-intra-op threads: README).
+else one. The C++ update goes back to one thread by itself as soon as its two stall on each other, and tries two
+again every 5,000 updates; torch's threads are chosen again every 5,000 updates from the load of that moment (its
+own threads not counted, so it does not follow its own load). The thread count does not change the computed
+numbers (but for a layer-normalised network on torch's intra-op threads: README).
 """
 
 from __future__ import annotations
@@ -61,8 +60,8 @@ def default_threads(samples_per_step: int, own_threads: bool = False) -> int:
     least :data:`TWO_THREADS_FROM` samples) and two usable CPUs are idle.
 
     :param samples_per_step: batch size × gradient steps per environment step
-    :param own_threads: whether the C++ update runs on threads of its own (its second thread pays at any batch
-        size it does so)
+    :param own_threads: whether the C++ update runs on threads of its own (its second thread pays wherever it
+        does)
     """
     wanted = 2 if own_threads or samples_per_step >= TWO_THREADS_FROM else 1
     idle = usable_cpus() - load_of_others()

@@ -12,6 +12,8 @@ from sb3_cheetah.fast.private import LINEAR_RELU, relu_backward
 # oneDNN's fused linear + bias + ReLU beat MKL's addmm + relu_ from batch 128 up and lost below
 # (docs/benchmarks.md). The choice depends only on the batch size, so a seeded run computes the same floats.
 ONEDNN_MIN_BATCH = 128
+# The batch size from which the forward passes use it (never without the op); the C++ step takes the same.
+FUSED_FROM = ONEDNN_MIN_BATCH if LINEAR_RELU is not None else 2**62
 
 
 def _hidden_norms(module: nn.Module) -> list[nn.LayerNorm | None] | None:
@@ -90,7 +92,7 @@ class MLP:
     def forward(self, x: th.Tensor) -> tuple[th.Tensor, Saved]:
         """Output and what the backward pass needs."""
         saved = Saved([x], [])
-        fused = LINEAR_RELU is not None and x.device.type == "cpu" and x.shape[0] >= ONEDNN_MIN_BATCH
+        fused = x.device.type == "cpu" and x.shape[0] >= FUSED_FROM
         for w_t, b, norm in zip(self.weights_t[:-1], self.biases[:-1], self.norms, strict=True):
             if norm is not None:
                 z = th.addmm(b, x, w_t)

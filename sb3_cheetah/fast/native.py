@@ -23,8 +23,7 @@ from typing import Any
 
 import torch as th
 
-from sb3_cheetah.fast.mlp import MLP, ONEDNN_MIN_BATCH
-from sb3_cheetah.fast.private import LINEAR_RELU
+from sb3_cheetah.fast.mlp import MLP
 
 _SOURCE = Path(__file__).with_name("native.cpp")
 
@@ -72,18 +71,13 @@ def _build() -> Any | None:
 
 def applies(device: th.device) -> bool:
     """Whether the C++ step runs on ``device``: the CPU (it calls oneDNN's fused linear + ReLU from the same batch
-    size as the Python step, :data:`~sb3_cheetah.fast.mlp.ONEDNN_MIN_BATCH`)."""
+    size as the Python step, :data:`~sb3_cheetah.fast.mlp.FUSED_FROM`)."""
     return device.type == "cpu"
 
 
 # From this batch size torch's two intra-op threads, each product split between them, run the C++ step faster than
 # its own two threads, each product whole on one (batch 256: 1.39× against 1.00× one thread; docs/benchmarks.md).
 OWN_THREADS_BELOW = 128
-
-
-def fused_from() -> int:
-    """The batch size from which the C++ step's forward passes use oneDNN's linear + ReLU, as the Python step's."""
-    return ONEDNN_MIN_BATCH if LINEAR_RELU is not None else 2**62
 
 
 def net(mlp: MLP) -> Any:

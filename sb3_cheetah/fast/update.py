@@ -8,7 +8,7 @@ from stable_baselines3.td3.policies import TD3Policy
 
 from sb3_cheetah.fast import native
 from sb3_cheetah.fast.flat import OptimizerStep, flatten_modules_, make_optimizer
-from sb3_cheetah.fast.mlp import MLP, is_plain_mlp
+from sb3_cheetah.fast.mlp import FUSED_FROM, MLP, is_plain_mlp
 from sb3_cheetah.fast.private import tanh_backward
 from sb3_cheetah.fast.sampler import Batch
 
@@ -52,9 +52,7 @@ class FastUpdate:
         self._native = (
             None
             if ext is None
-            else ext.Update(
-                *map(native.net, nets), self.online, self.target, self.action_rows.start, native.fused_from()
-            )
+            else ext.Update(*map(native.net, nets), self.online, self.target, self.action_rows.start, FUSED_FROM)
         )
 
     def _allocate_stats(self, batch_size: int) -> None:
@@ -69,12 +67,13 @@ class FastUpdate:
     def _native_step(self, batch: Batch, gamma: float, tau: float) -> bool:
         """The step below as one C++ call (:mod:`~sb3_cheetah.fast.native`), which computes the same floats;
         False where it does not apply (no extension, another device or optimizer step)."""
-        if not self.native_applies():
+        ext = self._native
+        if ext is None or not self.native_applies():
             return False
         critic, actor = self.critic_step.fused_state(), self.actor_step.fused_state()
         if critic is None or actor is None:
             return False
-        self._native.step(list(batch), gamma, tau, *critic, *actor, self._native_stats, self.two_threads)  # type: ignore[union-attr]
+        ext.step(list(batch), gamma, tau, *critic, *actor, self._native_stats, self.two_threads)
         self._stat_count += 1
         return True
 
