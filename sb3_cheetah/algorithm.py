@@ -13,13 +13,14 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import ActionNoise, VectorizedActionNoise
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv, RolloutReturn, Schedule, TrainFreq
 from stable_baselines3.common.utils import FloatSchedule, update_learning_rate
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.td3.policies import CnnPolicy, MultiInputPolicy
 
 from sb3_cheetah.buffers import FIFOReplayBuffer
-from sb3_cheetah.fast import Actor, BufferSampler, FastUpdate, flush_denormals, supports
+from sb3_cheetah.fast import Actor, BufferSampler, FastUpdate, flush_denormals, layout, supports
 from sb3_cheetah.noise import AdaptiveGaussianNoise, OrnsteinUhlenbeckNoise, SeededNoise
 from sb3_cheetah.policies import OPTIMIZERS, PaperPolicy
 from sb3_cheetah.rollout import applies, collect_steps
@@ -213,6 +214,33 @@ class PaperDDPG(DDPG):
             if key in kwargs:
                 raise ValueError(f"{key}={kwargs[key]!r}: PaperDDPG is DDPG (no {key}); use SB3's TD3 for it")
         return super().load(path, *args, **kwargs)
+
+    def _optimized_modules(self) -> dict[str, list[th.nn.Parameter]]:
+        """The saved optimizers' names and the parameters each one's flat parameter holds, in storage order."""
+        return {"actor.optimizer": list(self.actor.parameters()), "critic.optimizer": list(self.critic.parameters())}
+
+    def get_parameters(self) -> dict[str, dict]:
+        """SB3's ``get_parameters``, with the fast path's optimizer state in torch's per-parameter form
+        (:func:`~sb3_cheetah.fast.layout.per_parameter`), so stock SB3's ``DDPG.load`` reads a saved zip."""
+        params = super().get_parameters()
+        if self._fast_update is not None:
+            for name, module_params in self._optimized_modules().items():
+                params[name] = layout.per_parameter(params[name], module_params)
+        return params
+
+    def set_parameters(self, load_path_or_dict: Any, exact_match: bool = True, device: Any = "auto") -> None:
+        """SB3's ``set_parameters``; optimizer state saved per parameter (this package's saves, SB3's own) is read
+        back into the fast path's flat layout (:func:`~sb3_cheetah.fast.layout.flat`); the flat layout of earlier
+        saves loads as it is."""
+        if self._fast_update is not None:
+            if not isinstance(load_path_or_dict, dict):
+                _, load_path_or_dict, _ = load_from_zip_file(load_path_or_dict, device=device, load_data=False)
+            params = dict(load_path_or_dict)
+            for name, module_params in self._optimized_modules().items():
+                if name in params:
+                    params[name] = layout.flat(params[name], module_params)
+            load_path_or_dict = params
+        super().set_parameters(load_path_or_dict, exact_match, device)
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_fast_update", "_sampler", "_fast_actor", "critic_lr_schedule"]
