@@ -17,12 +17,12 @@ from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv, RolloutReturn, Schedule, TrainFreq
 from stable_baselines3.common.utils import FloatSchedule, update_learning_rate
 from stable_baselines3.common.vec_env import VecEnv
-from stable_baselines3.td3.policies import CnnPolicy, MultiInputPolicy
+from stable_baselines3.td3.policies import CnnPolicy
 
 from sb3_cheetah.buffers import FIFOReplayBuffer
 from sb3_cheetah.fast import Actor, BufferSampler, FastUpdate, flush_denormals, layout, supports
 from sb3_cheetah.noise import AdaptiveGaussianNoise, OrnsteinUhlenbeckNoise, SeededNoise
-from sb3_cheetah.policies import OPTIMIZERS, PaperPolicy
+from sb3_cheetah.policies import OPTIMIZERS, PaperMultiInputPolicy, PaperPolicy
 from sb3_cheetah.rollout import applies, collect_steps
 from sb3_cheetah.threads import default_threads, usable_cpus
 
@@ -70,11 +70,12 @@ class PaperDDPG(DDPG):
     :param args: see :class:`~stable_baselines3.DDPG`
     """
 
-    # Images and dict observations (HER included) use SB3's networks and its update.
+    # Dict observations (HER included) get the paper's MLPs on SB3's combined features, and SB3's update; images
+    # SB3's CNN policy.
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
         "MlpPolicy": PaperPolicy,
         "CnnPolicy": CnnPolicy,
-        "MultiInputPolicy": MultiInputPolicy,
+        "MultiInputPolicy": PaperMultiInputPolicy,
     }
     # TD3's options: DDPG is TD3 with these fixed (one critic update per actor update, no target smoothing).
     TD3_ONLY: ClassVar[tuple[str, ...]] = ("policy_delay", "target_policy_noise", "target_noise_clip")

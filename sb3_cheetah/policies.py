@@ -7,7 +7,7 @@ from typing import Any, Literal
 
 import torch as th
 from stable_baselines3.common.policies import ContinuousCritic
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor
 from stable_baselines3.td3.policies import Actor, TD3Policy
 from torch import nn
 
@@ -115,7 +115,7 @@ class PaperPolicy(TD3Policy):
     def _build(self, lr_schedule: Any) -> None:
         super()._build(lr_schedule)
         if self.init == "paper":
-            paper_init_(linear_layers(self.actor), self.final_layer_bound)
+            paper_init_(linear_layers(self.actor.mu), self.final_layer_bound)  # not a CNN features extractor's
             for q_net in self.critic.q_networks:
                 paper_init_(linear_layers(q_net), self.final_layer_bound)
             # Targets start as exact copies (the optimizers hold the same Parameter objects, so they stay valid).
@@ -132,3 +132,14 @@ class PaperPolicy(TD3Policy):
         data = super()._get_constructor_parameters()
         data.update(init=self.init, final_layer_bound=self.final_layer_bound, layer_norm=self.layer_norm)
         return data
+
+
+class PaperMultiInputPolicy(PaperPolicy):
+    """:class:`PaperPolicy` on dict observations: SB3's ``CombinedExtractor`` features, the paper's MLPs and init.
+
+    On a dict holding one vector it builds, draws and computes what :class:`PaperPolicy` does on that vector
+    flattened (SB3's ``test_dict_env.py::test_consistency``).
+    """
+
+    def __init__(self, *args: Any, features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor, **kwargs: Any):
+        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)

@@ -11,6 +11,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch as th
 from gymnasium import spaces
 from stable_baselines3 import HerReplayBuffer
 from stable_baselines3.common.envs import BitFlippingEnv, FakeImageEnv, SimpleMultiObsEnv
@@ -105,7 +106,42 @@ def test_her_replay_buffer() -> None:
         seed=0,
     )
     short(model, 100)
-    assert isinstance(model.replay_buffer, HerReplayBuffer) and model.replay_buffer.size() > 0
+    buffer = model.replay_buffer
+    assert isinstance(buffer, HerReplayBuffer) and buffer.size() == 100  # every step stored, none twice
+    # A sampled batch's rewards are the env's reward for the (relabelled) goal it carries; with "future" goals
+    # some relabelled transitions reach their goal (reward 0) although few real ones do.
+    batch = buffer.sample(256)
+    achieved = batch.next_observations["achieved_goal"].numpy()
+    desired = batch.observations["desired_goal"].numpy()
+    expected = env.compute_reward(achieved, desired, [{}] * len(achieved))
+    np.testing.assert_array_equal(batch.rewards.numpy().ravel(), expected)
+    assert (expected == 0).any() and (expected == -1).any()
+
+
+def test_a_one_vector_dict_gives_the_model_of_the_flat_vector() -> None:
+    """SB3's ``test_dict_env.py::test_consistency``: the same networks, initialisation and rollouts, whichever policy
+    class wraps the data."""
+
+    class OneVectorDict(gym.ObservationWrapper):
+        def __init__(self, env: gym.Env) -> None:
+            super().__init__(env)
+            self.observation_space = spaces.Dict({"vec": env.observation_space})
+
+        def observation(self, observation: np.ndarray) -> dict:
+            return {"vec": observation}
+
+    dict_env = OneVectorDict(gym.make("Pendulum-v1"))
+    flat_env = gym.wrappers.FlattenObservation(OneVectorDict(gym.make("Pendulum-v1")))
+    kwargs = {"buffer_size": 100, "train_freq": 8, "seed": 1, "gamma": 0.5, "policy_kwargs": {"net_arch": [8, 8]}}
+    dict_model = PaperDDPG("MultiInputPolicy", dict_env, **kwargs)
+    flat_model = PaperDDPG("MlpPolicy", flat_env, **kwargs)
+    dict_model.learn(128)
+    flat_model.learn(128)
+    dict_params, flat_params = dict_model.policy.state_dict(), flat_model.policy.state_dict()
+    assert dict_params.keys() == flat_params.keys()
+    assert all(th.equal(dict_params[k], flat_params[k]) for k in dict_params)
+    assert np.array_equal(dict_model.replay_buffer.actions, flat_model.replay_buffer.actions)
+    np.testing.assert_array_equal(dict_model.replay_buffer.observations["vec"], flat_model.replay_buffer.observations)
 
 
 def test_cnn_policy() -> None:
