@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -171,6 +173,43 @@ def test_a_build_killed_while_it_held_torchs_lock_does_not_hang_later_runs() -> 
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.stdout.split() == ["True"], out.stderr
     assert not (native.build_directory() / "lock").exists()
+
+
+def test_a_second_install_of_the_same_source_reuses_the_build_and_another_source_builds_apart(tmp_path: Path) -> None:
+    """Two installs side by side (here: a copy of the package at another path) never rebuild each other's C++
+    update: the same source shares one build folder, which the copy loads without compiling; a changed source
+    gets a folder of its own."""
+    assert native.module() is not None, "the C++ update did not build"
+    folder = native.build_directory()
+    (built,) = folder.glob(f"{folder.name}*.so")
+    before = built.stat().st_mtime_ns
+    shutil.copytree(Path(native.__file__).parents[1], tmp_path / "sb3_cheetah", ignore=shutil.ignore_patterns("models"))
+    code = (
+        "import sb3_cheetah.fast.native as n; print(n.__file__); print(n.build_directory()); print(n.module().__file__)"
+    )
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300
+    )
+    assert out.returncode == 0, out.stderr
+    copy_file, copy_folder, loaded = out.stdout.split()
+    assert Path(copy_file).is_relative_to(tmp_path)  # the copy ran, not this install
+    assert Path(copy_folder) == folder and Path(loaded) == built
+    assert "building" not in out.stderr and built.stat().st_mtime_ns == before
+    assert native.build_directory(native._SOURCE.read_bytes() + b"// changed\n") != folder
+
+
+def test_replaying_a_model_builds_nothing(tmp_path: Path) -> None:
+    """Loading a model and acting with it (``enjoy``) never compiles the training update."""
+    model = Path(native.__file__).parents[1] / "models" / "HalfCheetah-v5.zip"
+    code = (
+        "import numpy as np; from sb3_cheetah.algorithm import PaperDDPG; "
+        f"m = PaperDDPG.load({str(model)!r}, device='cpu'); print(m.predict(np.zeros(17, np.float32))[0].shape)"
+    )
+    env = {**os.environ, "TORCH_EXTENSIONS_DIR": str(tmp_path / "ext")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert out.stdout.split() == ["(6,)"], out.stderr
+    assert not (tmp_path / "ext").exists()
 
 
 def test_without_the_cpp_update_the_python_update_runs() -> None:

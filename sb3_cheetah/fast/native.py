@@ -7,16 +7,19 @@ below :data:`OWN_THREADS_BELOW`) it runs the update's independent ops on a secon
 on one thread (so again the same floats), about a quarter less time on an idle CPU; when the two threads stall on
 each other (other programs busy on the CPU) it goes back to one. From that batch size up it runs on torch's
 intra-op threads, as the Python step does.
-torch's extension loader compiles it once per machine and torch version (about 30 s, with the C++ compiler and
-ninja; the build is kept in :func:`build_directory`). Where that fails (no compiler), or with
-``SB3_CHEETAH_NATIVE=0``, the Python step runs, with one warning in the first case.
+torch's extension loader compiles it once per machine, torch version and source (30–90 s, with the C++ compiler
+and ninja, announced in one line; the build is kept in :func:`build_directory`, which every install of the same
+source shares), on the first training step: loading a model to replay it builds nothing. Where that fails (no
+compiler), or with ``SB3_CHEETAH_NATIVE=0``, the Python step runs, with one warning in the first case.
 """
 
 from __future__ import annotations
 
 import fcntl
 import functools
+import hashlib
 import os
+import sys
 import warnings
 from pathlib import Path
 from typing import Any
@@ -34,11 +37,19 @@ def module() -> Any | None:
     return _build()
 
 
-def build_directory() -> Path:
+def build_directory(source: bytes | None = None) -> Path:
     """Where the extension is built: ``$TORCH_EXTENSIONS_DIR`` (torch's own setting) or
-    ``~/.cache/torch_extensions``, one folder per torch version."""
+    ``~/.cache/torch_extensions``, one folder per torch version and ``source`` (default: this install's
+    ``native.cpp``), named by its hash.
+
+    Two installs (two clones, two venvs, a wheel beside a checkout) with the same source and torch share one build;
+    with different ones they build side by side. The source is compiled from a copy inside the folder, so the build
+    commands do not name the install's path either (ninja rebuilds when a command changes).
+    """
     root = os.environ.get("TORCH_EXTENSIONS_DIR") or Path.home() / ".cache" / "torch_extensions"
-    return Path(root) / f"sb3_cheetah_update_{th.__version__.replace('.', '_').replace('+', '_')}"
+    digest = hashlib.sha256(_SOURCE.read_bytes() if source is None else source).hexdigest()[:12]
+    torch_version = th.__version__.replace(".", "_").replace("+", "_")
+    return Path(root) / f"sb3_cheetah_update_{torch_version}_{digest}"
 
 
 def _build() -> Any | None:
@@ -56,9 +67,18 @@ def _build() -> Any | None:
             # found now was left by a killed one.
             fcntl.flock(flock, fcntl.LOCK_EX)
             (folder / "lock").unlink(missing_ok=True)
+            source = folder / _SOURCE.name
+            if not source.exists():
+                partial = source.with_suffix(".tmp")
+                partial.write_bytes(_SOURCE.read_bytes())
+                partial.replace(source)
+            if not any(folder.glob(f"{folder.name}*.so")):
+                print(
+                    f"sb3_cheetah: building the C++ update once for this torch (30-90 s) in {folder}", file=sys.stderr
+                )
             return load(
                 name=folder.name,
-                sources=[str(_SOURCE)],
+                sources=[str(source)],
                 extra_cflags=["-O2"],
                 build_directory=str(folder),
                 verbose=False,

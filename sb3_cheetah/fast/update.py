@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch as th
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.td3.policies import TD3Policy
@@ -11,6 +13,8 @@ from sb3_cheetah.fast.flat import OptimizerStep, flatten_modules_, make_optimize
 from sb3_cheetah.fast.mlp import FUSED_FROM, MLP, is_plain_mlp
 from sb3_cheetah.fast.private import tanh_backward
 from sb3_cheetah.fast.sampler import Batch
+
+_UNBUILT = object()  # FastUpdate._native before its first use
 
 
 def supports(policy: TD3Policy) -> bool:
@@ -47,13 +51,21 @@ class FastUpdate:
         self.device = self.online.device
         self._stats_size = -1  # batch size the per-step accumulators below are allocated for
         self.two_threads = False  # the C++ step on two threads of its own (see use_threads)
-        ext = native.module()
-        nets = (self.mu, self.mu_target, self.q, self.q_target)
-        self._native = (
-            None
-            if ext is None
-            else ext.Update(*map(native.net, nets), self.online, self.target, self.action_rows.start, FUSED_FROM)
-        )
+        # The C++ step is built (compiled once per machine) on first use, so loading a model to replay it never
+        # compiles the training update; None: the Python step.
+        self._native: Any = _UNBUILT
+
+    def _extension(self) -> Any:
+        """The C++ step over these networks, built on the first call; None where it is unavailable."""
+        if self._native is _UNBUILT:
+            ext = native.module()
+            nets = (self.mu, self.mu_target, self.q, self.q_target)
+            self._native = (
+                None
+                if ext is None
+                else ext.Update(*map(native.net, nets), self.online, self.target, self.action_rows.start, FUSED_FROM)
+            )
+        return self._native
 
     def _allocate_stats(self, batch_size: int) -> None:
         # Per-sample running sums, reduced only when logged: three fused ops per step instead of five reductions.
@@ -67,13 +79,12 @@ class FastUpdate:
     def _native_step(self, batch: Batch, gamma: float, tau: float) -> bool:
         """The step below as one C++ call (:mod:`~sb3_cheetah.fast.native`), which computes the same floats;
         False where it does not apply (no extension, another device or optimizer step)."""
-        ext = self._native
-        if ext is None or not self.native_applies():
+        if not self.native_applies():
             return False
         critic, actor = self.critic_step.fused_state(), self.actor_step.fused_state()
         if critic is None or actor is None:
             return False
-        ext.step(list(batch), gamma, tau, *critic, *actor, self._native_stats, self.two_threads)
+        self._native.step(list(batch), gamma, tau, *critic, *actor, self._native_stats, self.two_threads)
         self._stat_count += 1
         return True
 
@@ -81,7 +92,7 @@ class FastUpdate:
         """Whether the C++ step runs the updates (from the second: the first creates Adam's state through
         ``optimizer.step()``)."""
         steps = (self.critic_step, self.actor_step)
-        return self._native is not None and native.applies(self.device) and all(s.direct for s in steps)
+        return native.applies(self.device) and all(s.direct for s in steps) and self._extension() is not None
 
     def own_threads(self, batch_size: int) -> bool:
         """Whether two threads run the C++ step on threads of its own at this batch size (below
@@ -97,7 +108,7 @@ class FastUpdate:
         (``docs/benchmarks.md``).
         """
         self.two_threads = threads >= 2 and self.own_threads(batch_size)
-        if self.two_threads and self._native is not None:
+        if self.two_threads and self._extension() is not None:
             self._native.contended = False  # stalled before: try two threads again
         return 1 if self.two_threads else threads
 
@@ -105,7 +116,7 @@ class FastUpdate:
     def contended(self) -> bool:
         """Whether the two-thread C++ step stalled on a busy CPU and went back to one thread (until the next
         :meth:`use_threads`)."""
-        return self._native is not None and bool(self._native.contended)
+        return self._native is not None and self._native is not _UNBUILT and bool(self._native.contended)
 
     def step(self, batch: Batch, gamma: float, tau: float) -> None:
         """One gradient step of critic then actor, then the soft target update (eqs. 4, 5, 11)."""
