@@ -581,7 +581,7 @@ TEMPLATE = """# Tuning DDPG for HalfCheetah-v5 within 50,000 steps
 Which DDPG setting learns HalfCheetah best within the paper's budget of 50,000 environment steps? This page is
 written by `python -m sb3_cheetah.holdout report` from the committed record of the search (`docs/trials/`) and of
 the holdout runs (`docs/trials/holdout.jsonl`), at code version `{commit}` (the runs were made by the code versions
-each table names, which compute the same numbers: the pinned-returns test). HalfCheetah-v5; a run's final return
+each table names, which compute the same numbers: `tools/compare_numbers.py`). HalfCheetah-v5; a run's final return
 is the mean of 10 deterministic episodes after 50,000 steps.
 
 ## The result on fresh seeds

@@ -147,42 +147,67 @@ def test_shipped_model_plays_a_trained_cheetah(tmp_path: Path, entry: list[str],
 
 
 @pytest.mark.slow
-def test_the_zoos_enjoy_replays_our_run(run: Path) -> None:
-    cmd = [
-        sys.executable,
-        "-m",
-        "rl_zoo3.enjoy",
-        *shlex.split("--algo ddpg --env HalfCheetah-v5 -f"),
-        str(run.parent.parent),
-    ]
-    cmd += shlex.split("--gym-packages sb3_cheetah.zoo --no-render -n 1000 --seed 3")
-    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+@pytest.mark.parametrize(
+    ("plug_in", "model_class"),
+    [([], "stable_baselines3.DDPG"), (["--gym-packages", "sb3_cheetah.zoo"], "sb3_cheetah.PaperDDPG")],
+    ids=["plain-zoo", "plug-in"],
+)
+def test_the_zoos_enjoy_replays_our_run(run: Path, plug_in: list[str], model_class: str) -> None:
+    """The zoo's own ``enjoy``, as the README gives it (no display: ``--no-render``), replays our run folder: with
+    SB3's plain DDPG (our zips are in SB3's format) or, with the plug-in, ``PaperDDPG``."""
+    cmd = [sys.executable, "-m", "rl_zoo3.enjoy", *shlex.split("--algo ddpg --env HalfCheetah-v5 -f")]
+    cmd += [str(run.parent.parent), *plug_in, *shlex.split("--no-render -n 1000 --seed 3")]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env={**os.environ, "DISPLAY": ""})
     assert result.returncode == 0, result.stderr[-2000:]
     (zoo_return,) = (float(x) for x in re.findall(r"Episode Reward: (-?[\d.]+)", result.stdout))
-    # Independently: the same model, one deterministic episode from the env seeded as the zoo seeds it, in a fresh
-    # process as the zoo's is (this test process has trained and played other models: its torch threads and FPU
-    # modes differ, and a last-bit difference in one action changes the episode's return).
+    # Independently: the same model with the same class, one deterministic episode from the env seeded as the zoo
+    # seeds it, in a fresh process as the zoo's is (this test process has trained and played other models: its
+    # torch threads and FPU modes differ, and a last-bit difference in one action changes the episode's return).
+    module, name = model_class.rsplit(".", 1)
     script = f"""
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
-from sb3_cheetah.algorithm import PaperDDPG
-model = PaperDDPG.load({str(run / "HalfCheetah-v5.zip")!r}, device="cpu")
+from {module} import {name} as Model
+model = Model.load({str(run / "HalfCheetah-v5.zip")!r}, device="cpu")
 env = make_vec_env("HalfCheetah-v5", n_envs=1, seed=3)
-print(evaluate_policy(model, env, n_eval_episodes=1, deterministic=True, return_episode_rewards=True)[0][0])
+returns, _ = evaluate_policy(model, env, n_eval_episodes=1, deterministic=True, return_episode_rewards=True)
+print(type(model).__name__, returns[0])
 """
     independent = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
     assert independent.returncode == 0, independent.stderr[-2000:]
+    loaded_as, independent_return = independent.stdout.split()[-2:]
+    assert loaded_as == name
     # The zoo prints 2 decimals (0.005) of a sum it accumulates in float32 (a Python float plus the VecEnv's float32
     # reward stays float32 under NumPy 2): 1,000 additions of at most 2**-24 x |sum| (< 1,000) each, < 0.06 in all.
-    assert zoo_return == pytest.approx(float(independent.stdout.split()[-1]), abs=0.065)
+    assert zoo_return == pytest.approx(float(independent_return), abs=0.065)
 
 
 @pytest.mark.slow
-def test_the_zoos_plot_train_reads_our_run(run: Path, tmp_path: Path) -> None:
-    cmd = [sys.executable, "-m", "rl_zoo3.plots.plot_train", *shlex.split("--algo ddpg --env HalfCheetah-v5")]
-    cmd += ["-f", str(run.parent.parent), *shlex.split("-x steps -y reward")]
-    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env={**os.environ, "MPLBACKEND": "Agg"})
+def test_the_zoos_plot_train_draws_our_run(run: Path, tmp_path: Path) -> None:
+    """The zoo's ``plot_train`` with the README's flags draws the run's training curve: every training episode's
+    step and return (monitor.csv), here over a window of ``-w 1`` episode (its default window of 100 episodes draws
+    nothing for a default run's 50; the README gives ``-w 10``). It only shows a window: the figure is read back
+    where it would show it."""
+    script = f"""
+import json, sys
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+def show():
+    line, = [l for l in plt.gca().lines if len(l.get_xdata()) > 0]
+    print(json.dumps([list(map(float, line.get_xdata())), list(map(float, line.get_ydata()))]))
+plt.show = show
+sys.argv = ["plot_train", "--algo", "ddpg", "--env", "HalfCheetah-v5", "-f", {str(run.parent.parent)!r}, "-w", "1"]
+import runpy
+runpy.run_module("rl_zoo3.plots.plot_train", run_name="__main__")
+"""
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]
+    x, y = json.loads(result.stdout.strip().splitlines()[-1])
+    monitor = np.loadtxt(run / "0.monitor.csv", delimiter=",", skiprows=2)  # r, l, t per training episode
+    steps, returns = np.cumsum(monitor[:, 1]), monitor[:, 0]
+    assert len(returns) == 2  # 2,000 steps: two 1,000-step episodes
+    assert x == pytest.approx(steps) and y == pytest.approx(returns)
 
 
 @pytest.mark.slow

@@ -117,3 +117,16 @@ def test_stock_sb3_replays_the_shipped_models(name: str) -> None:
     ours = PaperDDPG.load(MODELS / f"{name}.zip", device="cpu")
     obs = np.random.default_rng(0).normal(size=(20, 17)).astype(np.float32)
     same_actions(stock, ours, obs)
+
+
+def test_saved_optimizer_state_shares_no_memory_with_the_live_one(tmp_path: Path) -> None:
+    """``get_parameters`` hands out copies: another model that loads them (in memory) and trains on does not move
+    this one's Adam moments (a (1, n) weight's transposed slice is contiguous as it is, so it needs an explicit
+    copy)."""
+    model = trained(tmp_path)
+    before = [t.clone() for t in optimizer_tensors(model.critic.optimizer)]
+    for state in model.get_parameters()["critic.optimizer"]["state"].values():
+        for value in state.values():
+            if isinstance(value, th.Tensor):
+                value.add_(1.0)
+    assert all(th.equal(a, b) for a, b in zip(before, optimizer_tensors(model.critic.optimizer), strict=True))

@@ -249,8 +249,7 @@ def test_stopping_the_parent_stops_two_workers_and_their_trainings(tmp_path: Pat
     )
     try:
         wait_for(lambda: [t.state for t in _safe_trials(storage)].count(TrialState.RUNNING) == 2)
-        time.sleep(2)  # the trainings are under way
-        assert len(set(processes_under(tmp_path)) - {proc.pid}) == 4  # two workers, two trainings
+        wait_for(lambda: len(set(processes_under(tmp_path)) - {proc.pid}) == 4)  # two workers, two trainings
         proc.send_signal(sig)
         _, err = proc.communicate(timeout=60)
         if sig == signal.SIGTERM:
@@ -258,7 +257,9 @@ def test_stopping_the_parent_stops_two_workers_and_their_trainings(tmp_path: Pat
             assert err.strip().splitlines()[-1] == INTERRUPTED
         else:
             assert proc.returncode == -signal.SIGKILL
-        wait_for(lambda: not processes_under(tmp_path), timeout=20)
+        wait_for(lambda: not processes_under(tmp_path), timeout=60)
+        # Each worker marks its trial failed on its way out; on a slow CPU the database may show it a moment later.
+        wait_for(lambda: [t.state.name for t in _safe_trials(storage)].count("RUNNING") == 0, timeout=60)
         assert sorted(t.state.name for t in trials_of(storage)) == ["FAIL", "FAIL", "WAITING", "WAITING"]
     finally:  # a failed assertion must not leave trainings running for the rest of the suite
         for pid in processes_under(tmp_path):

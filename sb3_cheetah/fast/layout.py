@@ -23,7 +23,9 @@ def _pieces(flat_value: th.Tensor, params: list[nn.Parameter]) -> list[th.Tensor
     for p in params:
         n = p.numel()
         piece = flat_value[offset : offset + n]
-        pieces.append(piece.view(p.shape[1], p.shape[0]).t().contiguous() if p.dim() == 2 else piece.view_as(p).clone())
+        # Copies, never views of the flat state (``contiguous()`` would return a (1, n) weight's view as it is).
+        shaped = piece.view(p.shape[1], p.shape[0]).t() if p.dim() == 2 else piece.view_as(p)
+        pieces.append(shaped.clone(memory_format=th.contiguous_format))
         offset += n
     return pieces
 
