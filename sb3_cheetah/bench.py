@@ -135,9 +135,10 @@ def make_model(variant: str, setting: str, learning_starts: int, device: str = "
     return DDPG(PaperPolicy if s["layer_norm"] != "none" else "MlpPolicy", env, **common)
 
 
-def whole_run(model: Any, total: int) -> float:
+def whole_run(model: Any, total: int) -> tuple[float, int]:
     """Seconds of a whole training run as ``python -m sb3_cheetah.train`` makes it: ``total`` steps (random ones
-    first), a 5-episode deterministic evaluation every 5,000 steps, and the final 10-episode evaluation."""
+    first), a 5-episode deterministic evaluation every 5,000 steps, and the final 10-episode evaluation; and the
+    evaluations' environment steps."""
     import gymnasium as gym
     from stable_baselines3.common.callbacks import EvalCallback
     from stable_baselines3.common.evaluation import evaluate_policy
@@ -146,9 +147,11 @@ def whole_run(model: Any, total: int) -> float:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         periodic, final = gym.make("HalfCheetah-v5"), gym.make("HalfCheetah-v5")
-    model.learn(total, callback=EvalCallback(periodic, n_eval_episodes=5, eval_freq=5000, verbose=0))
-    evaluate_policy(model, final, n_eval_episodes=10, deterministic=True)
-    return time.perf_counter() - start
+    callback = EvalCallback(periodic, n_eval_episodes=5, eval_freq=5000, verbose=0)
+    model.learn(total, callback=callback)
+    _, lengths = evaluate_policy(model, final, n_eval_episodes=10, deterministic=True, return_episode_rewards=True)
+    evaluated = int(np.sum(callback.evaluations_length)) + int(np.sum(lengths))
+    return time.perf_counter() - start, evaluated
 
 
 def child_main(spec: dict[str, Any]) -> None:
@@ -163,9 +166,10 @@ def child_main(spec: dict[str, Any]) -> None:
     if spec["threads"] is not None and spec["variant"] == "fast":
         model.num_threads = spec["threads"]
     if spec.get("whole"):
-        seconds = whole_run(model, spec["whole"])
+        seconds, evaluated = whole_run(model, spec["whole"])
         rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-        print(json.dumps({"steps_per_s": spec["whole"] / seconds, "seconds": seconds, "rss_mib": rss}))
+        result = {"steps_per_s": spec["whole"] / seconds, "seconds": seconds, "rss_mib": rss}
+        print(json.dumps({**result, "evaluation_steps": evaluated, "updates": model._n_updates}))
         return
     print(json.dumps(learning_phase(model, spec)))
 
@@ -181,6 +185,7 @@ def learning_phase(model: Any, spec: dict[str, Any]) -> dict[str, Any]:
     rate = spec["steps"] * len(times) / sum(times)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     result = {"steps_per_s": rate, "chunks": [spec["steps"] / t for t in times], "rss_mib": rss}
+    result["updates"] = model._n_updates
     update = getattr(model, "_fast_update", None)
     if update is not None:  # the thread count it chose, the C++ or Python step, whether the C++ one's threads stalled
         result.update(threads=model._threads, native=update.native_applies(), stalled=update.contended)

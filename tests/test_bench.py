@@ -17,7 +17,8 @@ def test_child_run_windows_and_overall_rate_agree() -> None:
     assert len(run["chunks"]) == 3 and all(r > 0 for r in run["chunks"])
     # 90 steps over the sum of three window times: with window rates r_i that is 3 / Σ (1 / r_i)
     assert run["steps_per_s"] == pytest.approx(3 / sum(1 / r for r in run["chunks"]), rel=1e-9)
-    assert 100 < run["rss_mib"] < 4096
+    # what was timed: one update per step after the 50 random ones, the 10 warm-up steps' and the 90 timed ones'
+    assert run["updates"] == 10 + 90
 
 
 @pytest.mark.parametrize(("variant", "native"), [("fast", True), ("fast-py", False)])
@@ -49,7 +50,7 @@ def test_a_whole_run_counts_its_random_steps_and_evaluations() -> None:
     # random steps alone (which take a fraction of a second).
     run = bench.child_run("fast", "paper", steps=1, learning_starts=1000, warmup=0, threads=1, whole=300)
     assert run["steps_per_s"] == pytest.approx(300 / run["seconds"])
-    assert run["steps_per_s"] < 300 / 0.5
+    assert run["evaluation_steps"] == 10 * 1000 and run["updates"] == 0  # the final evaluation, no periodic one
 
 
 def test_learning_rate_from_cleanrls_cumulative_sps_prints() -> None:
