@@ -205,13 +205,20 @@ def override(key: str, value: Any) -> str:
 
 
 def train_command(
-    entry: str, params: dict[str, Any], seed: int, folder: Path, extra: list[str], n_timesteps: int, eval_freq: int
+    entry: str,
+    params: dict[str, Any],
+    seed: int,
+    folder: Path,
+    extra: list[str],
+    n_timesteps: int,
+    eval_freq: int,
+    final_eval_episodes: int = 10,
 ) -> list[str]:
     """The ``python -m sb3_cheetah.train`` command of one run: ``entry`` changed by ``params`` (after ``extra``)."""
     items = [override(k, v) for k, v in params.items() if not (n_timesteps > 0 and k == "n_timesteps")]
     cmd = [sys.executable, "-m", "sb3_cheetah.train", *shlex.split("--algo ddpg --env HalfCheetah-v5 --entry"), entry]
     cmd += ["-f", str(folder), "--seed", str(seed), "--verbose", "0", "--eval-freq", str(eval_freq)]
-    cmd += ["--final-eval-episodes", "10"]
+    cmd += ["--final-eval-episodes", str(final_eval_episodes)]
     if n_timesteps > 0:
         cmd += ["-n", str(n_timesteps)]
     if extra or items:
@@ -307,16 +314,27 @@ class Objective:
     :param extra: ``-params`` items applied to every row first (e.g. a smaller budget for a smoke sweep)
     :param n_timesteps: overrides every row's total steps when > 0
     :param eval_freq: evaluation frequency passed to the training CLI
+    :param final_eval_episodes: episodes of each run's final evaluation (the study's records: 10)
     """
 
     def __init__(
-        self, table: Table, seeds: int, base: str, out: Path, extra: list[str], n_timesteps: int, eval_freq: int
+        self,
+        table: Table,
+        seeds: int,
+        base: str,
+        out: Path,
+        extra: list[str],
+        n_timesteps: int,
+        eval_freq: int,
+        final_eval_episodes: int = 10,
     ) -> None:
         self.table, self.seeds, self.base, self.out = table, seeds, base, out
         self.extra, self.n_timesteps, self.eval_freq = extra, n_timesteps, eval_freq
+        self.final_eval_episodes = final_eval_episodes
 
     def command(self, row: Row, seed: int, folder: Path) -> list[str]:
-        return train_command(self.base, row.params, seed, folder, self.extra, self.n_timesteps, self.eval_freq)
+        n, freq, episodes = self.n_timesteps, self.eval_freq, self.final_eval_episodes
+        return train_command(self.base, row.params, seed, folder, self.extra, n, freq, episodes)
 
     def __call__(self, trial: optuna.Trial) -> float:
         if not trial.user_attrs.get("enqueued"):
@@ -444,6 +462,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-n", "--n-timesteps", type=int, default=-1, help="override every row's total steps")
     p.add_argument("-params", "--hyperparams", nargs="+", default=[], help="key:value applied to every row first")
     p.add_argument("--eval-freq", type=int, default=5000)
+    p.add_argument("--final-eval-episodes", type=int, default=10, help="episodes of each run's final evaluation")
     p.add_argument("--heartbeat", type=int, default=10, help="seconds between a running trial's heartbeats")
     p.add_argument("--grace", type=int, default=60, help="seconds without heartbeat before a trial counts as dead")
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)  # a child of --workers
@@ -507,7 +526,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     base, tables = load_tables(Path(args.experiments))
     names = list(tables) if args.tables == "all" else args.table
-    for key in ("seeds", "best_seeds", "workers", "heartbeat", "grace"):
+    for key in ("seeds", "best_seeds", "workers", "heartbeat", "grace", "final_eval_episodes"):
         if getattr(args, key) < 1:
             return fail(f"{key}={getattr(args, key)} is invalid: an integer >= 1")
     unknown = [n for n in names if n not in tables]
@@ -561,7 +580,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         table = tables[name]
         sampler = optuna.samplers.GridSampler(grid(table, seeds), seed=0)
         study = optuna.load_study(study_name=STUDY_PREFIX + name, storage=storage, sampler=sampler)
-        objective = Objective(table, seeds, base, out / "runs", args.hyperparams, args.n_timesteps, args.eval_freq)
+        objective = Objective(
+            table,
+            seeds,
+            base,
+            out / "runs",
+            args.hyperparams,
+            args.n_timesteps,
+            args.eval_freq,
+            args.final_eval_episodes,
+        )
         studies.append((name, study, objective))
     # First every table's waiting points (a worker does not idle while another finishes a table's last run),
     # then, table by table, wait for what runs elsewhere: a dead worker's point comes back and runs here.

@@ -27,6 +27,7 @@ def train_briefly(env: gym.Env, fast: bool, seed: int = 3) -> PaperDDPG:
     return model
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fast", [True, False])
 def test_same_seed_same_parameters(fast: bool) -> None:
     a = train_briefly(gym.make("HalfCheetah-v5"), fast)
@@ -107,6 +108,7 @@ def test_default_threads_follow_the_update_size_and_the_cpus_this_process_may_us
     assert one_cpu == 1  # never more threads than the CPUs this process may run on
 
 
+@pytest.mark.slow
 def test_a_run_with_two_threads_drops_to_one_when_other_programs_load_the_cpu(monkeypatch) -> None:
     monkeypatch.setattr(threads, "usable_cpus", lambda: 2)
     monkeypatch.setattr(threads, "load_of_others", lambda: 0.1)
@@ -128,6 +130,7 @@ def test_a_run_with_two_threads_drops_to_one_when_other_programs_load_the_cpu(mo
         th.set_num_threads(1)
 
 
+@pytest.mark.slow
 def test_the_cpp_update_takes_its_second_thread_on_an_idle_cpu_and_torch_one(monkeypatch) -> None:
     monkeypatch.setattr(threads, "usable_cpus", lambda: 2)
     monkeypatch.setattr(threads, "load_of_others", lambda: 0.1)

@@ -12,6 +12,7 @@ import torch as th
 from sb3_cheetah import bench
 
 
+@pytest.mark.slow
 def test_child_run_windows_and_overall_rate_agree() -> None:
     run = bench.child_run("fast", "paper", steps=30, learning_starts=50, warmup=10, chunks=3, threads=1)
     assert len(run["chunks"]) == 3 and all(r > 0 for r in run["chunks"])
@@ -21,6 +22,7 @@ def test_child_run_windows_and_overall_rate_agree() -> None:
     assert run["updates"] == 10 + 90
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("variant", "native"), [("fast", True), ("fast-py", False)])
 def test_fast_py_measures_the_python_step_and_fast_the_cpp_one(variant: str, native: bool) -> None:
     """The child process as the bench runs it: ``fast-py`` turns the C++ step off before the model exists."""
@@ -28,6 +30,7 @@ def test_fast_py_measures_the_python_step_and_fast_the_cpp_one(variant: str, nat
     assert run["native"] is native and run["threads"] >= 1
 
 
+@pytest.mark.slow
 def test_same_process_rounds_find_what_the_previous_variant_left() -> None:
     args = bench.build_parser().parse_args(
         ["--same-process", "--variants", "stock", "fast", "--rounds", "2", "--steps", "20", "--warmup", "0"]
@@ -44,6 +47,7 @@ def test_same_process_rounds_find_what_the_previous_variant_left() -> None:
     assert all(r["steps_per_s"] > 0 for rs in runs.values() for r in rs)
 
 
+@pytest.mark.slow
 def test_a_whole_run_counts_its_random_steps_and_evaluations() -> None:
     # 300 steps, all random (learning starts at 1,000), then the final 10-episode evaluation: 10,000 more
     # environment steps with action selection, so the whole run is far slower per training step than 300

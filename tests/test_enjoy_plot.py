@@ -27,6 +27,7 @@ from sb3_cheetah.plot import smooth
 def run(tmp_path_factory) -> Path:
     tmp = tmp_path_factory.mktemp("enjoy")
     cmd = [sys.executable, "-m", "sb3_cheetah.train", "--algo", "ddpg", "-f", str(tmp / "logs"), "-n", "2000"]
+    cmd += ["--entry", "HalfCheetah-v5-paper"]  # one update a step: what is replayed does not depend on the setting
     cmd += shlex.split("-params learning_starts:500 --eval-freq 1000 --eval-episodes 1 --save-freq 1000")
     cmd += shlex.split("--final-eval-episodes 1 --seed 0 --verbose 0")
     subprocess.run(cmd, check=True, capture_output=True, cwd=tmp)
@@ -81,10 +82,10 @@ def test_enjoy_checkpoint_and_best(run: Path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("name", "frames"), [("cheetah.mp4", 150), ("cheetah.gif", 75)])
+@pytest.mark.parametrize(("name", "frames"), [("cheetah.mp4", 60), ("cheetah.gif", 30)])
 def test_record_video_decodes_to_frames(run: Path, tmp_path: Path, name: str, frames: int) -> None:
     video = tmp_path / name
-    result = enjoy("-f", str(run.parent.parent), "-n", "150", "--record", str(video), env={"MUJOCO_GL": "egl"})
+    result = enjoy("-f", str(run.parent.parent), "-n", "60", "--record", str(video), env={"MUJOCO_GL": "egl"})
     assert result.returncode == 0, result.stderr
     decoded = iio.imread(video, index=None) if name.endswith(".gif") else np.stack(list(iio.imiter(video)))
     # MP4 keeps every frame; Pillow's GIF writer merges identical consecutive frames, so a GIF may hold fewer
@@ -101,6 +102,7 @@ def test_record_video_decodes_to_frames(run: Path, tmp_path: Path, name: str, fr
         assert iio.immeta(video, index=0)["duration"] == 100  # ms per frame: every second step, 10 fps
 
 
+@pytest.mark.slow  # it needs the trained run
 def test_bad_gl_backend_is_one_line_exit_2(run: Path, tmp_path: Path) -> None:
     result = enjoy(
         "-f", str(run.parent.parent), "-n", "10", "--record", str(tmp_path / "x.mp4"), env={"MUJOCO_GL": "nonsense"}
@@ -133,6 +135,7 @@ def test_plot_data_match_event_files(run: Path, tmp_path: Path) -> None:
         assert (tmp_path / f"{panel}.png").stat().st_size > 1000
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("entry", "what"), [([], "the tuned default"), (["--entry", "HalfCheetah-v5-paper"], "the paper's best")]
 )

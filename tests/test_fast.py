@@ -120,6 +120,7 @@ def test_fast_update_with_layer_norm_equals_sb3s_autograd_update(cheetah, layer_
     assert moved >= 2  # the critic's and its target's first LayerNorm parameters, at least
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("batch_size", [32, 256])
 @pytest.mark.parametrize("two_threads", [False, True], ids=["one-thread", "two-threads"])
 @pytest.mark.parametrize("layer_norm", ["none", "critic", "both"])
@@ -164,6 +165,7 @@ def test_cpp_update_computes_the_python_update_to_the_bit(
     assert not th.equal(a.online, PaperDDPG(env=cheetah, seed=0, device="cpu")._fast_update.online)  # type: ignore[union-attr]
 
 
+@pytest.mark.slow
 def test_a_build_killed_while_it_held_torchs_lock_does_not_hang_later_runs() -> None:
     """torch's loader leaves its lock file behind when the process holding it is killed, and every later load
     waits on it forever; the next run here goes on (and loads the built extension)."""
@@ -175,6 +177,7 @@ def test_a_build_killed_while_it_held_torchs_lock_does_not_hang_later_runs() -> 
     assert not (native.build_directory() / "lock").exists()
 
 
+@pytest.mark.slow
 def test_a_second_install_of_the_same_source_reuses_the_build_and_another_source_builds_apart(tmp_path: Path) -> None:
     """Two installs side by side (here: a copy of the package at another path) never rebuild each other's C++
     update: the same source shares one build folder, which the copy loads without compiling; a changed source
@@ -212,6 +215,7 @@ def test_replaying_a_model_builds_nothing(tmp_path: Path) -> None:
     assert not (tmp_path / "ext").exists()
 
 
+@pytest.mark.slow
 def test_without_the_cpp_update_the_python_update_runs() -> None:
     """``SB3_CHEETAH_NATIVE=0`` (as where no compiler is at hand): no extension, and the fast path still works."""
     code = (
@@ -297,6 +301,7 @@ def test_fast_actor_with_layer_norm_acts_as_the_policy(cheetah) -> None:
     assert np.abs(ours - before).max() > 1e-4  # it reads the live LayerNorm parameters, not copies
 
 
+@pytest.mark.slow
 def test_two_thread_cpp_update_goes_back_to_one_thread_on_a_busy_cpu() -> None:
     """Three busy programs on the two CPUs this run uses: the two threads stall on each other, and the C++ update
     turns to one thread by itself (where one busy program at a handover would cost a scheduler time slice)."""

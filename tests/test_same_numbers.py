@@ -61,6 +61,7 @@ def flat_weights(model: DDPG) -> th.Tensor:
     return th.cat([t.flatten() for t in model.policy.state_dict().values()])
 
 
+@pytest.mark.slow
 def test_the_fast_update_is_sb3s_update_at_every_state_of_300_updates(cheetah) -> None:
     """Along 300 fast updates (the C++ step where it builds) on real HalfCheetah transitions, every 10th state —
     weights, targets and Adam moments — is copied into SB3's own DDPG, and both take one update on the same minibatch:

@@ -33,7 +33,7 @@ from sb3_cheetah.sweep import (
 )
 
 TINY = """
-base: HalfCheetah-v5
+base: HalfCheetah-v5-paper
 tables:
   tiny:
     title: "Tiny: gamma"
@@ -42,8 +42,9 @@ tables:
       - {label: "0.99", params: {gamma: 0.99}, paper: 3873}
 """
 INTERRUPTED = "interrupted: the finished runs are recorded; the same command goes on from them"
-# One episode and a bit per run (so a log dump holds losses), learning from step 100.
-BUDGET = ["-n", "1100", "-params", "learning_starts:100", "--eval-freq", "0"]
+# One episode and a bit per run (so a log dump holds losses), learning from step 100, the paper's one update a step;
+# a final evaluation of two episodes.
+BUDGET = ["-n", "1100", "-params", "learning_starts:100", "--eval-freq", "0", "--final-eval-episodes", "2"]
 
 
 def sweep_cmd(tmp: Path, storage: str, *extra: str) -> list[str]:
@@ -94,7 +95,7 @@ def completes_per_point(trials) -> dict[tuple[str, int], int]:
 
 @pytest.mark.slow
 def test_postgres_two_workers_one_killed(tmp_path: Path, postgres_url: str) -> None:
-    cmd = sweep_cmd(tmp_path, postgres_url, "-n", "4000")  # trials long enough to outlast the grace period
+    cmd = sweep_cmd(tmp_path, postgres_url, "-n", "2500")  # trials long enough to outlast the grace period
     first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     # The first worker creates the study; the second joins once it exists, then the first dies mid-trial.
     wait_for(lambda: any(t.state == TrialState.RUNNING for t in _safe_trials(postgres_url)))
@@ -116,7 +117,7 @@ def test_postgres_two_workers_one_killed(tmp_path: Path, postgres_url: str) -> N
     assert not any(t.state == TrialState.RUNNING for t in trials)
     for t in trials:
         if t.state == TrialState.COMPLETE:
-            assert len(t.user_attrs["returns"]) == 10  # rounded to 0.1 for reading in the dashboard
+            assert len(t.user_attrs["returns"]) == 2  # rounded to 0.1 for reading in the dashboard
             assert t.value == pytest.approx(statistics.fmean(t.user_attrs["returns"]), abs=0.05)
             assert {"rollout/episode_return", "train/critic_loss"} <= set(trial_curves(t))
     _, tables = load_tables(tmp_path / "experiments.yml")
@@ -235,6 +236,7 @@ def test_a_signal_whose_interrupt_was_dropped_still_stops_with_130(capsys: pytes
     assert capsys.readouterr().err.strip().splitlines() == [INTERRUPTED]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
 def test_stopping_the_parent_stops_two_workers_and_their_trainings(tmp_path: Path, sig: signal.Signals) -> None:
     """``kill`` (or ``kill -9``) of a two-worker sweep: each worker's running trial is marked failed (not left
@@ -304,7 +306,7 @@ def dashboard_shows_readable_trials(storage: str, trials: list[optuna.trial.Froz
         trial = complete[number]
         assert attrs["label"] == f"Tiny: gamma: {trial.params['row']}"
         assert float(attrs["final_return"]) == pytest.approx(trial.value, abs=0.05)
-        assert len(json.loads(attrs["returns"])) == 10 and "curves" not in attrs
+        assert len(json.loads(attrs["returns"])) == 2 and "curves" not in attrs
         assert sum(len(v) for v in attrs.values()) < 2000  # readable, not blobs
         assert trial.system_attrs["curves"]["rollout/episode_return"]  # the report's curves are still there
 

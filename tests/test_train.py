@@ -239,6 +239,7 @@ def test_same_seed_same_returns(tmp_path: Path) -> None:
     assert returns[0] == returns[1]
 
 
+@pytest.mark.slow
 def test_optimize_gives_the_sampled_learning_rate_to_both_networks(tmp_path: Path, monkeypatch) -> None:
     rates: list[tuple[float, float]] = []
     setup_model = PaperDDPG._setup_model

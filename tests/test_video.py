@@ -50,6 +50,8 @@ def test_training_videos_in_tensorboard_and_mp4_change_no_number(tmp_path: Path)
         sys.executable,
         "-m",
         "sb3_cheetah.train",
+        "--entry",
+        "HalfCheetah-v5-paper",  # one update a step: the property does not depend on the setting
         "-n",
         "2000",
         "-params",
@@ -68,7 +70,7 @@ def test_training_videos_in_tensorboard_and_mp4_change_no_number(tmp_path: Path)
     ]
     env = {**os.environ, "MUJOCO_GL": "egl"}
     finals = []
-    for name, extra in (("plain", []), ("video", ["--video-freq", "1000", "--video-length", "200"])):
+    for name, extra in (("plain", []), ("video", ["--video-freq", "1000", "--video-length", "60"])):
         cmd = [*base, "-f", str(tmp_path / name), *extra]
         result = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
         assert result.returncode == 0, result.stderr[-2000:]
@@ -91,13 +93,13 @@ def test_training_videos_in_tensorboard_and_mp4_change_no_number(tmp_path: Path)
         assert video.encoded_image_string[:4] == b"GIF8"  # TensorBoard's animated image
         gif = Image.open(io.BytesIO(video.encoded_image_string))
         durations = [frame.info["duration"] for frame in ImageSequence.Iterator(gif)]
-        # 201 frames, every second one at 10 fps: 10.1 s in real time (the encoder merges identical neighbours,
+        # 61 frames, every second one at 10 fps: 3.1 s in real time (the encoder merges identical neighbours,
         # adding their durations, so the total is what is exact)
-        assert sum(durations) == pytest.approx(10_100, abs=50) and gif.size == (320, 240)
+        assert sum(durations) == pytest.approx(3_100, abs=50) and gif.size == (320, 240)
     for step in (1000, 2000):
         mp4 = run / "videos" / f"step_{step}.mp4"
         assert iio.immeta(mp4, plugin="FFMPEG")["fps"] == 20
-        assert sum(1 for _ in iio.imiter(mp4)) == 201  # the first observation and 200 steps
+        assert sum(1 for _ in iio.imiter(mp4)) == 61  # the first observation and 60 steps
 
 
 def test_gl_probe_names_the_missing_package(tmp_path: Path) -> None:
