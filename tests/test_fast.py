@@ -180,8 +180,8 @@ def test_a_build_killed_while_it_held_torchs_lock_does_not_hang_later_runs() -> 
 @pytest.mark.slow
 def test_a_second_install_of_the_same_source_reuses_the_build_and_another_source_builds_apart(tmp_path: Path) -> None:
     """Two installs side by side (here: a copy of the package at another path) never rebuild each other's C++
-    update: the same source shares one build folder, which the copy loads without compiling; a changed source
-    gets a folder of its own."""
+    update: the same source with the same torch shares one build folder, which the copy loads without compiling;
+    a changed source, or another torch installation (another venv), gets a folder of its own."""
     assert native.module() is not None, "the C++ update did not build"
     folder = native.build_directory()
     (built,) = folder.glob(f"{folder.name}*.so")
@@ -200,6 +200,7 @@ def test_a_second_install_of_the_same_source_reuses_the_build_and_another_source
     assert Path(copy_folder) == folder and Path(loaded) == built
     assert "building" not in out.stderr and built.stat().st_mtime_ns == before
     assert native.build_directory(native._SOURCE.read_bytes() + b"// changed\n") != folder
+    assert native.build_directory(torch_dir=str(tmp_path / "another-venv" / "torch")) != folder
 
 
 def test_replaying_a_model_builds_nothing(tmp_path: Path) -> None:

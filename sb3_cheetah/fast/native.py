@@ -7,10 +7,11 @@ below :data:`OWN_THREADS_BELOW`) it runs the update's independent ops on a secon
 on one thread (so again the same floats), about a quarter less time on an idle CPU; when the two threads stall on
 each other (other programs busy on the CPU) it goes back to one. From that batch size up it runs on torch's
 intra-op threads, as the Python step does.
-torch's extension loader compiles it once per machine, torch version and source (30–90 s, with the C++ compiler
-and ninja, announced in one line; the build is kept in :func:`build_directory`, which every install of the same
-source shares), on the first training step: loading a model to replay it builds nothing. Where that fails (no
-compiler), or with ``SB3_CHEETAH_NATIVE=0``, the Python step runs, with one warning in the first case.
+torch's extension loader compiles it once per machine, torch installation and source (30–90 s, with the C++
+compiler and ninja, announced in one line; the build is kept in :func:`build_directory`, which every install of the
+same source with the same torch shares), on the first training step: loading a model to replay it builds nothing.
+Where that fails (no compiler), or with ``SB3_CHEETAH_NATIVE=0``, the Python step runs, with one warning in the
+first case.
 """
 
 from __future__ import annotations
@@ -37,19 +38,21 @@ def module() -> Any | None:
     return _build()
 
 
-def build_directory(source: bytes | None = None) -> Path:
+def build_directory(source: bytes | None = None, torch_dir: str | None = None) -> Path:
     """Where the extension is built: ``$TORCH_EXTENSIONS_DIR`` (torch's own setting) or
-    ``~/.cache/torch_extensions``, one folder per torch version and ``source`` (default: this install's
-    ``native.cpp``), named by its hash.
+    ``~/.cache/torch_extensions``, one folder per ``source`` (default: this install's ``native.cpp``), torch
+    version and torch installation (default: the imported torch's folder), named by their hash.
 
-    Two installs (two clones, two venvs, a wheel beside a checkout) with the same source and torch share one build;
-    with different ones they build side by side. The source is compiled from a copy inside the folder, so the build
-    commands do not name the install's path either (ninja rebuilds when a command changes).
+    Two installs of this package (two clones, a wheel beside a checkout) in one environment share one build; in two
+    environments (two venvs) each has its own, since the build commands name that torch's headers and libraries
+    (ninja rebuilds when a command changes); with different sources they build side by side. The source is
+    compiled from a copy inside the folder, so the commands do not name the install's path either.
     """
     root = os.environ.get("TORCH_EXTENSIONS_DIR") or Path.home() / ".cache" / "torch_extensions"
-    digest = hashlib.sha256(_SOURCE.read_bytes() if source is None else source).hexdigest()[:12]
+    key = hashlib.sha256(_SOURCE.read_bytes() if source is None else source)
+    key.update(str(Path(th.__file__).resolve().parent if torch_dir is None else torch_dir).encode())
     torch_version = th.__version__.replace(".", "_").replace("+", "_")
-    return Path(root) / f"sb3_cheetah_update_{torch_version}_{digest}"
+    return Path(root) / f"sb3_cheetah_update_{torch_version}_{key.hexdigest()[:12]}"
 
 
 def _build() -> Any | None:
