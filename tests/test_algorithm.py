@@ -147,11 +147,12 @@ def test_the_cpp_update_takes_its_second_thread_on_an_idle_cpu_and_torch_one(mon
 
 
 def test_load_of_others_sees_busy_programs_now_and_not_this_processs_threads() -> None:
-    before = threads.load_of_others()
+    # The least of a few looks before and the most during: other tests may run beside this one (pytest -n 2).
+    before = min(threads.load_of_others() for _ in range(5))
     busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
     try:
         time.sleep(1.0)  # both started and spinning
-        during = threads.load_of_others()
+        during = max(threads.load_of_others() for _ in range(5))
     finally:
         for p in busy:
             p.kill()

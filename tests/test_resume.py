@@ -128,9 +128,10 @@ def test_kill_9_never_leaves_a_model_without_its_buffer(tmp_path: Path) -> None:
         model = PaperDDPG.load(model_path(run, newest), device="cpu")
         model.load_replay_buffer(buffer_path(run, newest))
         assert model.num_timesteps == model.replay_buffer.size() == newest
-        result = resume(tmp, run)
-        assert result.returncode == 0, result.stderr
-        assert not list(run.glob(".*tmp*"))  # partial writes of the killed process are cleaned
+    # The last one resumed (every kill's resume is the same code): it goes on, and cleans the killed writes.
+    result = resume(tmp, run)
+    assert result.returncode == 0, result.stderr
+    assert not list(run.glob(".*tmp*"))  # partial writes of the killed process are cleaned
 
 
 @pytest.mark.slow

@@ -188,7 +188,8 @@ def test_bad_input_as_a_user_sees_it(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_sigterm_then_resume(tmp_path: Path) -> None:
     noise = "noise:{type: adaptive-gaussian, sigma_max: 0.4, sigma_min: 0.0, decay_period: 4000}"
-    args = ["-n", "4000", "-params", "learning_starts:500", noise, "--save-freq", "1000", "--seed", "2", *QUICK]
+    args = ["--entry", "HalfCheetah-v5-paper", "-n", "4000", "-params", "learning_starts:500", noise]  # 1 update/step
+    args += ["--save-freq", "1000", "--seed", "2", *QUICK]
     cmd = [sys.executable, "-m", "sb3_cheetah.train", "--algo", "ddpg", "-f", str(tmp_path / "logs"), *args]
     run = tmp_path / "logs" / "ddpg" / "HalfCheetah-v5_1"
     proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
