@@ -426,15 +426,16 @@ def load_file(path: str | Path) -> dict[str, Any]:
     return data
 
 
-def select_entry(data: dict[str, Any], name: str, path: str | Path) -> dict[str, Any]:
-    """The entry ``name`` of a loaded file (or its ``default`` entry), as a copy."""
+def select_entry(data: dict[str, Any], name: str, path: str | Path, setting: str = "env") -> dict[str, Any]:
+    """The entry ``name`` of a loaded file (or its ``default`` entry), as a copy; ``setting`` names the flag that
+    gave ``name`` in the error (``env`` or ``entry``)."""
     if name in data:
         entry = data[name]
     elif "default" in data:
         entry = data["default"]
     else:
         entries = ", ".join(str(k) for k in data)
-        raise ConfigError(f"env={name!r} is invalid: {path} has no entry for it (entries: {entries})")
+        raise ConfigError(f"{setting}={name!r} is invalid: {path} has no entry for it (entries: {entries})")
     if not isinstance(entry, dict):
         raise ConfigError(f"{name}={entry!r} is invalid: an entry must be a mapping of hyperparameters")
     return copy.deepcopy(entry)

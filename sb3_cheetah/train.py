@@ -282,7 +282,7 @@ def resolve_config(args: argparse.Namespace) -> dict[str, Any]:
         saved = cfg.load_file(Path(args.resume) / args.env / "config.yml")
         return cfg.resolve(saved, overrides, n_timesteps)
     path = Path(args.conf_file) if args.conf_file else cfg.DEFAULT_FILE
-    entry = cfg.select_entry(cfg.load_file(path), args.entry or args.env, path)
+    entry = cfg.select_entry(cfg.load_file(path), args.entry or args.env, path, "entry" if args.entry else "env")
     config = cfg.resolve(entry, overrides, n_timesteps)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -121,6 +121,15 @@ def test_enjoy_without_runs_is_one_line_exit_2(tmp_path: Path) -> None:
     ]
 
 
+def test_an_unknown_entry_is_named_with_the_shipped_ones(tmp_path: Path) -> None:
+    result = enjoy("-f", str(tmp_path / "empty"), "--no-render", "--entry", "HalfCheetah-v5-1m")  # a typo of -1M
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        "error: entry='HalfCheetah-v5-1m' is invalid: no shipped model of that name (shipped: HalfCheetah-v5, "
+        "HalfCheetah-v5-1M, HalfCheetah-v5-paper)"
+    ]
+
+
 @pytest.mark.slow
 def test_plot_data_match_event_files(run: Path, tmp_path: Path) -> None:
     assert plot_main([str(run.parent / "HalfCheetah-v5_*"), "-o", str(tmp_path)]) == 0

@@ -135,6 +135,7 @@ BAD_INPUTS = [
     (["-conf", "missing.yml"], "conf_file="),
     (["-conf", "{tmp}/bad.yml"], "not YAML"),
     (["-n", "0"], "n_timesteps=0"),
+    (["--entry", "HalfCheetah-v5-1m"], "entry='HalfCheetah-v5-1m' is invalid"),
     (["--eval-episodes", "0"], "eval_episodes=0"),
     (["--device", "tpu"], "device='tpu'"),
     # Settings that pass the per-key checks but could not be built:
