@@ -127,8 +127,8 @@ def shipped_summary(zip_path: Path) -> str:
 
 def resolve_model(args: argparse.Namespace) -> Path:
     if args.entry and not (MODELS_DIR / f"{args.entry}.zip").is_file():  # a typo is named, whatever else is found
-        shipped = ", ".join(sorted(p.stem for p in MODELS_DIR.glob("*.zip")))
-        raise ConfigError(f"entry={args.entry!r} is invalid: no shipped model of that name (shipped: {shipped})")
+        names = ", ".join(sorted(p.stem for p in MODELS_DIR.glob("*.zip")))
+        raise ConfigError(f"entry={args.entry!r} is invalid: no shipped model of that name (shipped: {names})")
     if args.model:
         path = Path(args.model)
         if not path.is_file():
