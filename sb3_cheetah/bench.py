@@ -36,7 +36,6 @@ import argparse
 import contextlib
 import json
 import os
-import platform
 import re
 import resource
 import statistics
@@ -52,6 +51,7 @@ from typing import Any
 import numpy as np
 import torch as th
 
+from sb3_cheetah import machine
 from sb3_cheetah.errors import fail
 
 
@@ -379,22 +379,6 @@ def spread(values: list[float]) -> str:
     return f"{statistics.median(values):.0f} [{min(values):.0f}–{max(values):.0f}]"
 
 
-def cpu() -> str:
-    """This machine's CPU: model, count and the vector instructions torch uses (``Intel(R) Xeon(R) Processor, 2 CPUs
-    (AVX512)``)."""
-    model = platform.processor() or "unknown CPU"
-    try:
-        with open("/proc/cpuinfo") as f:
-            model = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    return f"{model}, {os.cpu_count()} CPUs ({th.backends.cpu.get_cpu_capability()})"
-
-
-def machine() -> str:
-    return f"{cpu()}, torch {th.__version__}, Python {platform.python_version()}, load average {os.getloadavg()[0]:.2f}"
-
-
 def measure(args: argparse.Namespace, setting: str, variant: str) -> dict[str, Any]:
     if variant in PEERS:
         return peer_run(
@@ -513,12 +497,13 @@ def main(argv: list[str] | None = None) -> int:
     if error:
         fail(error)
     with busy_processes(args.load):
-        print(f"Machine: {machine()}; {args.load} busy processes beside it", flush=True)
+        print(f"Machine: {machine.description()}; {args.load} busy processes beside it", flush=True)
         if args.sgemm:
             for setting in args.settings:
                 print(sgemm_report(setting), flush=True)
         results: dict[str, Any] = {
-            "machine": machine(),
+            "machine": machine.description(),
+            "cpu": machine.cpu_kind(),
             "command": " ".join(sys.argv),
             "load": args.load,
             "settings": {},

@@ -111,6 +111,7 @@ def run_record(folder: Path, label: str, seeds: list[int], version: str) -> Reco
         "curve": curve,
         # what trained it (its starts), not what records it: the checkout may have moved on since the run began
         "code_version": "+".join(shipping.trained_by(run, "HalfCheetah-v5")) or version,
+        "cpu": shipping.cpu_of(run, "HalfCheetah-v5"),
         "date": date.fromtimestamp((run / "final_eval.json").stat().st_mtime).isoformat(),
     }
 

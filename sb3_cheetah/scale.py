@@ -24,7 +24,6 @@ import yaml
 
 from sb3_cheetah import config as cfg
 from sb3_cheetah import ledger, shipping
-from sb3_cheetah.bench import cpu
 from sb3_cheetah.curves import aggregate, session_number
 from sb3_cheetah.errors import fail
 from sb3_cheetah.stats import met, t_interval
@@ -145,7 +144,7 @@ def run_record(run: Path, seed: int) -> Run:
         "sessions": len(session_files(run)),
         "run": str(run),
         "code_versions": shipping.trained_by(run, "HalfCheetah-v5"),
-        "cpu": cpu(),  # where the run folder is, which is where it trained
+        "cpu": shipping.cpu_of(run, "HalfCheetah-v5"),
     }
 
 

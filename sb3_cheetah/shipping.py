@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import functools
+import json
 import subprocess
 import sys
 from pathlib import Path
 from typing import Any
 
 import yaml
+
+from sb3_cheetah import machine
 
 MODELS_DIR = Path(__file__).parent / "models"
 
@@ -45,20 +48,43 @@ def code_commit(version: str, root: Path = ROOT) -> str:
     return (found or commit) + ("-dirty" if dirty else "")
 
 
-def record_start(params: Path) -> None:
-    """Append the code version and command of this start (or resume) of a run to its ``<env>/starts.txt``."""
+def command_line(argv: list[str] | None = None) -> str:
+    """The command that started this process (or ``argv``) as a record shows it: ``python -m ...`` on one line, not
+    the interpreter's path on the machine that ran it (a record must read the same wherever it is checked out)."""
+    argv = list(argv if argv is not None else getattr(sys, "orig_argv", sys.argv))
+    if argv and (argv[0] == sys.executable or Path(argv[0]).name.startswith("python")):
+        argv[0] = "python"
     # one line per start: an argument holding a newline (a YAML value) must not split it
-    command = " ".join(getattr(sys, "orig_argv", sys.argv)).replace("\n", " ")
+    return " ".join(argv).replace("\n", " ")
+
+
+def record_start(params: Path) -> None:
+    """Append this start (or resume) of a run to its ``<env>/starts.txt``: code version, command and CPU kind
+    (:mod:`sb3_cheetah.machine`, as JSON), tab-separated."""
+    command = command_line()
     with (params / "starts.txt").open("a") as f:
-        f.write(f"{code_version()}\t{command}\n")
+        f.write(f"{code_version()}\t{command}\t{json.dumps(machine.cpu_kind(), sort_keys=True)}\n")
+
+
+def _starts(run: Path, env_id: str) -> list[str]:
+    starts = run / env_id / "starts.txt"
+    # A line without a tab continues the command of the line before it (written so by earlier versions).
+    return [line for line in (starts.read_text().splitlines() if starts.is_file() else []) if "\t" in line]
 
 
 def trained_by(run: Path, env_id: str) -> list[str]:
     """The code versions that trained a run, in order (from its ``starts.txt``; empty for older runs)."""
-    starts = run / env_id / "starts.txt"
-    lines = starts.read_text().splitlines() if starts.is_file() else []
-    # A line without a tab continues the command of the line before it (written so by earlier versions).
-    return list(dict.fromkeys(line.split("\t", 1)[0] for line in lines if "\t" in line))
+    return list(dict.fromkeys(line.split("\t", 1)[0] for line in _starts(run, env_id)))
+
+
+def cpu_of(run: Path, env_id: str) -> list[machine.CpuKind]:
+    """The CPU kinds that trained a run, in order (empty for runs recorded before the kind was)."""
+    kinds: dict[str, machine.CpuKind] = {}
+    for line in _starts(run, env_id):
+        last = line.rsplit("\t", 1)[-1]
+        if last.startswith("{"):
+            kinds.setdefault(last, json.loads(last))
+    return list(kinds.values())
 
 
 def ship(run: Path, name: str, provenance: dict[str, Any], models: Path = MODELS_DIR) -> Path:
@@ -77,10 +103,15 @@ def ship(run: Path, name: str, provenance: dict[str, Any], models: Path = MODELS
     model = PaperDDPG.load(run / f"{env_id}.zip", device="cpu")
     for optimizer in (model.actor.optimizer, model.critic.optimizer):
         optimizer.state.clear()
+    model.tensorboard_log = None  # the folder it trained in, on the machine that trained it
     models.mkdir(parents=True, exist_ok=True)
     target = models / f"{name}.zip"
     model.save(target)
     config = yaml.safe_load((run / env_id / "config.yml").read_text())
-    provenance = {**provenance, "trained_by_code_versions": trained_by(run, env_id) or provenance.get("trained_by")}
+    provenance = {
+        **provenance,
+        "trained_by_code_versions": trained_by(run, env_id) or provenance.get("trained_by"),
+        "cpu": cpu_of(run, env_id),
+    }
     target.with_suffix(".yml").write_text(yaml.safe_dump({"config": config, "provenance": provenance}))
     return target

@@ -122,11 +122,19 @@ def storage_for(url: str, heartbeat: int, grace: int) -> RDBStorage:
     )
 
 
-def grid(table: Table, seeds: int) -> dict[str, list[Any]]:
-    return {"row": [r.label for r in table.rows], "seed": list(range(seeds))}
+def grid(table: Table, seeds: list[int]) -> dict[str, list[Any]]:
+    return {"row": [r.label for r in table.rows], "seed": seeds}
 
 
-def open_study(storage: RDBStorage, table: Table, seeds: int, rows: list[str] | None = None) -> optuna.Study:
+def study_name(table: str, round_name: str | None = None) -> str:
+    """The Optuna study (and ledger file) of a table: ``sb3_cheetah-<table>``, or ``sb3_cheetah-<round>-<table>``
+    for a round of runs kept apart from the first sweep (``--round``, e.g. the verdicts' sequential seeds)."""
+    return STUDY_PREFIX + (f"{round_name}-{table}" if round_name else table)
+
+
+def open_study(
+    storage: RDBStorage, table: Table, seeds: list[int], rows: list[str] | None = None, name: str | None = None
+) -> optuna.Study:
     """Create the table's study and enqueue every grid point once, or load it and enqueue what is missing.
 
     Missing: a point with no trial at all (``--seeds`` grew, or ``rows`` named more rows), or whose trials all
@@ -135,7 +143,7 @@ def open_study(storage: RDBStorage, table: Table, seeds: int, rows: list[str] | 
     """
     space = grid(table, seeds)
     sampler = optuna.samplers.GridSampler(space, seed=0)
-    name = STUDY_PREFIX + table.name
+    name = name or study_name(table.name)
     try:
         study = optuna.create_study(study_name=name, storage=storage, sampler=sampler, direction="maximize")
     except optuna.exceptions.DuplicatedStudyError:
@@ -308,7 +316,7 @@ class Objective:
     """Train one row × seed through the training CLI and return its final mean return.
 
     :param table: the table
-    :param seeds: seeds per row (the grid's seed axis)
+    :param seeds: the seeds of each row (the grid's seed axis)
     :param base: the entry of ``ddpg.yml`` every row starts from
     :param out: folder for run folders
     :param extra: ``-params`` items applied to every row first (e.g. a smaller budget for a smoke sweep)
@@ -320,15 +328,17 @@ class Objective:
     def __init__(
         self,
         table: Table,
-        seeds: int,
+        seeds: list[int],
         base: str,
         out: Path,
         extra: list[str],
         n_timesteps: int,
         eval_freq: int,
         final_eval_episodes: int = 10,
+        in_round: bool = False,
     ) -> None:
         self.table, self.seeds, self.base, self.out = table, seeds, base, out
+        self.in_round = in_round
         self.extra, self.n_timesteps, self.eval_freq = extra, n_timesteps, eval_freq
         self.final_eval_episodes = final_eval_episodes
 
@@ -341,15 +351,19 @@ class Objective:
             # Only enqueued points run: a grid point drawn by the sampler could duplicate a running one.
             raise optuna.TrialPruned("not an enqueued grid point")
         label = trial.suggest_categorical("row", [r.label for r in self.table.rows])
-        seed = trial.suggest_categorical("seed", list(range(self.seeds)))
+        # A round adds seeds in batches: its seed axis is any integer (a categorical's choices cannot grow).
+        seed = (
+            trial.suggest_int("seed", 0, 2**31 - 1) if self.in_round else trial.suggest_categorical("seed", self.seeds)
+        )
         row = self.table.row(str(label))
         slug = "".join(c if c.isalnum() or c in "-." else "_" for c in row.label)
         folder = fresh_folder(self.out / self.table.name / slug / f"seed_{seed}" / f"trial_{trial.number}")
         cmd = self.command(row, int(seed), folder)
-        trial.set_user_attr("command", " ".join(cmd))
+        trial.set_user_attr("command", shipping.command_line(cmd))
         trial.set_user_attr("host", socket.gethostname())
         trial.set_user_attr("code", shipping.code_version())
         run, final = train_run(cmd, folder, study=trial.study)
+        trial.set_user_attr("cpu", shipping.cpu_of(run, run.name.rsplit("_", 1)[0]))  # the kinds that trained it
         trial.set_user_attr("label", f"{self.table.title}: {row.label}")
         trial.set_user_attr("final_return", round(float(final["mean_return"]), 1))
         trial.set_user_attr("returns", [round(r, 1) for r in final["returns"]])  # the 10 final episodes
@@ -438,7 +452,14 @@ def build_parser() -> argparse.ArgumentParser:
     which = p.add_mutually_exclusive_group(required=True)
     which.add_argument("--table", action="append", help="a table of experiments.yml (repeatable)")
     which.add_argument("--tables", choices=["all"], help="every table")
-    p.add_argument("--seeds", type=int, default=3, help="seeds per row (0 .. N-1)")
+    p.add_argument("--seeds", type=int, default=3, help="seeds per row (first-seed .. first-seed + N-1)")
+    p.add_argument("--first-seed", type=int, default=0, help="the first seed of each row (with --round)")
+    p.add_argument(
+        "--round",
+        default=None,
+        help="run the rows in studies of their own, sb3_cheetah-<ROUND>-<table> (a later round of seeds, e.g. the "
+        "verdicts' sequential plan); seeds can be added to a round batch by batch",
+    )
     p.add_argument("--best-seeds", type=int, default=5, help="seeds of the paper's best configuration (shared rows)")
     p.add_argument("--plan", action="store_true", help="print the runs and their cost, start nothing")
     p.add_argument("--rate", type=float, default=PLAN_STEPS_PER_S, help="steps/s of one run, for --plan")
@@ -483,7 +504,7 @@ def open_storage(args: argparse.Namespace) -> tuple[Path, str, RDBStorage]:
     return out, url, storage_for(url, args.heartbeat, args.grace)
 
 
-Work = list[tuple[str, list[str], int]]  # (table, rows to run, seeds)
+Work = list[tuple[str, list[str], list[int]]]  # (table, rows to run, seeds)
 
 
 def holds_recovered(storage: RDBStorage, name: str) -> bool:
@@ -506,9 +527,10 @@ def plan(base: str, tables: dict[str, Table], work_list: Work, args: argparse.Na
     """The runs a sweep command makes (after sharing the best configuration) and what they cost."""
     lines = ["| table | rows | seeds | runs | environment steps |", "|---|---|---|---|---|"]
     runs = steps = 0
-    for name, rows, seeds in work_list:
+    for name, rows, seed_list in work_list:
         row_steps = (effective(base, tables[name].row(r).params)["n_timesteps"] for r in rows)
         budgets = [args.n_timesteps if args.n_timesteps > 0 else n for n in row_steps]
+        seeds = len(seed_list)
         runs, steps = runs + seeds * len(rows), steps + seeds * sum(budgets)
         lines.append(f"| {name} | {len(rows)} | {seeds} | {seeds * len(rows)} | {seeds * sum(budgets):,} |")
     hours = steps / args.rate / 3600
@@ -529,6 +551,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     for key in ("seeds", "best_seeds", "workers", "heartbeat", "grace", "final_eval_episodes"):
         if getattr(args, key) < 1:
             return fail(f"{key}={getattr(args, key)} is invalid: an integer >= 1")
+    if args.first_seed < 0 or (args.first_seed and not args.round):
+        return fail(f"first-seed={args.first_seed} is invalid: an integer >= 0, with --round")
+    if args.round is not None and not args.round.replace("_", "").isalnum():
+        return fail(f"round={args.round!r} is invalid: letters, digits and _")
+    seeds_of = lambda n: list(range(args.first_seed, args.first_seed + n))  # noqa: E731
     unknown = [n for n in names if n not in tables]
     if unknown:
         return fail(f"table={unknown[0]!r} is invalid: one of {', '.join(tables)}")
@@ -547,9 +574,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name in names:
         rows = args.rows if args.rows is not None else [r.label for r in tables[name].rows]
         if (name == BEST or shared.get(name) in rows) and BEST not in [w[0] for w in work_list]:
-            work_list.insert(0, (BEST, [r.label for r in tables[BEST].rows], max(args.seeds, args.best_seeds)))
+            work_list.insert(
+                0, (BEST, [r.label for r in tables[BEST].rows], seeds_of(max(args.seeds, args.best_seeds)))
+            )
         if name != BEST:
-            work_list.append((name, [r for r in rows if r != shared.get(name)], args.seeds))
+            work_list.append((name, [r for r in rows if r != shared.get(name)], seeds_of(args.seeds)))
     if args.plan:
         print(plan(base, tables, work_list, args))
         return 0
@@ -562,14 +591,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.worker:
         for name, rows, seeds in work_list:  # create or repair once, before any worker starts
             if record is not None:  # what is recorded is done: it does not train again
-                if args.rerun_recovered and holds_recovered(storage, STUDY_PREFIX + name):
+                if args.rerun_recovered and holds_recovered(storage, study_name(name, args.round)):
                     return fail(
                         f"storage={url!r} is invalid with --rerun-recovered: it holds recovered runs of {name} "
                         "(they count as done there); a fresh --storage"
                     )
                 keep = (lambda r: not ledger.recovered(r)) if args.rerun_recovered else None
-                ledger.sync(storage, record, [STUDY_PREFIX + name], keep)
-            open_study(storage, tables[name], seeds, rows)
+                ledger.sync(storage, record, [study_name(name, args.round)], keep)
+            open_study(storage, tables[name], seeds, rows, study_name(name, args.round))
     if args.workers > 1 and not args.worker:
         child = [a for a in (argv if argv is not None else sys.argv[1:]) if a != "--worker"]
         cmd = [sys.executable, "-m", "sb3_cheetah.sweep", *child, "--workers", "1", "--worker"]
@@ -579,16 +608,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name, _, seeds in work_list:
         table = tables[name]
         sampler = optuna.samplers.GridSampler(grid(table, seeds), seed=0)
-        study = optuna.load_study(study_name=STUDY_PREFIX + name, storage=storage, sampler=sampler)
+        study = optuna.load_study(study_name=study_name(name, args.round), storage=storage, sampler=sampler)
         objective = Objective(
             table,
             seeds,
             base,
-            out / "runs",
+            out / "runs" / args.round if args.round else out / "runs",
             args.hyperparams,
             args.n_timesteps,
             args.eval_freq,
             args.final_eval_episodes,
+            in_round=args.round is not None,
         )
         studies.append((name, study, objective))
     # First every table's waiting points (a worker does not idle while another finishes a table's last run),

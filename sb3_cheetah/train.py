@@ -133,7 +133,7 @@ class PaperExperimentManager(ExperimentManager):
         # The zoo's enjoy reads env_kwargs from args.yml.
         args = {"env_kwargs": saved_hyperparams.get("env_kwargs") or None, **dict(sorted(vars(self.args).items()))}
         (params / "args.yml").write_text(yaml.safe_dump(args, sort_keys=True))
-        (params / "command.txt").write_text(" ".join(getattr(sys, "orig_argv", sys.argv)))
+        (params / "command.txt").write_text(shipping.command_line())
         shipping.record_start(params)
 
     def setup_experiment(self) -> tuple[PaperDDPG, dict[str, Any]] | None:

@@ -38,7 +38,7 @@ from optuna.storages import fail_stale_trials
 from optuna.trial import TrialState
 
 from sb3_cheetah import config as cfg
-from sb3_cheetah import ledger
+from sb3_cheetah import ledger, shipping
 from sb3_cheetah.errors import fail
 from sb3_cheetah.sweep import (
     fresh_folder,
@@ -238,12 +238,13 @@ class Objective:
         for i, seed in enumerate(self.seeds):
             folder = fresh_folder(self.out / f"trial_{trial.number}" / f"seed_{seed}")
             cmd = train_command(BASE_ENTRY, params, seed, folder, self.extra, self.n_timesteps, self.eval_freq)
-            trial.set_user_attr(f"command_{seed}", " ".join(cmd))
+            trial.set_user_attr(f"command_{seed}", shipping.command_line(cmd))
             on_eval = self.pruning(trial, i) if self.prune else None
             run, final = train_run(cmd, folder, on_eval=on_eval, study=trial.study)
             values.append(float(final["mean_return"]))
             trial.set_user_attr("returns", values)  # final return per seed, in seed order
             trial.set_user_attr(f"run_{seed}", str(run))
+            trial.set_user_attr(f"cpu_{seed}", shipping.cpu_of(run, "HalfCheetah-v5"))
             trial.set_user_attr(f"steps_per_s_{seed}", round(final["steps_per_s"], 1))
             store_curves(trial, f"curves_{seed}", read_curves(run))
         return statistics.fmean(values)

@@ -34,7 +34,7 @@ config:
   tau: 0.005
   train_freq: 1
 provenance:
-  command: '/work/main/.venv/bin/python -m sb3_cheetah.train --algo ddpg --env HalfCheetah-v5
+  command: 'python -m sb3_cheetah.train --algo ddpg --env HalfCheetah-v5
     --entry HalfCheetah-v5 -f sweeps/runs/ou/theta_1.0__sigma_0.1__50k/seed_1/trial_1
     --seed 1 --verbose 0 --eval-freq 5000 --final-eval-episodes 10 -params num_threads:1
     noise:{sigma: 0.1, theta: 1.0, type: ornstein-uhlenbeck}'

@@ -34,8 +34,8 @@ config:
   train_freq: 1
 provenance:
   code_version: 6159c68
-  command: '/work/main/.venv/bin/python -m sb3_cheetah.train --algo ddpg --env HalfCheetah-v5
-    --entry HalfCheetah-v5-paper -f /work/main/sweeps/holdout/trial-47/seed_6005 --seed
+  command: 'python -m sb3_cheetah.train --algo ddpg --env HalfCheetah-v5
+    --entry HalfCheetah-v5-paper -f sweeps/holdout/trial-47/seed_6005 --seed
     6005 --verbose 0 --eval-freq 5000 --final-eval-episodes 10 -params num_threads:1
     buffer_size:50000 learning_starts:5000 batch_size:32 gradient_steps:4 learning_rate:lin_0.00015963785939882458
     critic_learning_rate:lin_0.002833790310523676 tau:0.0015596463611928116 gamma:0.99

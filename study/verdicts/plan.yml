@@ -1,0 +1,23 @@
+# The verdicts' sequential plan, committed before any of its runs (the rule: study/verdicts/README.md).
+# Runs go into their own studies, sb3_cheetah-verdicts-<table> (docs/trials/), never mixed with the first sweep's.
+round: verdicts
+first_seed: 100      # seeds 100, 101, ...: never used by the study, the tuning (1000-1002) or the holdout rounds (2000-8009)
+batch: 5             # seeds added to each row that is still in an undecided comparison, per look
+cap: 20              # seeds a row at most: looks at 5, 10, 15 and 20 seeds
+alpha: 0.05          # each verdict type's false-positive rate over all four looks
+looks: 4             # each look tests at alpha / looks = 0.0125 (Bonferroni over looks)
+margin: 1000         # equivalence margin in return: one seed-to-seed sd of the best configuration
+                     # (1,047 over the paper entry's 70 holdout seeds, docs/trials/holdout.jsonl), rounded down
+# The rows each claim compares (claims: hyperparams/experiments.yml), in the order the first batch runs them:
+# the claims that few seeds can decide first. The best configuration runs once, in the best table.
+rows:
+  best: [best]
+  optimizer: [SGD, RMSProp]
+  gamma: ["0.3", "0.9"]
+  rho: ["5e-4", "5e-2", "5e-1", "1"]
+  gaussian: ["mu 0, sigma 0.05"]
+  adaptive: ["0-0.2, d 50k, 50k"]
+  total_steps: ["100000"]
+  buffer_size: ["100", "1000", "5000", "8000", "20000", "50000"]
+  batch_size: ["8", "16", "64", "128", "256"]
+  random_steps: ["0", "10", "100", "500", "1000", "2000", "6000", "8000", "15000", "20000"]
