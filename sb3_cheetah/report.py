@@ -26,7 +26,7 @@ import optuna
 import yaml
 from optuna.trial import TrialState
 
-from sb3_cheetah import ledger, shipping
+from sb3_cheetah import ledger, machine, shipping
 from sb3_cheetah.curves import aggregate
 from sb3_cheetah.errors import fail
 from sb3_cheetah.holdout import plot_importance
@@ -41,8 +41,10 @@ from sb3_cheetah.sweep import (
     load_tables,
     override,
     shared_rows,
+    study_name,
     trial_curves,
 )
+from sb3_cheetah.verdict import KINDS, OPEN, Rule, false_positive_rates, p_greater, seeds_needed, verdict
 
 NOISE_TABLES = ("ou", "gaussian", "adaptive")
 CURVE_PANELS = (
@@ -152,66 +154,121 @@ def markdown_table(table: Table, rows: list[RowResult], best: RowResult | None) 
 
 
 # ---------------------------------------------------------------- the paper's claims
-def verdict(kind: str, first: RowResult, others: list[RowResult]) -> tuple[str, str]:
-    """A claim's verdict and what it rests on.
+@dataclass(frozen=True)
+class Run:
+    """One run of a round, as a verdict weighs it."""
 
-    ``best``: supported when the row beats each other row of its table (the 95% interval of P(row beats other)
-    above 0.5 for every one); contradicted when some other row beats it (the interval of P(other beats row)
-    above 0.5). ``better``: supported when P(first beats second) is above 0.5 with 95% confidence,
-    contradicted when below. ``not_better``: contradicted when P(first beats second) is above 0.5 with 95%
-    confidence, supported when its estimate is at most 0.5 and its interval reaches below 0.5. Otherwise: not
-    resolved at this number of seeds.
-    """
-    ran = [o for o in others if len(o.values) >= 2]
-    if len(first.values) < 2:
-        return "not run", "fewer than two seeds"
-    if not ran:
-        return "not run", "what it is compared with has fewer than two seeds"
-    pairs = {o.label: probability_of_improvement(first.values, o.values) for o in ran}
-    shown = "; ".join(f"P(beats {label}) {p.text(2)}" for label, p in pairs.items() if p is not None)
-    if len(ran) < len(others):
-        shown += f" ({len(ran)} of the {len(others)} other rows run so far)"
-    lows = [p.low for p in pairs.values() if p is not None]
-    highs = [p.high for p in pairs.values() if p is not None]
-    points = [p.value for p in pairs.values() if p is not None]
-    if kind == "best":
-        if min(lows) > 0.5:
-            return "supported", shown
-        beaten = [label for label, p in pairs.items() if p is not None and p.high < 0.5]
-        return ("contradicted", f"beaten by {', '.join(beaten)}; {shown}") if beaten else ("not resolved", shown)
-    if kind == "better":
-        if lows[0] > 0.5:
-            return "supported", shown
-        return ("contradicted", shown) if highs[0] < 0.5 else ("not resolved", shown)
-    if lows[0] > 0.5:
-        return "contradicted", shown
-    return ("supported", shown) if points[0] <= 0.5 else ("not resolved", shown)
+    seed: int
+    value: float
+    kind: str  # its CPU kind in one line; "" when its record does not say
+    code: str  # the code version that trained it
+
+    @property
+    def admissible(self) -> bool:
+        """Whether it may count in a verdict: CPU kind recorded, a clean code version."""
+        return bool(self.kind) and self.code not in ("", "unknown") and not self.code.endswith("-dirty")
 
 
-def claims_table(claims: list[dict[str, Any]], results: dict[str, list[RowResult]]) -> str:
-    lines = [
-        "| claim | the paper's evidence | ours | verdict |",
-        "|---|---|---|---|",
-    ]
+RoundRuns = dict[tuple[str, str], list[Run]]  # (table, row) → the round's runs
 
-    def row(ref: list[str]) -> RowResult | None:
-        return next((r for r in results.get(ref[0], []) if r.label == ref[1]), None)
 
-    for claim in claims:
-        kind = next(k for k in ("best", "better", "not_better") if k in claim)
-        refs = [claim[kind]] if kind == "best" else claim[kind]
-        first = row(refs[0])
-        others = [r for r in results.get(refs[0][0], []) if r.label != refs[0][1]] if kind == "best" else []
-        if kind != "best":
-            second = row(refs[1])
-            others = [second] if second is not None else []
-        if first is None:
-            lines.append(f"| {claim['claim']} | {claim['evidence']} | not run | not run |")
+def round_runs(storage: str, tables: dict[str, Table], round_name: str) -> RoundRuns:
+    """(table, row) → the completed runs of the round's studies (``sweep --round``)."""
+    found: dict[tuple[str, str], list[Run]] = {}
+    for name in tables:
+        try:
+            study = optuna.load_study(study_name=study_name(name, round_name), storage=storage)
+        except KeyError:
             continue
-        found, basis = verdict(kind, first, others)
-        ours = f"{first.label}: IQM {interval_text(iqm(first.values))}; {basis}"
-        lines.append(f"| {claim['claim']} | {claim['evidence']} | {ours} | **{found}** |")
+        for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
+            kinds = t.user_attrs.get("cpu") or []
+            kind = machine.kind_text(kinds[0]) if len(kinds) == 1 else ("mixed" if kinds else "")
+            run = Run(int(t.params["seed"]), float(t.value or 0.0), kind, str(t.user_attrs.get("code", "")))
+            found.setdefault((name, str(t.params["row"])), []).append(run)
+    return found
+
+
+def evidence(base: str, tables: dict[str, Table], runs: RoundRuns) -> Any:
+    """(table, row) → the admissible runs of every row with the same resolved setting (pooled, one run a seed)."""
+
+    def setting(name: str, label: str) -> str:
+        return json.dumps(effective(base, tables[name].row(label).params), sort_keys=True, default=str)
+
+    pooled: dict[str, dict[int, Run]] = {}
+    for (name, label), found in sorted(runs.items()):
+        for run in found:
+            if run.admissible:
+                pooled.setdefault(setting(name, label), {}).setdefault(run.seed, run)
+    return lambda name, label: sorted(pooled.get(setting(name, label), {}).values(), key=lambda r: r.seed)
+
+
+def one_kind(rows: list[list[Run]]) -> tuple[str, list[list[float]]]:
+    """The CPU kind with the most runs over a claim's rows, and each row's values on that kind."""
+    counts: dict[str, int] = {}
+    for row in rows:
+        for run in row:
+            counts[run.kind] = counts.get(run.kind, 0) + 1
+    kind = max(counts, key=lambda k: counts[k]) if counts else ""
+    return kind, [[r.value for r in row if r.kind == kind] for row in rows]
+
+
+def claims_table(
+    claims: list[dict[str, Any]],
+    base: str,
+    tables: dict[str, Table],
+    runs: dict[tuple[str, str], list[Run]],
+    rule: Rule,
+) -> str:
+    """One line a claim: its rows' seeds and means on one CPU kind, P(first beats other) with the one-sided exact
+    p-value, the verdict, and for an undecided claim the seeds a row its comparisons would take."""
+    lines = ["| claim | the paper's evidence | ours (one CPU kind) | verdict |", "|---|---|---|---|"]
+    of = evidence(base, tables, runs)
+    for claim in claims:
+        kind = next(k for k in KINDS if k in claim)
+        if kind == "best":  # against every other setting of its table
+            name, label = claim["best"]
+            rows = [r.label for r in tables[name].rows if not _same(base, tables, [name, r.label], [name, label])]
+            refs = [[name, label], *([name, r] for r in rows)]
+        else:
+            refs = claim[kind]
+        cpu, values = one_kind([of(*r) for r in refs])
+        first, others = values[0], values[1:]
+        if len(first) < 2 or any(len(o) < 2 for o in others):
+            short = [f"{r[1]} ({len(v)})" for r, v in zip(refs, values, strict=True) if len(v) < 2]
+            found, basis = "not run", f"fewer than two admissible runs: {', '.join(short)}"
+        else:
+            found = verdict(kind, first, others, rule)
+            parts = [f"{refs[0][1]}: {fmt(statistics.fmean(first))} ({len(first)} seeds)"]
+            for r, o in zip(refs[1:], others, strict=True):
+                poi = probability_of_improvement(first, o)
+                parts.append(
+                    f"vs {r[1]}: {fmt(statistics.fmean(o))} ({len(o)}), P(beats) {fmt(poi.value if poi else None, 2)}"
+                    f", p {p_greater(first, o):.3g}"
+                )
+            basis = "; ".join(parts) + f"; on {cpu}"
+            if found == OPEN:
+                need = [n for o in others if (n := seeds_needed(first, o, rule)) is not None]
+                basis += f"; decided at about {max(need)} seeds a row" if need else ""
+        lines.append(f"| {claim['claim']} | {claim['evidence']} | {basis} | **{found}** |")
     return "\n".join(lines)
+
+
+def _same(base: str, tables: dict[str, Table], a: list[str], b: list[str]) -> bool:
+    return effective(base, tables[a[0]].row(a[1]).params) == effective(base, tables[b[0]].row(b[1]).params)
+
+
+def rule_text(rule: Rule, rates: dict[tuple[str, str], float], reps: int) -> str:
+    """The rule in a paragraph and its simulated false-positive rate per verdict type."""
+    head = (
+        f"Each comparison is a one-sided exact Mann–Whitney U test at level {rule.alpha} / {rule.looks} looks = "
+        f"{rule.level:g}; equivalence is two one-sided tests within ±{rule.margin:,.0f}; a claim that a row is best "
+        "is contradicted through Holm's correction over the other rows (`sb3_cheetah/verdict.py`). Only runs whose "
+        "record states the CPU kind and a clean code version count, on the kind with the most runs of the claim's "
+        "rows. Simulated false-positive rate of each verdict type under its least favourable null, over the "
+        f"sequential plan's looks at 5, 10, 15 and 20 seeds ({reps} simulated plans; normal and collapsing "
+        "returns, the larger):\n\n| claim | verdict | false-positive rate |\n|---|---|---|\n"
+    )
+    return head + "\n".join(f"| {kind} | {wrong} | {rate:.3f} |" for (kind, wrong), rate in rates.items())
 
 
 # ---------------------------------------------------------------- which settings matter
@@ -363,6 +420,8 @@ def write_report(
     notes: str = "",
     base: str | None = None,
     claims: list[dict[str, Any]] | None = None,
+    verdicts: tuple[str, Rule] | None = None,
+    simulations: int = 2000,
 ) -> Path:
     """Write ``reproduction.md`` (+ PNGs, CSV, JSON under ``reproduction/``) into ``out``; returns the .md."""
     figures = out / "reproduction"
@@ -404,8 +463,16 @@ def write_report(
         f"{', '.join(f'`{c}`' for c in codes) or '–'}. Rows with at least 3 seeds (5 for the best configuration): "
         f"{len(complete)} of {sum(len(rows) for rows in results.values())}.{recovery_text(results, best)}\n"
     )
-    if claims:
-        front.append("## The paper's claims\n\n" + claims_table(claims, results))
+    if claims and verdicts and base:
+        round_name, rule = verdicts
+        in_round = round_runs(storage, tables, round_name)
+        front.append(
+            f"## The paper's claims\n\nFrom the runs of the round `{round_name}` (studies "
+            f"`{study_name('<table>', round_name)}`). "
+            + rule_text(rule, false_positive_rates(rule, reps=simulations), simulations)
+            + "\n\n"
+            + claims_table(claims, base, tables, in_round, rule)
+        )
     if base:
         found = importance(base, tables, results)
         if found:
@@ -528,6 +595,16 @@ def ship_best(storage: str, table: Table, label: str, models_dir: Path) -> Path:
     return shipping.ship(run, run.name.rsplit("_", 1)[0], provenance, models_dir)
 
 
+def read_plan(path: Path) -> tuple[str, Rule]:
+    """The round and the rule of a sequential plan file."""
+    try:
+        plan = yaml.safe_load(path.read_text())
+        return str(plan["round"]), Rule(float(plan["alpha"]), int(plan["looks"]), float(plan["margin"]))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError, ValueError) as error:
+        fail(f"verdicts={str(path)!r} is invalid: a readable YAML plan with round, alpha, looks and margin ({error})")
+        raise  # fail exits
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sb3_cheetah.report", description=__doc__.split("\n")[0])
     parser.add_argument("--storage", default="sqlite:///sweeps/sweeps.db")
@@ -540,6 +617,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         "docs/trials of this checkout for the project's own experiments file, none for another file)",
     )
     parser.add_argument("--table", action="append", help="tables to include (default: all)")
+    parser.add_argument(
+        "--verdicts",
+        default=None,
+        metavar="PLAN",
+        help="a sequential plan (YAML: round, alpha, looks, margin): judge the experiments file's claims on that "
+        "round's runs by sb3_cheetah.verdict's rule (without it, no verdicts)",
+    )
     parser.add_argument("--notes", default=None, help="a Markdown file inserted after the header")
     parser.add_argument(
         "--ship",
@@ -556,12 +640,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if unknown:
         fail(f"table={unknown[0]!r} is invalid: one of {', '.join(tables)}")
     notes = Path(args.notes).read_text() if args.notes else ""
+    verdicts = read_plan(Path(args.verdicts)) if args.verdicts else None
     record = ledger_folder(args)
     if record is not None:  # a fresh checkout regenerates the page from the committed record alone
         if args.storage.startswith("sqlite:///"):
             Path(args.storage.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
-        ledger.sync(args.storage, record, [STUDY_PREFIX + n for n in tables])
-    print(write_report(args.storage, Path(args.out), tables, names, notes, base, claims))
+        studies = [study_name(n) for n in tables] + ([study_name(n, verdicts[0]) for n in tables] if verdicts else [])
+        ledger.sync(args.storage, record, studies)
+    print(write_report(args.storage, Path(args.out), tables, names, notes, base, claims, verdicts))
     if args.ship:
         table, row = args.ship
         if table not in tables or row not in [r.label for r in tables[table].rows]:

@@ -14,9 +14,10 @@ import pytest
 from optuna.trial import create_trial
 
 from sb3_cheetah import shipping
-from sb3_cheetah.report import RowResult, recovery_text, verdict, write_report
+from sb3_cheetah.report import RowResult, recovery_text, write_report
 from sb3_cheetah.stats import iqm, probability_of_improvement
-from sb3_cheetah.sweep import STUDY_PREFIX, Row, Table
+from sb3_cheetah.sweep import STUDY_PREFIX, Row, Table, study_name
+from sb3_cheetah.verdict import Rule
 
 
 def test_iqm_is_the_mean_of_the_middle_half() -> None:
@@ -55,29 +56,32 @@ def result(label: str, values: list[float]) -> RowResult:
     return RowResult(label, None, values, list(range(len(values))), [])
 
 
-def test_verdicts() -> None:
-    high, low = result("a", [10, 11, 12, 13, 14]), result("b", [1, 2, 3, 4, 5])
-    mixed = result("c", [2, 12, 4, 14, 3])
-    assert verdict("best", high, [low])[0] == "supported"
-    assert verdict("best", low, [high])[0] == "contradicted"
-    assert verdict("best", mixed, [high, low])[0] == "not resolved"
-    assert verdict("better", high, [low])[0] == "supported"
-    assert verdict("better", low, [high])[0] == "contradicted"
-    assert verdict("not_better", high, [low])[0] == "contradicted"
-    assert verdict("not_better", low, [high])[0] == "supported"
-    assert verdict("better", result("d", [1.0]), [low])[0] == "not run"
+KIND = {"model_name": "Some CPU", "family_model": "6/85", "capability": "AVX512"}
 
 
-def add_runs(storage: str, table: str, values: dict[str, list[float]], code: str = "abc1234") -> None:
-    study = optuna.create_study(study_name=STUDY_PREFIX + table, storage=storage, direction="maximize")
+def add_runs(
+    storage: str,
+    table: str,
+    values: dict[str, list[float]],
+    code: str = "abc1234",
+    round_name: str | None = None,
+    kind: dict[str, str] | None = None,
+    first_seed: int = 0,
+) -> None:
+    name = study_name(table, round_name)
+    study = optuna.create_study(study_name=name, storage=storage, direction="maximize", load_if_exists=True)
     dist = {
         "row": optuna.distributions.CategoricalDistribution(list(values)),
-        "seed": optuna.distributions.CategoricalDistribution(list(range(6))),
+        "seed": optuna.distributions.CategoricalDistribution(list(range(6)))
+        if round_name is None
+        else optuna.distributions.IntDistribution(0, 2**31 - 1),
     }
     for label, vals in values.items():
-        for seed, v in enumerate(vals):
+        for seed, v in enumerate(vals, start=first_seed):
             curve = [[1000.0 * i, v * i / 3] for i in range(1, 4)]
             attrs = {"curves": {"rollout/episode_return": curve}, "code": code, "command": "python -m x -n 50000"}
+            if round_name is not None:
+                attrs["cpu"] = [kind or KIND]
             study.add_trial(
                 create_trial(params={"row": label, "seed": seed}, distributions=dist, value=v, user_attrs=attrs)
             )
@@ -98,15 +102,38 @@ def test_report_shares_the_best_configuration_and_judges_claims(tmp_path: Path) 
     claims = [
         {"claim": "γ 0.99 is best", "evidence": "6.4", "best": ["gamma", "0.99"]},
         {"claim": "0.9 beats 0.99", "evidence": "none", "better": [["gamma", "0.9"], ["gamma", "0.99"]]},
+        {"claim": "0.3 beats 0.9", "evidence": "none", "better": [["gamma", "0.3"], ["gamma", "0.9"]]},
     ]
-    md = write_report(storage, tmp_path, tables, ["gamma"], base="HalfCheetah-v5-paper", claims=claims).read_text()
+    # The verdicts weigh the round's runs only: five seeds a row on one recorded CPU kind, clean code.
+    add_runs(storage, "best", {"best": [3000.0, 3100.0, 3200.0, 3300.0, 3400.0]}, round_name="v")
+    low, high = [-100.0, -90, -80, -70, -60], [1000.0, 1500, 2000, 1200, 1100]
+    add_runs(storage, "gamma", {"0.3": low, "0.9": high}, round_name="v")
+    # A dirty tree's runs, and the runs of a kind with fewer of them, do not count (with either, 0.3 would not lose).
+    add_runs(storage, "gamma", {"0.3": [9e3] * 5, "0.9": [0.0] * 5}, "abc1234-dirty", round_name="v", first_seed=10)
+    other = {**KIND, "family_model": "6/106"}
+    add_runs(storage, "gamma", {"0.3": [9e3] * 4, "0.9": [0.0] * 4}, round_name="v", kind=other, first_seed=20)
+    md = write_report(
+        storage,
+        tmp_path,
+        tables,
+        ["gamma"],
+        base="HalfCheetah-v5-paper",
+        claims=claims,
+        verdicts=("v", Rule(0.05, 4, 1000.0)),
+        simulations=50,
+    ).read_text()
     # The 0.99 row is the paper's best configuration: it shows the best table's five runs.
     assert "| 0.99 (best configuration: shared runs) | 3,873 | 3,200 ± 196 |" in md
     assert "3,000, 3,100, 3,200, 3,300, 3,400 | 5 | 50,000 |" in md
     # Every run of 0.9 loses to every run of the best configuration: P = 0.
     assert "| 0.9 | 1,555 | 1,500 ± 1,242 | 1,500 [1,000, 2,000] | 0.00 [0.00, 0.00] |" in md
-    assert "| γ 0.99 is best | 6.4 |" in md and "| **supported** |" in md
-    assert "| 0.9 beats 0.99 | none |" in md and "| **contradicted** |" in md
+    lines = {line.split(" | ")[0]: line for line in md.splitlines() if line.startswith("| ")}
+    # 5 vs 5 seeds, every pair won: exact one-sided p = 1/252 < 0.05 / 4
+    assert lines["| γ 0.99 is best"].endswith("| **supported** |")
+    assert "vs 0.9: 1,360 (5), P(beats) 1.00, p 0.00397; on Some CPU (family/model 6/85, AVX512)" in md
+    assert lines["| 0.9 beats 0.99"].endswith("| **contradicted** |")
+    assert lines["| 0.3 beats 0.9"].endswith("| **contradicted** |")
+    assert "| better | supported |" in md  # the simulated error rates
     assert (
         "Runs: 11, made by code version `abc1234`. Rows with at least 3 seeds (5 for the best configuration): 3 of 3."
         in md

@@ -1,0 +1,185 @@
+"""The verdict on a claim about settings, from the final returns of two or more rows over seeds.
+
+Every comparison of rows A and B is a one-sided Mann–Whitney U test (:func:`p_greater`): distribution-free, and its
+statistic over n·m is the probability of improvement P(A > B) that rliable reports. A sequential plan looks at
+the data ``looks`` times, and every test at every look is made at ``alpha / looks`` (Bonferroni over looks), so each
+verdict type's false-positive rate over all looks is at most ``alpha`` (checked by simulation in the tests).
+
+- A beats B (``better``): *supported* when A beats B at that level, *contradicted* when B beats A, *equivalent*
+  when two one-sided tests put A − B within ±``margin`` (TOST on shifted samples).
+- A does not beat B (``not_better``): *contradicted* when A beats B; *supported* when B + margin beats A (A is not
+  better by a margin or more).
+- X is best (``best``): *contradicted* when some other row beats X (Holm's correction over the other rows);
+  *supported* when X beats every other row (an intersection–union test: each at the level, no correction);
+  *equivalent* when X beats or is equivalent to every other row, and is equivalent to at least one.
+
+Anything else is *not decided* at this number of seeds; :func:`seeds_needed` says how many a row it would take.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+SUPPORTED, CONTRADICTED, EQUIVALENT, OPEN = "supported", "contradicted", "equivalent", "not decided"
+KINDS = ("best", "better", "not_better")
+Values = Sequence[float] | np.ndarray  # final returns of one row, one per seed
+
+
+@dataclass(frozen=True)
+class Rule:
+    """The rule's numbers, fixed before a round (``study/verdicts/plan.yml``)."""
+
+    alpha: float = 0.05  # each verdict type's false-positive rate over all looks
+    looks: int = 4  # looks at the data (5, 10, 15, 20 seeds)
+    margin: float = 1000.0  # equivalence margin, in return
+
+    @property
+    def level(self) -> float:
+        """The level of every test at every look."""
+        return self.alpha / self.looks
+
+
+@functools.cache
+def _u_tail(n: int, m: int) -> np.ndarray:
+    """P(U >= u), u = 0 .. n·m, of the Mann–Whitney statistic of n against m draws of one continuous distribution:
+    the counts of the n + m orderings by U (the Gaussian binomial coefficient's recursion) over their number."""
+    counts = np.zeros((n + 1, m + 1, n * m + 1))
+    counts[0, :, 0] = counts[:, 0, 0] = 1
+    for i in range(1, n + 1):
+        for j in range(1, m + 1):
+            # the largest value is one of the first sample (it beats all j others) or of the second
+            counts[i, j, j:] = counts[i - 1, j, : n * m + 1 - j]
+            counts[i, j] += counts[i, j - 1]
+    return np.cumsum(counts[n, m][::-1])[::-1] / math.comb(n + m, n)
+
+
+def p_greater(a: Values, b: Values, shift: float = 0.0) -> float:
+    """One-sided p-value of the Mann–Whitney U test that ``a + shift`` is stochastically greater than ``b``: exact
+    (as ``scipy.stats.mannwhitneyu(method="exact")``) without ties, scipy's normal approximation with ties."""
+    x, y = np.asarray(a, dtype=float) + shift, np.asarray(b, dtype=float)
+    if len(np.unique(np.concatenate([x, y]))) < len(x) + len(y):
+        return float(stats.mannwhitneyu(x, y, alternative="greater", method="asymptotic").pvalue)
+    u = int((x[:, None] > y[None, :]).sum())
+    return float(_u_tail(len(x), len(y))[u])
+
+
+def beats(a: Values, b: Values, rule: Rule) -> bool:
+    return p_greater(a, b) <= rule.level
+
+
+def equivalent(a: Values, b: Values, rule: Rule) -> bool:
+    """Two one-sided tests: A − B > −margin and A − B < margin, each at the rule's level."""
+    return max(p_greater(a, b, rule.margin), p_greater(b, a, rule.margin)) <= rule.level
+
+
+def holm(p_values: Sequence[float], level: float) -> list[bool]:
+    """Which hypotheses Holm's step-down procedure rejects at family-wise ``level``, in the given order."""
+    order = sorted(range(len(p_values)), key=lambda i: p_values[i])
+    rejected = [False] * len(p_values)
+    for rank, i in enumerate(order):
+        if p_values[i] > level / (len(p_values) - rank):
+            break
+        rejected[i] = True
+    return rejected
+
+
+def verdict(kind: str, first: Values, others: Sequence[Values], rule: Rule) -> str:
+    """The verdict on a claim: ``kind`` is ``better`` or ``not_better`` (``others`` holds the second row) or
+    ``best`` (``others`` holds every other row of the table)."""
+    if kind == "best":
+        beaten_by = holm([p_greater(o, first) for o in others], rule.level)
+        if any(beaten_by):
+            return CONTRADICTED
+        wins = [beats(first, o, rule) for o in others]
+        if all(wins):
+            return SUPPORTED
+        ties = [not w and equivalent(first, o, rule) for o, w in zip(others, wins, strict=True)]
+        return EQUIVALENT if all(w or t for w, t in zip(wins, ties, strict=True)) else OPEN
+    (second,) = others
+    if kind == "better":
+        if beats(first, second, rule):
+            return SUPPORTED
+        if beats(second, first, rule):
+            return CONTRADICTED
+        return EQUIVALENT if equivalent(first, second, rule) else OPEN
+    if kind == "not_better":
+        if beats(first, second, rule):
+            return CONTRADICTED
+        return SUPPORTED if p_greater(second, first, rule.margin) <= rule.level else OPEN
+    raise ValueError(f"kind={kind!r} is invalid: one of {', '.join(KINDS)}")
+
+
+def seeds_needed(a: Values, b: Values, rule: Rule, power: float = 0.8) -> int | None:
+    """Seeds a row for the comparison of A and B to be decided with ``power``, from the observed means and pooled
+    spread: a difference test when the rows differ by more than half the margin, else the equivalence test
+    (normal approximation; Mann–Whitney's efficiency, 3/π of the t test's, included). None: never (the observed
+    difference is the margin itself)."""
+    diff = abs(float(np.mean(a)) - float(np.mean(b)))
+    sd = math.sqrt((float(np.var(a, ddof=1)) + float(np.var(b, ddof=1))) / 2)
+    z = stats.norm.ppf(1 - rule.level) + stats.norm.ppf(power)
+    gap = diff if diff > rule.margin / 2 else rule.margin - diff
+    if gap <= 0:
+        return None
+    return math.ceil(2 * (z * sd / gap) ** 2 * math.pi / 3)
+
+
+def sequential(kind: str, first: np.ndarray, others: list[np.ndarray], rule: Rule, looks: Sequence[int]) -> str:
+    """The verdict of a sequential plan: looked at after each number of seeds in ``looks``, stopped once decided."""
+    found = OPEN
+    for n in looks:
+        found = verdict(kind, first[:n], [o[:n] for o in others], rule)
+        if found != OPEN:
+            break
+    return found
+
+
+def draw(rng: np.random.Generator, shape: tuple[int, ...], collapsing: bool) -> np.ndarray:
+    """Final returns under a null: normal with the best configuration's spread (sd 1,000), or a run that collapses
+    one time in five (a second mode 2,000 lower), the shape HalfCheetah's returns often have."""
+    values = rng.normal(2000.0, 1000.0, size=shape)
+    if collapsing:
+        values = np.where(
+            rng.random(shape) < 0.2, rng.normal(200.0, 300.0, size=shape), rng.normal(2500.0, 600.0, size=shape)
+        )
+    return values
+
+
+NULLS = (
+    # (claim kind, verdict, shift of the first row, shifts of the others): the least favourable truth for each
+    # verdict type, where it is false but as close to true as it gets.
+    ("better", SUPPORTED, 0.0, (0.0,)),
+    ("better", CONTRADICTED, 0.0, (0.0,)),
+    ("better", EQUIVALENT, 1.0, (0.0,)),  # × margin: the difference is the margin itself
+    ("not_better", CONTRADICTED, 0.0, (0.0,)),
+    ("not_better", SUPPORTED, 1.0, (0.0,)),
+    ("best", SUPPORTED, 0.0, (0.0, -10.0, -10.0, -10.0, -10.0, -10.0)),  # tied with one row, far above the rest
+    ("best", CONTRADICTED, 0.0, (0.0,) * 6),
+    ("best", EQUIVALENT, 0.0, (1.0, -10.0, -10.0, -10.0, -10.0, -10.0)),  # one row better by the margin
+)
+
+
+def false_positive_rates(
+    rule: Rule, looks: Sequence[int] = (5, 10, 15, 20), reps: int = 2000, seed: int = 0
+) -> dict[tuple[str, str], float]:
+    """Each verdict type's simulated rate under its least favourable null (:data:`NULLS`), the larger over the two
+    distributions of :func:`draw`: how often the plan gives that verdict when it is false."""
+    rates: dict[tuple[str, str], float] = {}
+    for kind, wrong, first_shift, shifts in NULLS:
+        worst = 0.0
+        for collapsing in (False, True):
+            rng = np.random.default_rng(seed)
+            hits = 0
+            for _ in range(reps):
+                rows = draw(rng, (1 + len(shifts), max(looks)), collapsing)
+                first = rows[0] + first_shift * rule.margin
+                others = [row + s * rule.margin for row, s in zip(rows[1:], shifts, strict=True)]
+                hits += sequential(kind, first, others, rule, looks) == wrong
+            worst = max(worst, hits / reps)
+        rates[(kind, wrong)] = worst
+    return rates

@@ -1,0 +1,69 @@
+"""The verdict rule (sb3_cheetah.verdict): its exact test, its decisions, and its error rate by simulation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from sb3_cheetah import verdict as v
+
+RULE = v.Rule(alpha=0.05, looks=4, margin=1000.0)
+
+
+@pytest.mark.parametrize(("n", "m"), [(3, 3), (5, 5), (3, 8), (10, 10), (20, 20), (20, 5)])
+def test_exact_p_value_is_scipys(n: int, m: int) -> None:
+    rng = np.random.default_rng(n * 100 + m)
+    for _ in range(20):
+        a, b = rng.normal(rng.normal(0, 0.7), 1.0, n), rng.normal(0, 1.0, m)
+        expected = stats.mannwhitneyu(a, b, alternative="greater", method="exact").pvalue
+        assert v.p_greater(a, b) == pytest.approx(expected, rel=1e-12)
+
+
+def test_ties_take_the_normal_approximation() -> None:
+    a, b = [1.0, 2.0, 2.0, 3.0], [2.0, 0.0, 1.0]
+    expected = stats.mannwhitneyu(a, b, alternative="greater", method="asymptotic").pvalue
+    assert v.p_greater(a, b) == pytest.approx(expected)
+
+
+def test_three_seeds_cannot_decide_anything() -> None:
+    # The smallest exact one-sided p at 3 vs 3 is 1/20 = 0.05 > 0.0125: no verdict at all, however far apart.
+    assert v.p_greater([10.0, 11.0, 12.0], [0.0, 1.0, 2.0]) == pytest.approx(1 / 20)
+    assert v.verdict("better", [10e3, 11e3, 12e3], [[0.0, 1.0, 2.0]], RULE) == v.OPEN
+
+
+def test_decisions() -> None:
+    high, low = list(np.linspace(4000, 5000, 5)), list(np.linspace(0, 1000, 5))
+    assert v.verdict("better", high, [low], RULE) == v.SUPPORTED
+    assert v.verdict("better", low, [high], RULE) == v.CONTRADICTED
+    close = list(np.linspace(2000, 2100, 10))
+    assert v.verdict("better", close, [[x + 10 for x in close]], RULE) == v.EQUIVALENT
+    assert v.verdict("not_better", high, [low], RULE) == v.CONTRADICTED
+    assert v.verdict("not_better", low, [high], RULE) == v.SUPPORTED
+    assert v.verdict("best", high, [low, low], RULE) == v.SUPPORTED
+    assert v.verdict("best", low, [low, high], RULE) == v.CONTRADICTED
+    assert v.verdict("best", close, [low, [x + 10 for x in close]], RULE) == v.EQUIVALENT
+    assert v.verdict("best", high, [low, list(np.linspace(3000, 5500, 5))], RULE) == v.OPEN
+
+
+def test_holm() -> None:
+    assert v.holm([0.01, 0.04, 0.03], 0.05) == [True, False, False]  # 0.01 <= 0.05/3, then 0.03 > 0.05/2
+    assert v.holm([0.01, 0.02, 0.04], 0.05) == [True, True, True]
+
+
+def test_seeds_needed_from_power() -> None:
+    # sd 1,000 in both rows, 1,000 apart (beyond half the margin: a difference test): 2·(z.9875 + z.8)² · π/3
+    a, b = np.array([-1.0, 1.0] * 5) * 1000 * np.sqrt(9 / 10) + 1000, np.array([-1.0, 1.0] * 5) * 1000 * np.sqrt(0.9)
+    z = stats.norm.ppf(1 - 0.0125) + stats.norm.ppf(0.8)
+    assert v.seeds_needed(a, b, RULE) == int(np.ceil(2 * z**2 * np.pi / 3))
+
+
+@pytest.mark.slow
+def test_each_verdict_types_false_positive_rate_is_at_most_alpha() -> None:
+    rates = v.false_positive_rates(RULE, reps=1000)
+    assert set(rates) == {(kind, wrong) for kind, wrong, *_ in v.NULLS}
+    for key, rate in rates.items():
+        assert rate <= 0.05, key
+    # The simulation can fail: without the correction over looks, "A beats B" fires too often under a null.
+    uncorrected = v.false_positive_rates(v.Rule(alpha=0.05, looks=1, margin=1000.0), reps=1000)
+    assert uncorrected[("better", v.SUPPORTED)] > 0.05
