@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 import torch as th
 
-from sb3_cheetah import machine
+from sb3_cheetah import files, machine
 from sb3_cheetah.errors import fail
 
 
@@ -530,7 +530,7 @@ def main(argv: list[str] | None = None) -> int:
                 runs[variant] = [{"steps_per_s": float("nan")}] * args.rounds
             results["settings"][setting] = {"batch_size": SETTINGS[setting]["batch_size"], "runs": runs}
     if args.json:
-        Path(args.json).write_text(json.dumps(results, indent=2))
+        files.atomic_text(Path(args.json), json.dumps(results, indent=2))
     print("\nsteps/s: median [min–max] over rounds; ratio: per round, median [min–max]")
     print("\n".join(table(args, results)))
     return 0

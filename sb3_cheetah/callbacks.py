@@ -28,8 +28,9 @@ class EpisodeLogCallback(BaseCallback):
     SB3's logger keeps only the last value of a key per dump, so per-episode values go to the writer directly.
 
     :param hparams: flat mapping of the hyperparameters to show in TensorBoard's HPARAMS tab
-    :param resumed_at: the checkpoint step a resumed run continues from: a TensorBoard session restart there
-        makes readers drop the older events from that step on (those made after the checkpoint, before the stop)
+    :param resumed_at: the checkpoint step a resumed run continues from: a TensorBoard session restart just after
+        it makes readers drop the older events after that step (made after the checkpoint, before the stop) and
+        keep those of the step itself (its evaluation and episode came before the checkpoint)
     """
 
     def __init__(self, hparams: dict[str, Any] | None = None, resumed_at: int | None = None) -> None:
@@ -40,7 +41,7 @@ class EpisodeLogCallback(BaseCallback):
     def _on_training_start(self) -> None:
         writer = tensorboard_writer(self)
         if self.resumed_at is not None and writer is not None:
-            restart = Event(step=self.resumed_at, session_log=SessionLog(status=SessionLog.START))
+            restart = Event(step=self.resumed_at + 1, session_log=SessionLog(status=SessionLog.START))
             writer._get_file_writer().add_event(restart)
         if self.hparams and self.model.num_timesteps == 0:
             self.logger.record(

@@ -14,7 +14,7 @@ entries; TensorBoard hides later events through a session restart at that step) 
 from __future__ import annotations
 
 import csv
-import os
+import json
 import re
 import sys
 from collections.abc import Callable
@@ -25,11 +25,16 @@ import numpy as np
 from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
 
 from sb3_cheetah.callbacks import InterruptFlag
+from sb3_cheetah.files import TMP_MARK, atomic_save, atomic_text
 
 PREFIX = "rl_model"
 _MODEL = re.compile(rf"^{PREFIX}_(\d+)_steps\.zip$")
-TMP_MARK = ".tmp"
+STAGING = ".staging"  # the run's folder for files written whole before they are renamed into place
 KEEP_BUFFERS = 2  # the newest checkpoint's buffer and the one before, in case the newest turns out damaged
+
+
+class DamagedBuffer(Exception):
+    """A checkpoint's replay buffer does not load (its model did)."""
 
 
 def model_path(run: Path, steps: int) -> Path:
@@ -40,16 +45,9 @@ def buffer_path(run: Path, steps: int) -> Path:
     return run / f"{PREFIX}_replay_buffer_{steps}_steps.pkl"
 
 
-def atomic_save(save: Callable[[Path], Any], path: Path) -> None:
-    """Write with ``save(tmp)`` then rename over ``path``: a kill mid-write leaves no partial ``path``."""
-    tmp = path.with_name(f".{path.stem}{TMP_MARK}{path.suffix}")
-    save(tmp)
-    os.replace(tmp, path)
-
-
 def remove_partial_writes(run: Path) -> None:
     """Delete the temporary files of writes that were killed."""
-    for tmp in run.glob(f".*{TMP_MARK}*"):
+    for tmp in [*run.glob(f".*{TMP_MARK}*"), *run.glob(f"{STAGING}/*")]:
         tmp.unlink(missing_ok=True)
 
 
@@ -77,6 +75,7 @@ class PairedCheckpointCallback(CheckpointCallback):
         self.due = False
         self.stop = False
         self.last_checkpoint: Path | None = None
+        self.last_steps: int | None = None
 
     def _on_step(self) -> bool:
         if self.stop:  # interrupted: the checkpoint was taken at this rollout's start
@@ -98,7 +97,7 @@ class PairedCheckpointCallback(CheckpointCallback):
         atomic_save(self.model.save, model_path(run, steps))
         for old in checkpoint_steps(run)[KEEP_BUFFERS:]:
             buffer_path(run, old).unlink(missing_ok=True)
-        self.due, self.last_checkpoint = False, model_path(run, steps)
+        self.due, self.last_checkpoint, self.last_steps = False, model_path(run, steps), steps
         if self.verbose:
             print(f"Saved checkpoint {self.last_checkpoint}")
         return self.last_checkpoint
@@ -121,48 +120,90 @@ def load_intact(run: Path, load: Callable[[Path, Path], Any]) -> tuple[Any, int]
             loaded = load(zip_path, pkl)
         except Exception as error:  # any unreadable file: say which and fall back to the older checkpoint
             reason = str(error).splitlines()[0] if str(error) else type(error).__name__
-            print(f"checkpoint {zip_path.name} is damaged ({reason[:120]}): trying an older one", file=sys.stderr)
-            tried.append(zip_path.name)
+            # the file that failed: the loader names the buffer in its error when the buffer is what failed
+            damaged = pkl.name if isinstance(error, DamagedBuffer) or not pkl.is_file() else zip_path.name
+            print(f"checkpoint {damaged} is damaged ({reason[:120]}): trying an older one", file=sys.stderr)
+            tried.append(damaged)
             continue
         return loaded, steps
     what = f"all checkpoints are damaged ({', '.join(tried)})" if tried else "no rl_model_<steps>_steps.zip in it"
     raise FileNotFoundError(f"resume={str(run)!r} is invalid: {what}")
 
 
-def trim_monitor(path: Path, steps: int) -> None:
-    """Keep the header and the episodes of a ``monitor.csv`` that ended by environment step ``steps``."""
-    if not path.is_file():
-        return
-    lines = path.read_text().splitlines(keepends=True)
-    if len(lines) < 2 or not lines[0].startswith("#"):
-        return
+RESUMES = "resumes.json"
+"""In the run folder: each resume's checkpoint step and the rows each monitor file kept then. The monitor files
+count steps only through their episodes' lengths, and the episode a stop cut short is in none of them: from the
+second resume on, the cut needs the steps the earlier resumes started at."""
+
+
+def _resumes(run: Path) -> list[dict[str, Any]]:
+    path = run / RESUMES
+    try:
+        found = json.loads(path.read_text()) if path.is_file() else []
+    except (OSError, ValueError) as error:
+        raise ValueError(f"{path} is damaged ({type(error).__name__}): delete it to cut by episode lengths") from None
+    return found if isinstance(found, list) else []
+
+
+def kept_rows(lines: list[str], steps: int, restarts: dict[int, int]) -> int:
+    """How many episodes (data rows after the two header lines) of a monitor file ended by env step ``steps``;
+    ``restarts``: row index → the env step a resume started that row's episode at."""
     column = next(csv.reader([lines[1]])).index("l")
-    kept, total = lines[:2], 0
-    for line in lines[2:]:
-        total += int(float(next(csv.reader([line]))[column]))
+    total = 0
+    for i, line in enumerate(lines[2:]):
+        total = restarts.get(i, total) + int(float(next(csv.reader([line]))[column]))
         if total > steps:
-            break
-        kept.append(line)
-    atomic_save(lambda tmp: tmp.write_text("".join(kept)), path)
+            return i
+    return len(lines) - 2
 
 
-def trim_evaluations(path: Path, steps: int) -> dict[str, np.ndarray] | None:
-    """Keep the periodic evaluations of ``evaluations.npz`` made by step ``steps``; the kept arrays."""
+def trim_monitors(run: Path, steps: int, n_envs: int) -> None:
+    """Keep each ``<i>.monitor.csv``'s episodes that ended by checkpoint step ``steps`` (per env: steps / n_envs),
+    and record this resume in :data:`RESUMES` (dropping the records of resumes later than it)."""
+    per_env = steps // n_envs
+    resumes = [r for r in _resumes(run) if r["step"] <= steps]
+    rows: dict[str, int] = {}
+    for env_index in range(n_envs):
+        path = run / f"{env_index}.monitor.csv"
+        if not path.is_file():
+            continue
+        lines = path.read_text().splitlines(keepends=True)
+        if len(lines) < 2 or not lines[0].startswith("#"):
+            continue
+        restarts = {r["rows"][str(env_index)]: r["step"] // n_envs for r in resumes if str(env_index) in r["rows"]}
+        kept = kept_rows(lines, per_env, restarts)
+        rows[str(env_index)] = kept
+        atomic_text(path, "".join(lines[: 2 + kept]))
+    atomic_text(run / RESUMES, json.dumps([*resumes, {"step": steps, "rows": rows}], indent=1))
+
+
+def read_evaluations(path: Path) -> dict[str, np.ndarray] | None:
+    """The arrays of ``evaluations.npz`` (None when there is none); a damaged file is a ValueError naming it."""
     if not path.is_file():
         return None
-    with np.load(path) as data:
-        keep = data["timesteps"] <= steps
-        arrays = {k: data[k][keep] for k in data.files}
-    atomic_save(lambda tmp: np.savez(tmp, **arrays), path)
-    return arrays
+    try:
+        with np.load(path) as data:
+            return {k: data[k] for k in data.files}
+    except Exception as error:  # a truncated or foreign file: numpy and zipfile raise several kinds
+        raise ValueError(f"{path} is damaged ({type(error).__name__}): restore or delete it to resume") from None
 
 
 def continue_history(run: Path, steps: int, n_envs: int) -> dict[str, np.ndarray] | None:
-    """Cut the run's logs back to checkpoint step ``steps``; the kept periodic evaluations."""
+    """Cut the run's logs back to checkpoint step ``steps``; the kept periodic evaluations. Every file is read
+    before any is changed, so a damaged one stops the resume with nothing cut.
+
+    :raises ValueError: naming a damaged file
+    """
     remove_partial_writes(run)
-    for env_index in range(n_envs):
-        trim_monitor(run / f"{env_index}.monitor.csv", steps // n_envs)
-    return trim_evaluations(run / "evaluations.npz", steps)
+    evaluations = read_evaluations(run / "evaluations.npz")
+    _resumes(run)  # readable, before the monitors are cut
+    trim_monitors(run, steps, n_envs)
+    if evaluations is None:
+        return None
+    keep = evaluations["timesteps"] <= steps
+    kept: dict[str, Any] = {k: v[keep] for k, v in evaluations.items()}
+    atomic_save(lambda tmp: np.savez(tmp, **kept), run / "evaluations.npz")
+    return kept
 
 
 def restore_callbacks(callbacks: list[Any], steps: int, n_envs: int, evaluations: dict[str, np.ndarray] | None) -> None:

@@ -410,19 +410,28 @@ def model_kwargs(config: dict[str, Any], n_actions: int) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------- files and -params
-def load_file(path: str | Path) -> dict[str, Any]:
-    """Read a hyperparameter file with ``yaml.safe_load``; a missing or non-YAML file is a :class:`ConfigError`."""
+def read_yaml(path: str | Path, setting: str, what: str) -> Any:
+    """A YAML file's data with ``yaml.safe_load``; a missing, unreadable or non-YAML file is a :class:`ConfigError`
+    naming ``setting`` (the flag that named the file) and ``what`` the file should be."""
     path = Path(path)
     if not path.is_file():
-        raise ConfigError(f"conf_file={str(path)!r} is invalid: no such file (a YAML file keyed by env id)")
+        raise ConfigError(f"{setting}={str(path)!r} is invalid: no such file ({what})")
     try:
-        data = yaml.safe_load(path.read_text())
+        return yaml.safe_load(path.read_text())
+    except (OSError, UnicodeDecodeError) as error:
+        raise ConfigError(f"{setting}={str(path)!r} is invalid: not readable text ({type(error).__name__})") from None
     except yaml.YAMLError as error:
         where = getattr(error, "problem_mark", None)
         line = f" at line {where.line + 1}" if where is not None else ""
-        raise ConfigError(f"conf_file={str(path)!r} is invalid: not YAML{line}") from None
+        raise ConfigError(f"{setting}={str(path)!r} is invalid: not YAML{line} ({what})") from None
+
+
+def load_file(path: str | Path, setting: str = "conf_file") -> dict[str, Any]:
+    """Read a hyperparameter file (a mapping from env id to hyperparameters); anything else is a
+    :class:`ConfigError`."""
+    data = read_yaml(path, setting, "a YAML file keyed by env id")
     if not isinstance(data, dict):
-        raise ConfigError(f"conf_file={str(path)!r} is invalid: must be a mapping from env id to hyperparameters")
+        raise ConfigError(f"{setting}={str(path)!r} is invalid: must be a mapping from env id to hyperparameters")
     return data
 
 

@@ -184,7 +184,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"(Debian: apt-get install {' '.join(missing)})"
             )
         fail(f"MUJOCO_GL={backend!r}: off-screen rendering failed ({type(error).__name__}); {GL_HELP}")
-    model = PaperDDPG.load(path, device="cpu")
+    try:
+        model = PaperDDPG.load(path, device="cpu", env=env)  # SB3 checks that the spaces are the env's
+    except Exception as error:  # a damaged or foreign zip, or a model of another environment
+        env.close()
+        reason = (str(error).splitlines() or [""])[0][:160]
+        fail(f"model={str(path)!r} is invalid for {args.env}: it does not load ({type(error).__name__}: {reason})")
     print(f"Playing {path}")
     returns, _, frames = play(model, env, args.n_timesteps, args.seed, bool(args.record))
     env.close()

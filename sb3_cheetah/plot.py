@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sb3_cheetah import files
 from sb3_cheetah.curves import aggregate, read_scalars
 from sb3_cheetah.errors import fail
 
@@ -155,7 +156,7 @@ def plot(runs: list[Path], out: Path, window: int = 1) -> dict[str, dict[str, di
         fig.tight_layout(rect=(0, min(0.5, (0.2 * rows + 0.15) / height), 1, 1))
         fig.savefig(out / f"{name}.png", dpi=130)
         plt.close(fig)
-    (out / "curves.json").write_text(json.dumps(data, indent=1))
+    files.atomic_text(out / "curves.json", json.dumps(data, indent=1))
     return data
 
 

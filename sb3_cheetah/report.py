@@ -26,7 +26,7 @@ import optuna
 import yaml
 from optuna.trial import TrialState
 
-from sb3_cheetah import ledger, machine, shipping
+from sb3_cheetah import files, ledger, machine, shipping
 from sb3_cheetah.curves import aggregate
 from sb3_cheetah.errors import fail
 from sb3_cheetah.holdout import plot_importance
@@ -35,12 +35,14 @@ from sb3_cheetah.sweep import (
     BEST,
     EXPERIMENTS_FILE,
     STUDY_PREFIX,
+    ConfigError,
     Table,
     effective,
     ledger_folder,
     load_tables,
     override,
     shared_rows,
+    storage_for,
     study_name,
     trial_curves,
 )
@@ -48,7 +50,7 @@ from sb3_cheetah.verdict import KINDS, OPEN, Rule, false_positive_rates, p_great
 
 NOISE_TABLES = ("ou", "gaussian", "adaptive")
 CURVE_PANELS = (
-    ("rollout/episode_return", "episode return"),
+    ("rollout/episode_return", "training episode return\n(with exploration noise)"),
     ("train/actor_loss", "actor loss"),
     ("train/critic_loss", "critic loss"),
 )
@@ -379,9 +381,10 @@ def plot_curves(lines: list[tuple[str, RowResult]], path: Path, title: str, pane
             ax.set_ylabel(ylabel)
             ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("environment steps")
-    axes[0, 0].legend(fontsize=7)
     axes[0, 0].set_title(title, fontsize=9)
-    fig.tight_layout()
+    # below the panels, off the data (a table can have many rows)
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="lower center", ncol=3, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.04 + 0.035 * math.ceil(len(lines) / 3), 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return True
@@ -445,11 +448,12 @@ def write_report(
         sections.append(
             markdown_table(tables[name], rows, best) + f"\n\n![{name}](reproduction/{name}.png)\n\n{curves}"
         )
-        if name in NOISE_TABLES:
-            top = max((r for _, r in ran), key=lambda r: r.mean)
+        at_50k = [r for _, r in ran if r.steps == {50_000}]  # the paper's Figure 4: each noise's best at 50,000 steps
+        if name in NOISE_TABLES and at_50k:
+            top = max(at_50k, key=lambda r: r.mean)
             noise_best.append((f"{name}: {top.label}", top))
     if noise_best:
-        title = "Best setting of each noise: mean and min–max over seeds (cf. the paper's Figure 4)"
+        title = "Best 50,000-step setting of each noise: mean and min–max over seeds (cf. the paper's Figure 4)"
         if plot_curves(noise_best, figures / "curves.png", title):
             sections.append(
                 "### Learning curves of the best setting of each noise\n\n![curves](reproduction/curves.png)"
@@ -489,7 +493,7 @@ def write_report(
         "deterministic return (mean of 10 episodes) of each seed on HalfCheetah-v5.\n"
     )
     body = "\n\n".join([*front, "## The tables", *sections])
-    md.write_text(header + "\n" + status + (f"\n{notes}\n" if notes else "") + "\n" + body + "\n")
+    files.atomic_text(md, header + "\n" + status + (f"\n{notes}\n" if notes else "") + "\n" + body + "\n")
     return md
 
 
@@ -573,26 +577,35 @@ def write_data(
                     "code": " ".join(r["code"]),
                 }
                 writer.writerow([text[c] if c in text else r[c] for c in columns])
-    (figures / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True))
+    files.atomic_text(figures / "summary.json", json.dumps(summary, indent=2, allow_nan=True))
 
 
-def ship_best(storage: str, table: Table, label: str, models_dir: Path) -> Path:
-    """Ship the best seed's final model of a row (weights only) with its configuration and provenance."""
-    study = optuna.load_study(study_name=STUDY_PREFIX + table.name, storage=storage)
+def ship_median(
+    storage: str, table: Table, label: str, name: str, models_dir: Path, round_name: str | None = None
+) -> Path:
+    """Ship the final model of a row's lower-median seed (a typical run, not the luckiest; weights only) as
+    ``<name>.zip`` with its configuration and provenance (the row's seeds, the code version and CPU kind)."""
+    study = optuna.load_study(study_name=study_name(table.name, round_name), storage=storage)
     trials = [t for t in study.get_trials(states=(TrialState.COMPLETE,)) if t.params["row"] == label]
-    best = max(trials, key=lambda t: float(t.value or -math.inf))
-    run = Path(best.user_attrs["run"])
+    ranked = sorted(trials, key=lambda t: float(t.value or -math.inf))
+    chosen = ranked[(len(ranked) - 1) // 2]
+    run = Path(chosen.user_attrs["run"])
     provenance = {
         "table": table.name,
         "row": label,
-        "seed": best.params["seed"],
-        "final_mean_return": best.value,
-        "final_returns": best.user_attrs["returns"],
-        "command": best.user_attrs["command"],
-        "code_version": best.user_attrs.get("code", "unknown"),
+        "study": study.study_name,
+        "setting": f"the lower median of the row's {len(trials)} seeds",
+        "seed": chosen.params["seed"],
+        "final_mean_return": chosen.value,
+        "final_returns": chosen.user_attrs["returns"],
+        "command": chosen.user_attrs["command"],
+        "code_version": chosen.user_attrs.get("code", "unknown"),
         "seeds_of_this_row": {int(t.params["seed"]): t.value for t in trials},
     }
-    return shipping.ship(run, run.name.rsplit("_", 1)[0], provenance, models_dir)
+    return shipping.ship(run, name, provenance, models_dir)
+
+
+DEFAULT_STORAGE = "sqlite:///sweeps/sweeps.db"
 
 
 def read_plan(path: Path) -> tuple[str, Rule]:
@@ -607,7 +620,7 @@ def read_plan(path: Path) -> tuple[str, Rule]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sb3_cheetah.report", description=__doc__.split("\n")[0])
-    parser.add_argument("--storage", default="sqlite:///sweeps/sweeps.db")
+    parser.add_argument("--storage", default=DEFAULT_STORAGE)
     parser.add_argument("--out", default="docs", help="folder for reproduction.md and reproduction/")
     parser.add_argument("--experiments", default=str(EXPERIMENTS_FILE))
     parser.add_argument(
@@ -630,29 +643,43 @@ def main(argv: Sequence[str] | None = None) -> int:
         nargs=2,
         metavar=("TABLE", "ROW"),
         default=None,
-        help="also copy the best seed's model of TABLE/ROW into sb3_cheetah/models/",
+        help="also copy the lower-median seed's model of TABLE/ROW (of the --verdicts round, if given) into "
+        "sb3_cheetah/models/",
     )
     args = parser.parse_args(argv)
-    base, tables = load_tables(Path(args.experiments))
+    try:
+        base, tables = load_tables(Path(args.experiments))
+    except ConfigError as error:
+        fail(str(error))
     claims = yaml.safe_load(Path(args.experiments).read_text()).get("claims", [])
     names = args.table or [n for n in tables if n != BEST]
     unknown = [n for n in names if n not in tables]
     if unknown:
         fail(f"table={unknown[0]!r} is invalid: one of {', '.join(tables)}")
+    if args.ship:  # before anything is written
+        table, row = args.ship
+        if table not in tables or row not in [r.label for r in tables[table].rows]:
+            fail(f"ship={args.ship!r} is invalid: a table and one of its row labels")
+        if effective(base, tables[table].row(row).params) != effective(base, {}):
+            fail(f"ship={args.ship!r} is invalid: only the best configuration ships (as {base}'s model)")
     notes = Path(args.notes).read_text() if args.notes else ""
     verdicts = read_plan(Path(args.verdicts)) if args.verdicts else None
     record = ledger_folder(args)
-    if record is not None:  # a fresh checkout regenerates the page from the committed record alone
-        if args.storage.startswith("sqlite:///"):
-            Path(args.storage.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+    if args.ledger and not Path(args.ledger).is_dir():
+        fail(f"ledger={args.ledger!r} is invalid: no such folder (the committed record of finished runs)")
+    if args.storage == DEFAULT_STORAGE:  # a fresh checkout regenerates the page from the committed record alone
+        Path(args.storage.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+    try:
+        storage_for(args.storage)  # reachable, before anything is written
+    except ConfigError as error:
+        fail(str(error))
+    if record is not None:
         studies = [study_name(n) for n in tables] + ([study_name(n, verdicts[0]) for n in tables] if verdicts else [])
         ledger.sync(args.storage, record, studies)
     print(write_report(args.storage, Path(args.out), tables, names, notes, base, claims, verdicts))
     if args.ship:
         table, row = args.ship
-        if table not in tables or row not in [r.label for r in tables[table].rows]:
-            fail(f"ship={args.ship!r} is invalid: a table and one of its row labels")
-        print(ship_best(args.storage, tables[table], row, shipping.MODELS_DIR))
+        print(ship_median(args.storage, tables[table], row, base, shipping.MODELS_DIR, verdicts and verdicts[0]))
     return 0
 
 

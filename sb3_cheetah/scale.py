@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import statistics
 from collections.abc import Sequence
 from pathlib import Path
@@ -21,6 +22,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+from scipy import stats
 
 from sb3_cheetah import config as cfg
 from sb3_cheetah import ledger, shipping
@@ -42,6 +44,13 @@ REFERENCES = [
     ),
     ('TD3 paper, re-tuned DDPG ("our DDPG")', 8577, "HalfCheetah-v1, 10 seeds, max over evaluations"),
     ("TD3 paper, DDPG with the original hyperparameters", 3306, "HalfCheetah-v1, 10 seeds"),
+]
+# How each reference measured its number, for the figure's legend: not what our curves show (evaluations).
+PROTOCOLS = [
+    "training episodes with noise, v4",
+    "read off a plot, v3",
+    "max over evaluations, v1",
+    "max over evaluations, v1",
 ]
 
 
@@ -214,8 +223,9 @@ def plot(groups: dict[str, list[Run]], name: Any, path: Path) -> None:
             label = f"PaperDDPG, {name(runs[0]['setting'])} ({band.seeds} seeds)".replace("`", "")
             (line,) = ax.plot(band.steps, band.mean, label=label)
             ax.fill_between(band.steps, band.low, band.high, alpha=0.2, color=line.get_color())
-    for (who, value, _), style in zip(REFERENCES, ("--", ":", "-.", (0, (1, 3))), strict=True):
-        ax.axhline(value, color="gray", ls=style, lw=1, label=f"{who}: {value:,}")
+    styles = ("--", ":", "-.", (0, (1, 3)))
+    for (who, value, _), protocol, style in zip(REFERENCES, PROTOCOLS, styles, strict=True):
+        ax.axhline(value, color="gray", ls=style, lw=1, label=f"{who}: {value:,} ({protocol})".replace("`", ""))
     ax.set(
         xlabel="environment steps",
         ylabel="evaluation return (5 episodes)",
@@ -234,9 +244,15 @@ def targets(runs: list[Run]) -> str:
         return "No run has finished yet."
     finals = [r["final"] for r in runs]
     minutes = [r["seconds"] / 60 for r in runs]
+    cleanrl = REFERENCES[0][1]
+    # One published number, measured otherwise (training episodes, v4): a one-sample test, and "on par" unless it
+    # rejects.
+    p = float(stats.ttest_1samp(finals, cleanrl).pvalue) if len(finals) > 1 else math.nan
+    versus = "above" if p < 0.05 and statistics.fmean(finals) > cleanrl else "on par with"
     return (
-        f"Mean final return {statistics.fmean(finals):,.0f} ≥ 10,500 (above CleanRL's 10,374): "
-        f"{met(statistics.fmean(finals) >= 10_500)}; every seed ≥ 9,500 (worst {min(finals):,.0f}): "
+        f"Mean final return {statistics.fmean(finals):,.0f} ≥ 10,500: {met(statistics.fmean(finals) >= 10_500)} "
+        f"({versus} CleanRL's {cleanrl:,}, training episodes on v4: one-sample t-test p = {p:.2f}); "
+        f"every seed ≥ 9,500 (worst {min(finals):,.0f}): "
         f"{met(min(finals) >= 9_500)}; at most 75 minutes per run with another run sharing the CPU (longest "
         f"{max(minutes):.0f} min): {met(max(minutes) <= 75)}. {len(runs)} of the 3 seeds have finished."
     )

@@ -11,7 +11,7 @@ from typing import Any
 
 import yaml
 
-from sb3_cheetah import machine
+from sb3_cheetah import files, machine
 
 MODELS_DIR = Path(__file__).parent / "models"
 
@@ -106,12 +106,12 @@ def ship(run: Path, name: str, provenance: dict[str, Any], models: Path = MODELS
     model.tensorboard_log = None  # the folder it trained in, on the machine that trained it
     models.mkdir(parents=True, exist_ok=True)
     target = models / f"{name}.zip"
-    model.save(target)
+    files.atomic_save(model.save, target)
     config = yaml.safe_load((run / env_id / "config.yml").read_text())
     provenance = {
         **provenance,
         "trained_by_code_versions": trained_by(run, env_id) or provenance.get("trained_by"),
         "cpu": cpu_of(run, env_id),
     }
-    target.with_suffix(".yml").write_text(yaml.safe_dump({"config": config, "provenance": provenance}))
+    files.atomic_text(target.with_suffix(".yml"), yaml.safe_dump({"config": config, "provenance": provenance}))
     return target

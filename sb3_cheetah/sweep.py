@@ -83,13 +83,21 @@ class Table:
 
 
 def load_tables(path: Path = EXPERIMENTS_FILE) -> tuple[str, dict[str, Table]]:
-    """The base entry and the tables of an experiments file (plain YAML, no code)."""
-    data = yaml.safe_load(path.read_text())
-    tables = {}
-    for name, spec in data["tables"].items():
-        rows = tuple(Row(str(r["label"]), r.get("params", {}), r.get("paper")) for r in spec["rows"])
-        tables[name] = Table(name, spec["title"], rows)
-    return data["base"], tables
+    """The base entry and the tables of an experiments file (plain YAML, no code).
+
+    :raises ConfigError: naming the file, when it is missing, unreadable or not of that shape
+    """
+    data = cfg.read_yaml(path, "experiments", "a YAML file with base and tables")
+    try:
+        tables = {}
+        for name, spec in data["tables"].items():
+            rows = tuple(Row(str(r["label"]), r.get("params", {}), r.get("paper")) for r in spec["rows"])
+            tables[name] = Table(name, spec["title"], rows)
+        return str(data["base"]), tables
+    except (KeyError, TypeError, AttributeError) as error:
+        raise ConfigError(
+            f"experiments={str(path)!r} is invalid: needs base and tables of titled rows with labels ({error!r})"
+        ) from None
 
 
 def effective(base: str, params: dict[str, Any]) -> dict[str, Any]:
@@ -112,14 +120,25 @@ def shared_rows(base: str, tables: dict[str, Table]) -> dict[str, str]:
     }
 
 
-def storage_for(url: str, heartbeat: int, grace: int) -> RDBStorage:
-    return RDBStorage(
-        url,
-        heartbeat_interval=heartbeat,
-        grace_period=grace,
-        heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=3),
-        engine_kwargs={"pool_pre_ping": True},
-    )
+def storage_for(url: str, heartbeat: int = 10, grace: int = 60) -> RDBStorage:
+    """The Optuna storage at ``url``, connected.
+
+    :raises ConfigError: naming the URL, when it is not a database URL or its database cannot be reached
+    """
+    try:
+        return RDBStorage(
+            url,
+            heartbeat_interval=heartbeat,
+            grace_period=grace,
+            heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=3),
+            engine_kwargs={"pool_pre_ping": True},
+        )
+    except Exception as error:  # SQLAlchemy's: a bad URL, a missing driver or folder, a server that does not answer
+        reason = (str(error).splitlines() or [""])[0][:160]
+        raise ConfigError(
+            f"storage={url!r} is invalid: not a database Optuna can open ({type(error).__name__}: {reason}); e.g. "
+            "sqlite:///sweeps/sweeps.db or postgresql+psycopg2://user:pw@host/db"
+        ) from None
 
 
 def grid(table: Table, seeds: list[int]) -> dict[str, list[Any]]:
@@ -493,15 +512,16 @@ def build_parser() -> argparse.ArgumentParser:
 def open_storage(args: argparse.Namespace) -> tuple[Path, str, RDBStorage]:
     """Check ``-params``, make the output folder and open the study storage (SQLite in it by default).
 
-    :raises ConfigError: for a bad ``-params`` item (before anything is created)
+    :raises ConfigError: for a bad ``-params`` item or storage (before anything is created)
     """
     for item in args.hyperparams:
         cfg.parse_override(item)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
     out = Path(args.out)
+    given = storage_for(args.storage, args.heartbeat, args.grace) if args.storage else None  # before any folder
     out.mkdir(parents=True, exist_ok=True)
     url = args.storage or f"sqlite:///{out / 'sweeps.db'}"
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    return out, url, storage_for(url, args.heartbeat, args.grace)
+    return out, url, given or storage_for(url, args.heartbeat, args.grace)
 
 
 Work = list[tuple[str, list[str], list[int]]]  # (table, rows to run, seeds)
@@ -546,11 +566,18 @@ def plan(base: str, tables: dict[str, Table], work_list: Work, args: argparse.Na
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    base, tables = load_tables(Path(args.experiments))
+    try:
+        base, tables = load_tables(Path(args.experiments))
+    except ConfigError as error:
+        return fail(str(error))
     names = list(tables) if args.tables == "all" else args.table
     for key in ("seeds", "best_seeds", "workers", "heartbeat", "grace", "final_eval_episodes"):
         if getattr(args, key) < 1:
             return fail(f"{key}={getattr(args, key)} is invalid: an integer >= 1")
+    if args.n_timesteps == 0 or args.n_timesteps < -1:
+        return fail(f"n_timesteps={args.n_timesteps} is invalid: an integer >= 1 (or -1: each row's own)")
+    if not args.rate > 0:
+        return fail(f"rate={args.rate} is invalid: steps per second of one run, > 0")
     if args.first_seed < 0 or (args.first_seed and not args.round):
         return fail(f"first-seed={args.first_seed} is invalid: an integer >= 0, with --round")
     if args.round is not None and not args.round.replace("_", "").isalnum():

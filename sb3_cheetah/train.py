@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import json
 import os
 import shutil
@@ -23,14 +24,16 @@ from typing import Any, NoReturn
 
 import gymnasium as gym
 import numpy as np
+import torch as th
 import yaml
 from rl_zoo3 import exp_manager as zoo_exp_manager
 from rl_zoo3.exp_manager import ExperimentManager
+from rl_zoo3.utils import get_latest_run_id
 from stable_baselines3.common.callbacks import EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.utils import set_random_seed
 
-from sb3_cheetah import checkpoints, shipping
+from sb3_cheetah import checkpoints, files, shipping
 from sb3_cheetah import config as cfg
 from sb3_cheetah.algorithm import PaperDDPG
 from sb3_cheetah.buffers import available_memory_bytes
@@ -90,6 +93,32 @@ class PaperExperimentManager(ExperimentManager):
             self.tensorboard_log = self.save_path
         self.checkpoint: PairedCheckpointCallback | None = None
         self.resumed_at: int | None = None
+        self.evaluate_only = False  # a resume of a trained run whose final evaluation was interrupted
+        self.uuid_str = kwargs.get("uuid_str", "")
+
+    def create_log_folder(self) -> None:
+        if self.resume_dir is None:
+            self.claim_run_folder()
+        os.makedirs(self.params_path, exist_ok=True)
+
+    def claim_run_folder(self) -> None:
+        """Create the run folder exclusively, taking the next number while another run has just taken it: the
+        zoo numbers folders by listing them, so two runs started at once in one log folder could share one."""
+        os.makedirs(self.log_path, exist_ok=True)
+        number = int(Path(self.save_path).name.removesuffix(self.uuid_str).rsplit("_", 1)[1])
+        while True:
+            try:
+                os.mkdir(self.save_path)
+                return
+            except FileExistsError:
+                number = max(number + 1, get_latest_run_id(self.log_path, self.env_name) + 1)
+                old, self.save_path = (
+                    self.save_path,
+                    os.path.join(self.log_path, f"{self.env_name}_{number}{self.uuid_str}"),
+                )
+                self.params_path = f"{self.save_path}/{self.env_name}"
+                if self.tensorboard_log == old:
+                    self.tensorboard_log = self.save_path
 
     # -- hyperparameters: already validated; only turn them into objects
     def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -119,6 +148,17 @@ class PaperExperimentManager(ExperimentManager):
         # Steps between checkpoints, in callback calls (one per vectorised step), as SB3 advises: at least 1.
         calls = max(save_freq // self.n_envs, 1) if save_freq > 0 else -1
         self.checkpoint = PairedCheckpointCallback(calls, self.save_path, self.interrupt)
+        for i, cb in enumerate(self.callbacks):  # the zoo's evaluation, with files written whole or not at all
+            if type(cb) is EvalCallback:
+                self.callbacks[i] = AtomicEvalCallback(
+                    cb.eval_env,
+                    Path(self.save_path),
+                    callback_on_new_best=cb.callback_on_new_best,
+                    n_eval_episodes=cb.n_eval_episodes,
+                    eval_freq=cb.eval_freq,
+                    deterministic=cb.deterministic,
+                    verbose=cb.verbose,
+                )
         self.callbacks += [EpisodeLogCallback(flat_hparams(self.resolved), self.resumed_at), self.checkpoint]
         video_freq = getattr(self.args, "video_freq", -1)
         if video_freq > 0:
@@ -129,22 +169,36 @@ class PaperExperimentManager(ExperimentManager):
     def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
         # Plain YAML (the zoo dumps OrderedDicts, which yaml.safe_load cannot read back).
         params = Path(self.params_path)
-        (params / "config.yml").write_text(yaml.safe_dump(dict(saved_hyperparams), sort_keys=True))
+        files.atomic_text(params / "config.yml", yaml.safe_dump(dict(saved_hyperparams), sort_keys=True))
         # The zoo's enjoy reads env_kwargs from args.yml.
         args = {"env_kwargs": saved_hyperparams.get("env_kwargs") or None, **dict(sorted(vars(self.args).items()))}
-        (params / "args.yml").write_text(yaml.safe_dump(args, sort_keys=True))
-        (params / "command.txt").write_text(shipping.command_line())
+        files.atomic_text(params / "args.yml", yaml.safe_dump(args, sort_keys=True))
+        files.atomic_text(params / "command.txt", shipping.command_line())
         shipping.record_start(params)
+
+    def save_trained_model(self, model: PaperDDPG) -> None:  # type: ignore[override]
+        """The zoo's final save, written to a temporary name and renamed (a full disk keeps what was there)."""
+        print(f"Saving to {self.save_path}")
+        files.atomic_save(model.save, Path(self.save_path, f"{self.env_name}.zip"))
+        if self.save_replay_buffer:
+            files.atomic_save(model.save_replay_buffer, Path(self.save_path, "replay_buffer.pkl"))
 
     def setup_experiment(self) -> tuple[PaperDDPG, dict[str, Any]] | None:
         if self.resume_dir is None:
             with zoo_uses_our_algos():
                 return super().setup_experiment()  # type: ignore[return-value]
         run = self.resume_dir
+        hyperparams, _, _, _ = self._preprocess_hyperparams(dict(self.resolved))
+        trained = self.trained_model(run)
+        if trained is not None:
+            return trained, self.resolved
 
         def load(model_zip: Path, buffer_pkl: Path) -> PaperDDPG:
             model = PaperDDPG.load(model_zip, device=self.device, tensorboard_log=self.tensorboard_log)
-            model.load_replay_buffer(buffer_pkl)
+            try:
+                model.load_replay_buffer(buffer_pkl)
+            except Exception as error:
+                raise checkpoints.DamagedBuffer(f"{type(error).__name__}: {error}") from None
             return model
 
         # Read a checkpoint back before anything in the run folder is touched.
@@ -152,8 +206,15 @@ class PaperExperimentManager(ExperimentManager):
             model, self.resumed_at = checkpoints.load_intact(run, load)
         except FileNotFoundError as error:
             raise UsageError(str(error)) from None
-        hyperparams, _, _, _ = self._preprocess_hyperparams(dict(self.resolved))
-        evaluations = checkpoints.continue_history(run, self.resumed_at, self.n_envs)
+        if self.n_timesteps <= self.resumed_at:
+            raise UsageError(
+                f"n_timesteps={self.n_timesteps} is invalid with --resume: more than the checkpoint's {self.resumed_at}"
+            )
+        try:
+            evaluations = checkpoints.continue_history(run, self.resumed_at, self.n_envs)
+        except ValueError as error:
+            raise UsageError(f"resume={str(run)!r} is invalid: {error}") from None
+        self.record_total(Path(self.params_path))
         self.monitor_kwargs = {**self.monitor_kwargs, "override_existing": False}  # one monitor log for the run
         self.create_callbacks()
         checkpoints.restore_callbacks(self.callbacks, self.resumed_at, self.n_envs, evaluations)
@@ -166,6 +227,32 @@ class PaperExperimentManager(ExperimentManager):
         )
         return model, self.resolved
 
+    def trained_model(self, run: Path) -> PaperDDPG | None:
+        """The run's final model when it is trained but not evaluated (the final evaluation was interrupted): the
+        resume then runs the final evaluation only."""
+        final = run / f"{self.env_name}.zip"
+        if not final.is_file():
+            return None
+        if (run / "final_eval.json").is_file():
+            raise UsageError(f"resume={str(run)!r} is invalid: the run is complete (its final_eval.json is there)")
+        model = PaperDDPG.load(final, device=self.device)
+        if model.num_timesteps < self.n_timesteps:
+            return None  # a final model of a shorter total (-n grew): training goes on from the checkpoint
+        self.resumed_at, self.evaluate_only = model.num_timesteps, True
+        shipping.record_start(Path(self.params_path))
+        print(f"Resuming {final}: trained to step {model.num_timesteps}, the final evaluation only")
+        return model
+
+    def record_total(self, params: Path) -> None:
+        """A resume with a new ``-n``: the run's files say its new total, so that a later resume keeps it."""
+        config = cfg.load_file(params / "config.yml", "resume")
+        if config.get("n_timesteps") != self.n_timesteps:
+            config["n_timesteps"] = self.n_timesteps
+            files.atomic_text(params / "config.yml", yaml.safe_dump(config, sort_keys=True))
+            args = saved_args(params.parent)
+            args["n_timesteps"] = self.n_timesteps
+            files.atomic_text(params / "args.yml", yaml.safe_dump(args, sort_keys=True))
+
     def learn(self, model: PaperDDPG) -> None:  # type: ignore[override]
         remaining = self.n_timesteps - model.num_timesteps if self.resume_dir else self.n_timesteps
         log_interval = self.log_interval if self.log_interval > 0 else 1  # one TensorBoard point per episode
@@ -176,6 +263,31 @@ class PaperExperimentManager(ExperimentManager):
             reset_num_timesteps=self.resume_dir is None,
             progress_bar=False,
         )
+
+
+class AtomicEvalCallback(EvalCallback):
+    """SB3's evaluation callback, whose ``evaluations.npz`` and ``best_model.zip`` are written in a staging folder
+    of the run and renamed into place: a full disk or a kill mid-write leaves the previous files whole.
+
+    :param run: the run folder (where both files go)
+    :param kwargs: ``EvalCallback``'s other arguments
+    """
+
+    def __init__(self, eval_env: Any, run: Path, **kwargs: Any) -> None:
+        self.run, self.staging = run, run / checkpoints.STAGING
+        super().__init__(eval_env, best_model_save_path=str(self.staging), log_path=str(self.staging), **kwargs)
+
+    def _on_step(self) -> bool:
+        try:
+            going_on = super()._on_step()
+        except BaseException:  # a partial file never goes into place, nor stays behind
+            for staged in self.staging.glob("*"):
+                staged.unlink(missing_ok=True)
+            raise
+        for name in ("evaluations.npz", "best_model.zip"):
+            if (self.staging / name).is_file():
+                os.replace(self.staging / name, self.run / name)
+        return going_on
 
 
 def flat_hparams(config: dict[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -197,10 +309,53 @@ def saved_args(run: Path) -> dict[str, Any]:
     found = sorted(run.glob("*/args.yml"))
     if not found:
         raise UsageError(f"resume={str(run)!r} is invalid: not a run folder (no <env>/args.yml in it)")
-    data = yaml.safe_load(found[0].read_text())
+    try:
+        data = cfg.read_yaml(found[0], "resume", "the run's arguments")
+    except cfg.ConfigError as error:
+        raise UsageError(str(error)) from None
     if not isinstance(data, dict):
         raise UsageError(f"resume={str(run)!r} is invalid: {found[0]} is not a mapping of arguments")
+    defaults = vars(build_parser().parse_args([]))
+    for key, value in data.items():
+        default = defaults.get(key)
+        if default is None or value is None:
+            continue
+        kind = float if isinstance(default, float) else type(default)
+        ok = isinstance(value, list) and all(isinstance(v, str) for v in value) if kind is list else None
+        ok = ok if ok is not None else isinstance(value, kind) and not (kind is int and isinstance(value, bool))
+        if kind is float and isinstance(value, int):
+            ok = True
+        if not ok:
+            raise UsageError(
+                f"resume={str(run)!r} is invalid: {found[0]} has {key}={value!r}, not a {kind.__name__} "
+                f"({written_by(run)})"
+            )
     return data
+
+
+def written_by(run: Path) -> str:
+    """Which code version made a run, for a message about its files."""
+    versions = [v for env in run.iterdir() if env.is_dir() for v in shipping.trained_by(run, env.name)]
+    return f"written by code version {versions[0]}" if versions else "written by an older version or edited"
+
+
+RESUME_FLAGS = {"resume", "n_timesteps", "num_threads", "verbose", "progress"}
+"""What a resume may change: the total steps (a longer run, as users expect of ``-n``), threads and output."""
+
+
+def without_threads(value: Any) -> Any:
+    """A ``-params`` list without its ``num_threads`` items (which a resume may change); any other value as it is."""
+    if isinstance(value, list):
+        return [h for h in value if not (isinstance(h, str) and h.startswith("num_threads:"))]
+    return value
+
+
+def given_flags(argv: Sequence[str] | None) -> set[str]:
+    """The settings named on the command line (not left at their defaults)."""
+    parser = build_parser()
+    unset = object()  # argparse fills in a default only where the namespace has no value yet
+    namespace = argparse.Namespace(**dict.fromkeys(vars(parser.parse_args([])), unset))
+    return {k for k, v in vars(parser.parse_args(argv, namespace=namespace)).items() if v is not unset}
 
 
 # ---------------------------------------------------------------- command line
@@ -270,8 +425,16 @@ def check_args(args: argparse.Namespace) -> None:
         raise UsageError(f"trained_agent={args.trained_agent!r} is invalid: must be an existing .zip file")
     if args.device not in ("auto", "cpu", "cuda", "mps") and not args.device.startswith("cuda:"):
         raise UsageError(f"device={args.device!r} is invalid: auto, cpu, cuda, cuda:N or mps")
-    if args.resume is not None and not checkpoints.checkpoint_steps(Path(args.resume)):
-        raise UsageError(f"resume={args.resume!r} is invalid: no rl_model_<steps>_steps.zip checkpoint in it")
+    if args.device.startswith("cuda") and not th.cuda.is_available():
+        raise UsageError(f"device={args.device!r} is invalid here: torch sees no CUDA GPU (auto or cpu)")
+    if args.device == "mps" and not th.backends.mps.is_available():
+        raise UsageError(f"device={args.device!r} is invalid here: torch sees no MPS device (auto or cpu)")
+    if not -1 <= args.seed < 2**32:
+        raise UsageError(f"seed={args.seed} is invalid: 0 .. 2**32 - 1, or -1 (a random seed)")
+    if args.resume is not None:
+        run = Path(args.resume)
+        if not checkpoints.checkpoint_steps(run) and not (run / f"{args.env}.zip").is_file():
+            raise UsageError(f"resume={args.resume!r} is invalid: no rl_model_<steps>_steps.zip checkpoint in it")
 
 
 def resolve_config(args: argparse.Namespace) -> dict[str, Any]:
@@ -279,14 +442,34 @@ def resolve_config(args: argparse.Namespace) -> dict[str, Any]:
     overrides = dict(cfg.parse_override(item) for item in args.hyperparams)
     n_timesteps = args.n_timesteps if args.n_timesteps > 0 else None
     if args.resume is not None:
-        saved = cfg.load_file(Path(args.resume) / args.env / "config.yml")
-        return cfg.resolve(saved, overrides, n_timesteps)
+        saved = cfg.load_file(Path(args.resume) / args.env / "config.yml", "resume")
+        try:
+            return cfg.resolve(saved, overrides, n_timesteps)
+        except (cfg.ConfigError, KeyError, TypeError) as error:
+            raise UsageError(
+                f"resume={args.resume!r} is invalid: this version cannot read its config.yml ({error}; "
+                f"{written_by(Path(args.resume))}): continue it with the version that started it"
+            ) from None
     path = Path(args.conf_file) if args.conf_file else cfg.DEFAULT_FILE
     entry = cfg.select_entry(cfg.load_file(path), args.entry or args.env, path, "entry" if args.entry else "env")
     config = cfg.resolve(entry, overrides, n_timesteps)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        env = gym.make(args.env, **(config.get("env_kwargs") or {}))
+    kwargs = config.get("env_kwargs") or {}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            env = gym.make(args.env, **kwargs)
+    except Exception as error:  # the environment's own constructor: missing packages, unknown keywords, files
+        reason = (str(error).splitlines() or [""])[0][:160]
+        raise UsageError(
+            f"env={args.env!r} with env_kwargs={kwargs!r} is invalid: it could not be built ({type(error).__name__}: "
+            f"{reason})"
+        ) from None
+    if not isinstance(env.action_space, gym.spaces.Box):
+        env.close()
+        raise UsageError(
+            f"env={args.env!r} is invalid: DDPG needs a continuous (Box) action space, not "
+            f"{type(env.action_space).__name__}"
+        )
     obs_dim = int(np.prod(env.observation_space.shape or (1,)))
     n_actions = int(np.prod(env.action_space.shape or (1,)))
     env.close()
@@ -294,13 +477,32 @@ def resolve_config(args: argparse.Namespace) -> dict[str, Any]:
     return config
 
 
+class Interrupted(Exception):
+    """A signal arrived during the final evaluation."""
+
+
 def summarize(model: PaperDDPG, manager: PaperExperimentManager, episodes: int, seconds: float, steps: int) -> None:
-    """Final deterministic evaluation, written to ``final_eval.json`` and TensorBoard, and printed."""
+    """Final deterministic evaluation, written to ``final_eval.json`` and TensorBoard, and printed.
+
+    :raises Interrupted: when a signal arrives meanwhile (checked at every step)
+    """
+
+    def stop_on_signal(*_: Any) -> None:
+        if manager.interrupt.signum is not None:
+            raise Interrupted
+
     eval_env = manager.create_envs(1, eval_env=True)
-    episodes_out = evaluate_policy(
-        model, eval_env, n_eval_episodes=episodes, deterministic=True, return_episode_rewards=True
-    )
-    eval_env.close()
+    try:
+        episodes_out = evaluate_policy(
+            model,
+            eval_env,
+            n_eval_episodes=episodes,
+            deterministic=True,
+            return_episode_rewards=True,
+            callback=stop_on_signal,
+        )
+    finally:
+        eval_env.close()
     returns = [float(r) for r in episodes_out[0]]  # type: ignore[union-attr]
     lengths = [int(n) for n in episodes_out[1]]  # type: ignore[union-attr]
     mean, std = float(np.mean(returns)), float(np.std(returns))
@@ -313,7 +515,7 @@ def summarize(model: PaperDDPG, manager: PaperExperimentManager, episodes: int, 
         "wall_time_s": seconds,
         "steps_per_s": steps / max(seconds, 1e-9),
     }
-    Path(manager.save_path, "final_eval.json").write_text(json.dumps(summary, indent=2))
+    files.atomic_text(Path(manager.save_path, "final_eval.json"), json.dumps(summary, indent=2))
     for cb in manager.callbacks:
         if isinstance(cb, EpisodeLogCallback):
             writer = tensorboard_writer(cb)
@@ -366,10 +568,25 @@ def where_it_stands(manager: PaperExperimentManager, final: float) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        if args.resume is not None:  # the run continues exactly as it was started
+        if args.resume is not None:  # the run continues as it was started: only a new total, threads, output
             if not Path(args.resume).is_dir():
                 raise UsageError(f"resume={args.resume!r} is invalid: not a run folder")
-            vars(args).update({k: v for k, v in saved_args(Path(args.resume)).items() if k != "resume"})
+            saved = saved_args(Path(args.resume))
+            refused = [
+                f"{key}={getattr(args, key)!r}"
+                for key in sorted(given_flags(argv) - RESUME_FLAGS)
+                if key in saved and without_threads(getattr(args, key)) != without_threads(saved[key])
+            ]
+            if refused:  # a flag equal to the run's own (the first command repeated with --resume) is no change
+                raise UsageError(
+                    f"{refused[0]} is invalid with --resume: a resumed run keeps the settings it started with (it "
+                    "may change -n, its new total, --num-threads, -params num_threads:N, --verbose and -P)"
+                )
+            threads = [h for h in args.hyperparams if h.startswith("num_threads:")]
+            keep = given_flags(argv) & RESUME_FLAGS
+            vars(args).update({k: v for k, v in saved.items() if k not in keep})
+            saved_threads = [h for h in args.hyperparams if h not in without_threads(args.hyperparams)]
+            args.hyperparams = without_threads(args.hyperparams) + (threads or saved_threads)
         check_args(args)
         resolved = resolve_config(args)
     except (UsageError, cfg.ConfigError) as error:
@@ -439,6 +656,9 @@ def setup(manager: PaperExperimentManager) -> tuple[PaperDDPG, dict[str, Any]] |
         fail(f"the run could not be built: {type(error).__name__}: {reason}")
 
 
+FULL = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)  # no space: the disk, a file size limit, a quota
+
+
 def run(manager: PaperExperimentManager, args: argparse.Namespace) -> int:
     results = setup(manager)
     if results is None:
@@ -446,26 +666,51 @@ def run(manager: PaperExperimentManager, args: argparse.Namespace) -> int:
             manager.hyperparameters_optimization()
         return 0
     model, _ = results
-    start_steps, start = model.num_timesteps if args.resume else 0, time.perf_counter()
     try:
-        manager.learn(model)
-    finally:
-        for cb in manager.callbacks:
-            if isinstance(cb, EvalCallback):
-                cb.eval_env.close()
-    seconds = time.perf_counter() - start
-    interrupt = manager.interrupt
-    if interrupt.signum is not None:
-        assert manager.checkpoint is not None
+        return train_and_evaluate(manager, model, args)
+    except OSError as error:
+        if error.errno not in FULL:
+            raise
         print(
-            f"Interrupted at step {model.num_timesteps}: checkpoint {manager.checkpoint.last_checkpoint}. "
-            f"Resume with: python -m sb3_cheetah.train --resume {manager.save_path}",
+            f"error: {error.strerror} writing {error.filename or 'a file'}: every file written before is whole; free "
+            f"space and go on with: python -m sb3_cheetah.train --resume {manager.save_path}",
+            file=sys.stderr,
+        )
+        return 1
+
+
+def train_and_evaluate(manager: PaperExperimentManager, model: PaperDDPG, args: argparse.Namespace) -> int:
+    """Train, save and evaluate; a signal in any phase leaves a checkpoint of the step it came at or the trained
+    model, and a resume command that goes on from there."""
+    start_steps, start = model.num_timesteps if args.resume else 0, time.perf_counter()
+    interrupt = manager.interrupt
+    resume = f"python -m sb3_cheetah.train --resume {manager.save_path}"
+    if not manager.evaluate_only:
+        try:
+            manager.learn(model)
+        finally:
+            for cb in manager.callbacks:
+                if isinstance(cb, EvalCallback):
+                    cb.eval_env.close()
+        if interrupt.signum is not None and model.num_timesteps < manager.n_timesteps:
+            assert manager.checkpoint is not None
+            steps = manager.checkpoint.last_steps
+            where = manager.checkpoint.last_checkpoint
+            print(f"Interrupted at step {steps}: checkpoint {where}. Resume with: {resume}", file=sys.stderr)
+            return interrupt.exit_code
+        manager.save_trained_model(model)  # also when a signal came after the last step (a periodic evaluation)
+    seconds = time.perf_counter() - start
+    if interrupt.signum is None:
+        with contextlib.suppress(Interrupted):
+            summarize(model, manager, args.final_eval_episodes, seconds, model.num_timesteps - start_steps)
+    if interrupt.signum is not None:
+        print(
+            f"Interrupted after training: the trained model is {manager.save_path}/{manager.env_name}.zip; the final "
+            f"evaluation runs with: {resume}",
             file=sys.stderr,
         )
         return interrupt.exit_code
     interrupt.restore()
-    manager.save_trained_model(model)
-    summarize(model, manager, args.final_eval_episodes, seconds, model.num_timesteps - start_steps)
     return 0
 
 

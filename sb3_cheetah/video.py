@@ -21,7 +21,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from tensorboard.compat.proto.summary_pb2 import Summary
 
 from sb3_cheetah.callbacks import tensorboard_writer
-from sb3_cheetah.checkpoints import atomic_save
+from sb3_cheetah.files import atomic_save
 
 FLOOR_SIZE = "2000 2000 40"
 TEXREPEAT = "3000 3000"  # gymnasium's 60 over 40 m, times 50

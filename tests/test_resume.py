@@ -144,12 +144,15 @@ def test_damaged_newest_checkpoint_falls_back_and_none_intact_is_exit_2(tmp_path
     damaged = [line for line in result.stderr.splitlines() if "damaged" in line]
     assert len(damaged) == 1 and model_path(run, newest).name in damaged[0]
     assert f"at step {older} of 3000" in result.stdout
-    # A truncated replay buffer: the same.
+    # A truncated replay buffer: the same (the run made unfinished again: a finished run is not resumed).
+    (run / "Pendulum-v1.zip").unlink()
+    (run / "final_eval.json").unlink()
     newest, older = checkpoint_steps(run)[:2]
     buffer_path(run, newest).write_bytes(buffer_path(run, newest).read_bytes()[:1000])
     result = resume(tmp_path, run)
     assert result.returncode == 0, result.stderr
-    assert model_path(run, newest).name in result.stderr and f"at step {older} of 3000" in result.stdout
+    assert f"checkpoint {buffer_path(run, newest).name} is damaged" in result.stderr  # the file that is damaged
+    assert f"at step {older} of 3000" in result.stdout
 
     # Every checkpoint damaged: one line, exit 2, and the run's logs untouched.
     for n in checkpoint_steps(run):
