@@ -524,7 +524,8 @@ def summarize(model: PaperDDPG, manager: PaperExperimentManager, episodes: int, 
                 writer.flush()
     tb = manager.tensorboard_log
     print(
-        f"Final return {mean:.1f} ± {std:.1f} over {episodes} episodes{best_periodic(manager)} | "
+        f"Final return {mean:.1f} ± {std:.1f} (sd over {episodes} episodes), seed {manager.seed}"
+        f"{best_periodic(manager)} | "
         f"{model.num_timesteps} steps in {seconds:.0f} s ({summary['steps_per_s']:.0f} steps/s)\n"
         f"{where_it_stands(manager, mean)}"
         f"Model: {manager.save_path}/{manager.env_name}.zip\nTensorBoard: tensorboard --logdir {tb}"
