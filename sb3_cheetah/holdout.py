@@ -34,10 +34,11 @@ from scipy import stats
 
 from sb3_cheetah import config as cfg
 from sb3_cheetah import ledger, shipping
+from sb3_cheetah.children import train_command, train_each
 from sb3_cheetah.curves import aggregate
 from sb3_cheetah.errors import fail
+from sb3_cheetah.figures import plot_importance
 from sb3_cheetah.stats import met, t_interval
-from sb3_cheetah.sweep import train_command, train_each
 from sb3_cheetah.tune import (
     BASE_ENTRY,
     CONFIRM_STUDY,
@@ -279,21 +280,6 @@ def plot_trials(search: optuna.Study, path: Path) -> None:
     ax.axhline(3873, color="tab:red", lw=1, ls="--", label="paper, 1 run (v2): 3,873")
     ax.set(xlabel="trial", ylabel="final return (50,000 steps)", title="Search trials")
     ax.legend(fontsize=8, loc="lower right")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def plot_importance(importance: dict[str, float], path: Path, title: str = "Which settings mattered") -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    names = list(importance)[::-1]
-    fig, ax = plt.subplots(figsize=(6, max(3.6, 0.35 * len(names) + 1.2)))
-    ax.barh(names, [importance[n] for n in names], color="tab:blue")
-    ax.set(xlabel="importance (PED-ANOVA)", title=title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -27,25 +27,24 @@ import yaml
 from optuna.trial import TrialState
 
 from sb3_cheetah import files, ledger, machine, shipping
+from sb3_cheetah.children import storage_for, trial_curves
+from sb3_cheetah.config import ConfigError
 from sb3_cheetah.curves import aggregate
 from sb3_cheetah.errors import fail
-from sb3_cheetah.holdout import plot_importance
-from sb3_cheetah.stats import Interval, iqm, probability_of_improvement, t_interval
-from sb3_cheetah.sweep import (
+from sb3_cheetah.experiments import (
     BEST,
     EXPERIMENTS_FILE,
     STUDY_PREFIX,
-    ConfigError,
     Table,
     effective,
     ledger_folder,
     load_tables,
     override,
     shared_rows,
-    storage_for,
     study_name,
-    trial_curves,
 )
+from sb3_cheetah.figures import plot_importance
+from sb3_cheetah.stats import Interval, iqm, probability_of_improvement, t_interval
 from sb3_cheetah.verdict import KINDS, OPEN, Rule, false_positive_rates, p_greater, seeds_needed, verdict
 
 NOISE_TABLES = ("ou", "gaussian", "adaptive")
@@ -68,6 +67,7 @@ class RowResult:
     shared: bool = False  # the paper's best configuration: the best table's runs
     recovered: int = 0  # seeds whose value is known only from an earlier report (no curves)
     reruns: list[tuple[float, float]] = field(default_factory=list)  # (recovered value, its rerun's value)
+    pooled: list[str] = field(default_factory=list)  # other tables' rows of the same setting, whose runs it shows
 
     @property
     def mean(self) -> float:
@@ -144,6 +144,7 @@ def markdown_table(table: Table, rows: list[RowResult], best: RowResult | None) 
     ]
     for r in rows:
         label = f"{r.label} (best configuration: shared runs)" if r.shared else r.label
+        label += f" (the same setting as {', '.join(r.pooled)}: runs pooled)" if r.pooled else ""
         ours = "not run" if not r.values else f"{fmt(r.mean)} ± {fmt(r.ci95)}"
         beats = "–" if r.shared or best is None else interval_text(probability_of_improvement(r.values, best.values), 2)
         per_seed = ", ".join(f"{v:,.0f}" for v in r.values) or "–"
@@ -412,7 +413,37 @@ def gather(
                 rows[i] = RowResult(r.label, r.paper, best.values, best.seeds, best.curves, best.steps, best.codes)
                 rows[i].shared = True
         results[name] = rows
+    if base:
+        pool(base, tables, results)
     return results, best
+
+
+def setting_key(base: str, table: Table, label: str) -> str:
+    return json.dumps(effective(base, table.row(label).params), sort_keys=True, default=str)
+
+
+def pool(base: str, tables: dict[str, Table], results: dict[str, list[RowResult]]) -> None:
+    """Rows of different tables with one resolved setting (Table 8's "θ 1, σ 0.1, 100k" and Table 3's 100,000) are
+    one row: each shows the runs of all of them, one run a seed (the same seed of one setting is one computation)."""
+    groups: dict[str, list[tuple[str, RowResult]]] = {}
+    for name, rows in results.items():
+        for r in rows:
+            if not r.shared:
+                groups.setdefault(setting_key(base, tables[name], r.label), []).append((name, r))
+    for members in groups.values():
+        if len(members) < 2:
+            continue
+        by_seed: dict[int, tuple[float, dict[str, list[list[float]]]]] = {}
+        for _, r in members:
+            for seed, value, curve in zip(r.seeds, r.values, r.curves or [{}] * len(r.seeds), strict=True):
+                by_seed.setdefault(seed, (value, curve))
+        seeds = sorted(by_seed)
+        steps = set().union(*(r.steps for _, r in members))
+        codes = set().union(*(r.codes for _, r in members))
+        for _, r in members:
+            r.seeds, r.values, r.curves = seeds, [by_seed[s][0] for s in seeds], [by_seed[s][1] for s in seeds]
+            r.steps, r.codes = set(steps), set(codes)
+            r.pooled = [f"{other}: {o.label}" for other, o in members if o is not r]
 
 
 def write_report(
@@ -460,7 +491,13 @@ def write_report(
             )
     front: list[str] = []
     codes = sorted({c for rows in results.values() for r in rows for c in r.codes})
-    runs = {(name, r.label, s) for name, rows in results.items() for r in rows if not r.shared for s in r.seeds}
+    runs = {
+        (setting_key(base, tables[name], r.label) if base else f"{name}/{r.label}", s)
+        for name, rows in results.items()
+        for r in rows
+        if not r.shared
+        for s in r.seeds
+    }
     complete = [r for rows in results.values() for r in rows if len(r.values) >= (5 if r.shared else 3)]
     status = (
         f"Runs: {len(runs) + (len(best.values) if best else 0)}, made by code version "

@@ -26,10 +26,10 @@ from scipy import stats
 
 from sb3_cheetah import config as cfg
 from sb3_cheetah import ledger, shipping
+from sb3_cheetah.children import train_each
 from sb3_cheetah.curves import aggregate, session_number
 from sb3_cheetah.errors import fail
 from sb3_cheetah.stats import met, t_interval
-from sb3_cheetah.sweep import train_each
 
 ENTRY = "HalfCheetah-v5-1M"
 RECORD = Path("scale") / "runs.jsonl"  # under docs/

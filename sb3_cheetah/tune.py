@@ -39,8 +39,7 @@ from optuna.trial import TrialState
 
 from sb3_cheetah import config as cfg
 from sb3_cheetah import ledger, shipping
-from sb3_cheetah.errors import fail
-from sb3_cheetah.sweep import (
+from sb3_cheetah.children import (
     fresh_folder,
     interruptible,
     open_storage,
@@ -50,6 +49,7 @@ from sb3_cheetah.sweep import (
     train_command,
     train_run,
 )
+from sb3_cheetah.errors import fail
 
 # The third search: three tuning seeds a trial. The first two (two seeds a trial; the default entry is the second's
 # trial 8) are described in docs/tuning.md; their database was lost before trials were recorded in docs/trials, so

@@ -14,9 +14,9 @@ import pytest
 from optuna.trial import create_trial
 
 from sb3_cheetah import shipping
+from sb3_cheetah.experiments import STUDY_PREFIX, Row, Table, study_name
 from sb3_cheetah.report import RowResult, recovery_text, write_report
 from sb3_cheetah.stats import iqm, probability_of_improvement
-from sb3_cheetah.sweep import STUDY_PREFIX, Row, Table, study_name
 from sb3_cheetah.verdict import Rule
 
 
@@ -218,3 +218,21 @@ def test_a_commit_that_adds_only_results_is_not_a_new_code_version(tmp_path: Pat
     assert shipping.code_commit(f"{results}-dirty", tmp_path) == f"{code}-dirty"
     assert shipping.code_commit(code, tmp_path) == code
     assert shipping.code_commit("0000000", tmp_path) == "0000000"  # not known here: kept as recorded
+
+
+def test_rows_of_one_setting_in_two_tables_show_the_same_runs(tmp_path: Path) -> None:
+    storage = f"sqlite:///{tmp_path / 'r.db'}"
+    add_runs(storage, "a", {"x": [1.0, 2.0]})
+    add_runs(storage, "b", {"y": [5.0, 6.0], "z": [7.0]}, first_seed=1)
+    tables = {
+        "a": Table("a", "A", (Row("x", {"gamma": 0.9}, None),)),
+        "b": Table("b", "B", (Row("y", {"gamma": 0.9}, None), Row("z", {"gamma": 0.3}, None))),
+    }
+    write_report(storage, tmp_path, tables, ["a", "b"], base="HalfCheetah-v5-paper")
+    summary = json.loads((tmp_path / "reproduction" / "summary.json").read_text())
+    # seeds 0 and 1 of a, seed 2 of b (seed 1 of one setting is one computation: the first table's is kept)
+    assert summary["a"][0]["seeds"] == summary["b"][0]["seeds"] == [0, 1, 2]
+    assert summary["a"][0]["values"] == summary["b"][0]["values"] == [1.0, 2.0, 6.0]
+    assert summary["b"][1]["values"] == [7.0]  # another setting: its own
+    md = (tmp_path / "reproduction.md").read_text()
+    assert "| x (the same setting as b: y: runs pooled) |" in md

@@ -19,18 +19,10 @@ import yaml
 from optuna.trial import TrialState, create_trial
 
 from sb3_cheetah import ledger, shipping
+from sb3_cheetah.children import RECEIVED, interruptible, trial_curves
+from sb3_cheetah.experiments import STUDY_PREFIX, Row, Table, load_tables, override
 from sb3_cheetah.report import write_report
-from sb3_cheetah.sweep import (
-    RECEIVED,
-    STUDY_PREFIX,
-    Row,
-    Table,
-    interruptible,
-    load_tables,
-    override,
-    trial_curves,
-    work,
-)
+from sb3_cheetah.sweep import work
 
 TINY = """
 base: HalfCheetah-v5-paper
