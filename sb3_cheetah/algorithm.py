@@ -59,6 +59,13 @@ class PaperDDPG(DDPG):
     * one environment into the FIFO buffer collects through :mod:`sb3_cheetah.rollout`, SB3's loop without its
       generic copies (the same steps and numbers).
 
+    Process-wide state it changes, and leaves so after ``learn`` (a model built later in the same process sees it):
+    torch's intra-op thread count (``torch.set_num_threads``: ``num_threads``, or the default of
+    :func:`~sb3_cheetah.threads.default_threads`), and with the fast update the flush of denormal floats to zero
+    in every torch thread (:func:`~sb3_cheetah.fast.flush_denormals`: denormals make an update's elementwise ops
+    several times slower). Restoring them after ``learn`` would change the numbers of what runs next (the final
+    evaluation of ``train``): call ``torch.set_num_threads`` and ``torch.set_flush_denormal(False)`` to undo them.
+
     :param policy: ``"MlpPolicy"`` (= :class:`PaperPolicy`) or a policy class
     :param env: the environment or its id
     :param learning_rate: actor learning rate (constant or schedule); also the critic's unless given

@@ -576,9 +576,11 @@ is the mean of 10 deterministic episodes after 50,000 steps.
 `HalfCheetah-v5` is the tuned setting (the default of `python -m sb3_cheetah.train`); the paper's best
 configuration is `--entry HalfCheetah-v5-paper`, unchanged. A setting is tried on seeds never used in tuning
 (the search's seeds are {tuning_seeds}{confirm}), ten at a time, with the paper's entry on the same seeds beside
-it. A round's seeds are never used to tune a setting. When a round decides that a setting replaces the default (by
-the rule below), its mean for that setting is the best of the compared ones and so flatters it a little; the
-rounds after it, on seeds that decided nothing, are the unbiased estimate.
+it. A round's seeds are never trained on by the search, but a round that was seen before a setting or a rule was
+written (its curves, its worst seeds) helped design them and does not test them; and when a round decides that a
+setting replaces the default (by the rule below), its mean for that setting is the best of the compared ones and
+so flatters it. Only a round whose seeds, settings and rule were committed before it ran, and which decided
+nothing, is an unbiased estimate (`study/README.md` says which rounds chose the default).
 
 {holdout}
 

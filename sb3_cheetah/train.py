@@ -373,7 +373,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-i", "--trained-agent", default="", help="a .zip model to continue training from")
     p.add_argument("--resume", default=None, help="a run folder to resume from its latest checkpoint")
     p.add_argument("-n", "--n-timesteps", type=int, default=-1, help="overwrite the number of timesteps")
-    p.add_argument("--num-threads", type=int, default=-1, help="torch threads (-1: torch's default)")
+    p.add_argument(
+        "--num-threads", type=int, default=-1, help="threads of the update (-1: the package's choice, see threads.py)"
+    )
     p.add_argument("--log-interval", type=int, default=-1, help="episodes between log dumps (default 1)")
     p.add_argument("--eval-freq", type=int, default=5000, help="evaluate every n steps (≤ 0: never)")
     p.add_argument("--eval-episodes", type=int, default=5, help="episodes per evaluation")

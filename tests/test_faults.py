@@ -270,6 +270,14 @@ def test_a_garbage_run_file_is_one_line(killed_run: Path, file: str, text: bytes
     assert said in line and file in line
 
 
+@pytest.mark.slow
+def test_a_run_this_version_cannot_read_names_the_version_that_wrote_it(killed_run: Path) -> None:
+    config = killed_run / "Pendulum-v1" / "config.yml"
+    config.write_text(config.read_text() + "a_setting_of_another_version: 1\n")
+    line = one_line(run_cli(killed_run.parents[2], "train", "--resume", str(killed_run)))
+    assert "this version cannot read its config.yml" in line and "written by code version" in line
+
+
 @pytest.mark.parametrize(
     ("module", "args", "said"),
     [
@@ -277,11 +285,13 @@ def test_a_garbage_run_file_is_one_line(killed_run: Path, file: str, text: bytes
         ("train", ["--env", "Pendulum-v1", "-params", "env_kwargs:{foo: 1}"], "env_kwargs={'foo': 1} is invalid"),
         ("train", ["--env", "CartPole-v1", "--entry", "Pendulum-v1"], "continuous (Box) action space"),
         ("train", ["-params", "env_kwargs:{xml_file: /nonexistent.xml}"], "could not be built"),
+        ("train", ["--env", "CarRacing-v3", "--entry", "Pendulum-v1"], "env='CarRacing-v3' with env_kwargs={}"),
         ("train", ["--seed", "99999999999"], "seed=99999999999 is invalid"),
         ("train", ["--device", "cuda"], "device='cuda' is invalid here"),
         ("sweep", ["--table", "gamma", "--storage", "foo://bar"], "storage='foo://bar' is invalid"),
         ("sweep", ["--table", "gamma", "--storage", "not-a-url"], "storage='not-a-url' is invalid"),
         ("sweep", ["--table", "gamma", "--storage", "sqlite:////nonexistent/dir/x.db"], "storage="),
+        ("sweep", ["--table", "gamma", "--storage", "postgresql+psycopg2://u:p@127.0.0.1:9/x"], "storage="),
         ("sweep", ["--table", "gamma", "--experiments", "missing.yml"], "experiments='missing.yml' is invalid"),
         ("sweep", ["--table", "gamma", "--plan", "--rate", "0"], "rate=0.0 is invalid"),
         ("sweep", ["--table", "gamma", "--plan", "--rate", "-1"], "rate=-1.0 is invalid"),
