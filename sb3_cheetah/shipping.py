@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import importlib.metadata
 import json
 import subprocess
 import sys
@@ -29,8 +30,13 @@ def _git(*args: str, root: Path = ROOT) -> str:
 
 def code_version() -> str:
     """The last git commit (short) that changed the package's code, hyperparameters or requirements, with
-    ``-dirty`` when they have uncommitted changes; ``unknown`` outside a git checkout. A commit that adds only
-    results or docs is not a new code version."""
+    ``-dirty`` when they have uncommitted changes; outside a git checkout (an installed wheel) the package's version,
+    without running git. A commit that adds only results or docs is not a new code version."""
+    if not (ROOT / ".git").exists():  # an installed package (a wheel in site-packages): its version, and no git
+        try:
+            return f"sb3_cheetah {importlib.metadata.version('sb3_cheetah')}"
+        except importlib.metadata.PackageNotFoundError:
+            return "unknown"
     commit = code_commit("HEAD")
     if commit == "HEAD":
         return "unknown"
