@@ -194,7 +194,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     returns, _, frames = play(model, env, args.n_timesteps, args.seed, bool(args.record))
     env.close()
     if returns:
-        print(f"Mean return {np.mean(returns):.1f} ± {np.std(returns):.1f} over {len(returns)} episodes")
+        print(f"Mean return {np.mean(returns):.1f} ± {np.std(returns):.1f} (sd over {len(returns)} episodes)")
     if args.record:
         fps = args.fps or frame_rate(env)
         written = write_video(frames, Path(args.record), fps)
