@@ -45,7 +45,7 @@ from sb3_cheetah.experiments import (
 )
 from sb3_cheetah.figures import plot_importance
 from sb3_cheetah.stats import Interval, iqm, probability_of_improvement, t_interval
-from sb3_cheetah.verdict import KINDS, OPEN, Rule, false_positive_rates, p_greater, seeds_needed, verdict
+from sb3_cheetah.verdict import KINDS, OPEN, Rule, false_positive_rates, holm, p_greater, seeds_needed, verdict
 
 NOISE_TABLES = ("ou", "gaussian", "adaptive")
 CURVE_PANELS = (
@@ -258,6 +258,38 @@ def claims_table(
 
 def _same(base: str, tables: dict[str, Table], a: list[str], b: list[str]) -> bool:
     return effective(base, tables[a[0]].row(a[1]).params) == effective(base, tables[b[0]].row(b[1]).params)
+
+
+def kind_shift(base: str, tables: dict[str, Table], results: dict[str, list[RowResult]], runs: RoundRuns) -> str:
+    """Does the CPU kind shift a setting's returns? Per setting with runs in both: the round's runs (one recorded
+    kind) against the first sweep's (other seeds, kinds unrecorded), a two-sided exact Mann–Whitney test, Holm's
+    correction over the settings."""
+    of = evidence(base, tables, runs)
+    found: dict[str, tuple[str, list[float], list[float]]] = {}
+    for name, rows in results.items():
+        for r in rows:
+            here = of(name, r.label)
+            key = setting_key(base, tables[name], r.label)
+            if len(here) >= 3 and len(r.values) >= 3 and key not in found:
+                found[key] = (f"{name}: {r.label}", [run.value for run in here], r.values)
+    if not found:
+        return "No setting has runs both in the round and in the first sweep yet: the CPU kind's shift is not tested."
+    p_values = [min(1.0, 2 * min(p_greater(a, b), p_greater(b, a))) for _, a, b in found.values()]
+    shifted = holm(p_values, 0.05)
+    lines = [
+        "Does the CPU kind shift the results? The round's runs (one recorded kind) against the first sweep's runs of "
+        "the same setting (other seeds; kinds not recorded), two-sided exact Mann–Whitney, Holm over the settings: "
+        f"{sum(shifted)} of {len(found)} settings shifted at 0.05.",
+        "",
+        "| setting | round: mean (seeds) | first sweep: mean (seeds) | p | shifted |",
+        "|---|---|---|---|---|",
+    ]
+    for (label, a, b), p_value, moved in zip(found.values(), p_values, shifted, strict=True):
+        lines.append(
+            f"| {label} | {fmt(statistics.fmean(a))} ({len(a)}) | {fmt(statistics.fmean(b))} ({len(b)}) | "
+            f"{p_value:.3g} | {'yes' if moved else 'no'} |"
+        )
+    return "\n".join(lines)
 
 
 def rule_text(rule: Rule, rates: dict[tuple[str, str], float], reps: int) -> str:
@@ -513,6 +545,8 @@ def write_report(
             + rule_text(rule, false_positive_rates(rule, reps=simulations), simulations)
             + "\n\n"
             + claims_table(claims, base, tables, in_round, rule)
+            + "\n\n"
+            + kind_shift(base, tables, results, in_round)
         )
     if base:
         found = importance(base, tables, results)

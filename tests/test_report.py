@@ -134,6 +134,8 @@ def test_report_shares_the_best_configuration_and_judges_claims(tmp_path: Path) 
     assert lines["| 0.9 beats 0.99"].endswith("| **contradicted** |")
     assert lines["| 0.3 beats 0.9"].endswith("| **contradicted** |")
     assert "| better | supported |" in md  # the simulated error rates
+    # The kind's shift: the round's runs against the first sweep's, per setting (here the same numbers: no shift).
+    assert "0 of 3 settings shifted at 0.05" in md
     assert (
         "Runs: 11, made by code version `abc1234`. Rows with at least 3 seeds (5 for the best configuration): 3 of 3."
         in md
