@@ -238,11 +238,20 @@ def test_a_run_folder_taken_meanwhile_is_not_shared(tmp_path: Path) -> None:
 
 
 # ---------------------------------------------------------------- one line for every bad file, URL or flag
+@pytest.fixture(scope="module")
+def killed_once(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A run killed after its first checkpoint (trained once per test process)."""
+    tmp = tmp_path_factory.mktemp("killed")
+    run = tmp / "logs" / "ddpg" / "Pendulum-v1_1"
+    kill_when(train(tmp, *QUICK, "-n", "3000", "--save-freq", "400"), lambda: model_path(run, 400).is_file())
+    return tmp
+
+
 @pytest.fixture
-def killed_run(tmp_path: Path) -> Path:
-    run = tmp_path / "logs" / "ddpg" / "Pendulum-v1_1"
-    kill_when(train(tmp_path, *QUICK, "-n", "3000", "--save-freq", "400"), lambda: model_path(run, 400).is_file())
-    return run
+def killed_run(killed_once: Path, tmp_path: Path) -> Path:
+    """A copy of :func:`killed_once`'s run folder for one test to damage."""
+    shutil.copytree(killed_once / "logs", tmp_path / "logs")
+    return tmp_path / "logs" / "ddpg" / "Pendulum-v1_1"
 
 
 GARBAGE = bytes(range(256)) * 4

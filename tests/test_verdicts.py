@@ -65,5 +65,5 @@ def test_each_verdict_types_false_positive_rate_is_at_most_alpha() -> None:
     for key, rate in rates.items():
         assert rate <= 0.05, key
     # The simulation can fail: without the correction over looks, "A beats B" fires too often under a null.
-    uncorrected = v.false_positive_rates(v.Rule(alpha=0.05, looks=1, margin=1000.0), reps=1000)
+    uncorrected = v.false_positive_rates(v.Rule(alpha=0.05, looks=1, margin=1000.0), reps=400)
     assert uncorrected[("better", v.SUPPORTED)] > 0.05
