@@ -25,7 +25,7 @@ import yaml
 from scipy import stats
 
 from sb3_cheetah import config as cfg
-from sb3_cheetah import ledger, shipping
+from sb3_cheetah import ledger, machine, shipping
 from sb3_cheetah.children import train_each
 from sb3_cheetah.curves import aggregate, session_number
 from sb3_cheetah.errors import fail
@@ -248,11 +248,16 @@ def targets(runs: list[Run]) -> str:
     # One published number, measured otherwise (training episodes, v4): a one-sample test, and "on par" unless it
     # rejects.
     p = float(stats.ttest_1samp(finals, cleanrl).pvalue) if len(finals) > 1 else math.nan
-    versus = "above" if p < 0.05 and statistics.fmean(finals) > cleanrl else "on par with"
+    side = "above" if statistics.fmean(finals) > cleanrl else "below"
+    versus = side if p < 0.05 else "on par with"
     return (
         f"Mean final return {statistics.fmean(finals):,.0f} ≥ 10,500: {met(statistics.fmean(finals) >= 10_500)} "
-        f"({versus} CleanRL's {cleanrl:,}, training episodes on v4: one-sample t-test p = {p:.2f}); "
-        f"every seed ≥ 9,500 (worst {min(finals):,.0f}): "
+        + (
+            f"({versus} CleanRL's {cleanrl:,}, training episodes on v4: one-sample t-test p = {p:.2f}); "
+            if len(finals) > 1
+            else f"(one run: not compared with CleanRL's {cleanrl:,}); "
+        )
+        + f"every seed ≥ 9,500 (worst {min(finals):,.0f}): "
         f"{met(min(finals) >= 9_500)}; at most 75 minutes per run with another run sharing the CPU (longest "
         f"{max(minutes):.0f} min): {met(max(minutes) <= 75)}. {len(runs)} of the 3 seeds have finished."
     )
@@ -274,8 +279,15 @@ def table(runs: list[Run]) -> str:
         f"| mean ± 95% CI | **{statistics.fmean(finals):,.0f} ± {t_interval(finals):,.0f}** "
         f"(worst {min(finals):,.0f}) | | | | |"
     )
-    cpus = sorted({r.get("cpu", "not recorded") for r in runs})
+    cpus = sorted({cpu_text(r.get("cpu")) for r in runs})
     return "\n".join(rows) + f"\n\nCPU: {'; '.join(cpus)}."
+
+
+def cpu_text(cpu: Any) -> str:
+    """A run record's CPU: the kinds that trained it (``machine.CpuKind`` records), or an older record's line."""
+    if isinstance(cpu, list) and cpu:
+        return " + ".join(machine.kind_text(kind) for kind in cpu)
+    return cpu if isinstance(cpu, str) and cpu else "not recorded"
 
 
 def write_report(out: Path, docs: Path, commit: str) -> Path:

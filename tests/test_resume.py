@@ -154,7 +154,9 @@ def test_damaged_newest_checkpoint_falls_back_and_none_intact_is_exit_2(tmp_path
     assert f"checkpoint {buffer_path(run, newest).name} is damaged" in result.stderr  # the file that is damaged
     assert f"at step {older} of 3000" in result.stdout
 
-    # Every checkpoint damaged: one line, exit 2, and the run's logs untouched.
+    # Every checkpoint damaged (the run unfinished again): one line, exit 2, and the run's logs untouched.
+    (run / "Pendulum-v1.zip").unlink()
+    (run / "final_eval.json").unlink()
     for n in checkpoint_steps(run):
         model_path(run, n).write_bytes(b"")
     monitor = (run / "0.monitor.csv").read_bytes()

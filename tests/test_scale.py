@@ -44,7 +44,7 @@ def test_run_report_and_ship(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) ->
     assert scale.main(["report", "--out", str(out), "--docs", str(docs), "--ship", "--models", str(models)]) == 0
     text = (docs / "scale.md").read_text()
     assert "### `HalfCheetah-v5-1M`\n" in text and "CleanRL" in text and "10,374" in text
-    assert f"Mean final return {final:,.0f} ≥ 10,500 (above CleanRL's 10,374): not met" in text
+    assert f"Mean final return {final:,.0f} ≥ 10,500: not met (one run: not compared with CleanRL's 10,374)" in text
     assert "1 of the 3 seeds have finished." in text
     assert (docs / "scale" / "curves.png").stat().st_size > 1000
     (stored,) = [json.loads(line) for line in (docs / "scale" / "runs.jsonl").read_text().splitlines()]
