@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 import torch as th
 
-from sb3_cheetah import files, machine
+from sb3_cheetah import files, machine, shipping
 from sb3_cheetah.errors import fail
 
 
@@ -91,7 +91,16 @@ SETTINGS: dict[str, dict[str, Any]] = {
     "cleanrl": setting(256, 1, [256, 256], 3e-4, "gaussian"),
     "cleanrl-32": setting(32, 1, [256, 256], 3e-4, "gaussian"),
 }
-VARIANTS = ("stock", "stock+ftz", "fast", "fast-1t", "fast-py", "cleanrl-torch", "cleanrl-jax")
+VARIANT_TEXT = {
+    "stock": "stable_baselines3.DDPG as users run it",
+    "stock+ftz": "the same, denormal floats flushed (PaperDDPG's one process-wide setting)",
+    "fast": "PaperDDPG as users run it (its own thread choice)",
+    "fast-1t": "PaperDDPG on one thread",
+    "fast-py": "PaperDDPG's Python update instead of the C++ one (the same floats)",
+    "cleanrl-torch": "CleanRL's ddpg_continuous_action.py (v4, policy frequency 1)",
+    "cleanrl-jax": "CleanRL's ddpg_continuous_action_jax.py (v4, policy frequency 1)",
+}
+VARIANTS = tuple(VARIANT_TEXT)
 PEERS = {"cleanrl-torch": "ddpg_continuous_action.py", "cleanrl-jax": "ddpg_continuous_action_jax.py"}
 BUFFER_SIZE = 10_000
 # CleanRL pins gymnasium 0.29, which has HalfCheetah up to v4 (v5 is the same model and reward, gymnasium 1.x).
@@ -404,20 +413,20 @@ def measure(args: argparse.Namespace, setting: str, variant: str) -> dict[str, A
     )
 
 
-def table(args: argparse.Namespace, results: dict[str, Any]) -> list[str]:
+def table(variants: list[str], results: dict[str, Any]) -> list[str]:
     """Markdown rows: median [min–max] steps/s per variant, then each variant's per-round ratio to stock."""
     header = (
         "| setting | batch | "
-        + " | ".join(args.variants)
+        + " | ".join(variants)
         + " | "
-        + " | ".join(f"{v}/stock" for v in args.variants if v != "stock")
+        + " | ".join(f"{v}/stock" for v in variants if v != "stock")
         + " |"
     )
     rows = [header, "|" + "---|" * (header.count("|") - 1)]
     for setting, data in results["settings"].items():
-        rates = {v: [r["steps_per_s"] for r in data["runs"][v]] for v in args.variants}
-        cells = [spread(rates[v]) for v in args.variants]
-        for v in args.variants:
+        rates = {v: [r["steps_per_s"] for r in data["runs"][v]] for v in variants}
+        cells = [spread(rates[v]) for v in variants]
+        for v in variants:
             if v != "stock" and "stock" in rates:
                 ratio = [a / b for a, b in zip(rates[v], rates["stock"], strict=True)]
                 cells.append(f"{statistics.median(ratio):.2f}× [{min(ratio):.2f}–{max(ratio):.2f}]")
@@ -425,6 +434,75 @@ def table(args: argparse.Namespace, results: dict[str, Any]) -> list[str]:
                 cells.append("–")
         rows.append(f"| {setting} | {SETTINGS[setting]['batch_size']} | " + " | ".join(cells) + " |")
     return rows
+
+
+PAGE_HEADER = """# Benchmarks
+
+Written by `python -m sb3_cheetah.bench --page {page} --records {records}` from the benchmark records in
+`{records}/` (one JSON file per `bench --json` run: its command, CPU kind, code version and every round). Nothing
+here is typed by hand: a new measurement is a new record, and this page is regenerated.
+
+How `bench` measures: each measurement is a fresh process that trains one variant on HalfCheetah-v5 as a user
+would, fills the buffer with random steps, runs warm-up updates untimed, then times the learning phase (or, with
+`--whole N`, a whole N-step run with the evaluations `train` makes); the variants alternate round by round, so
+the machine's drift hits them alike. A cell is the median steps/s over the rounds [min–max]; a ratio is taken per
+round (variant / stock of the same round), median [min–max]. Settings (`sb3_cheetah.bench.SETTINGS`):
+{settings}
+
+Variants:
+{variants}
+"""
+
+
+def setting_text(name: str) -> str:
+    s = SETTINGS[name]
+    layer = ", critic layer norm" if s["layer_norm"] != "none" else ""
+    net = "-".join(map(str, s["net_arch"]))
+    updates = f"batch {s['batch_size']} × {s['gradient_steps']} update(s) per step"
+    return f"{updates}, {net} networks, {s['noise']} noise{layer}"
+
+
+def record_text(name: str, record: dict[str, Any]) -> list[str]:
+    """One record's section: what it measured, its command and code version, its table."""
+    variants = [v for v in VARIANTS if any(v in data["runs"] for data in record["settings"].values())]
+    what = f"whole runs of {record['whole']:,} steps" if record.get("whole") else "the learning phase"
+    load = record.get("load", 0)
+    beside = f"{load} busy processes beside it" if load else "idle"
+    lines = [
+        f"### {what}, {beside} (`{name}`)",
+        "",
+        f"`{record['command']}` at code version `{record.get('code_version', 'not recorded')}`, torch "
+        f"{record.get('torch', 'not recorded')}, {record.get('date', 'undated')}.",
+        "",
+        *table(variants, record),
+    ]
+    if record.get("whole"):
+        for setting, data in record["settings"].items():
+            times = {v: [r["seconds"] / 60 for r in data["runs"][v] if "seconds" in r] for v in variants}
+            said = "; ".join(
+                f"{v} {statistics.median(t):.1f} [{min(t):.1f}–{max(t):.1f}] min" for v, t in times.items() if t
+            )
+            lines += ["", f"Minutes per run ({setting}): {said}." if said else ""]
+    return lines
+
+
+def page_text(records: Path, page: Path) -> str:
+    """The benchmarks page from every record in ``records``, grouped by CPU kind."""
+    kinds: dict[str, list[str]] = {}
+    for path in sorted(records.glob("*.json")):
+        record = json.loads(path.read_text())
+        kind = machine.kind_text(record["cpu"]) if "cpu" in record else "CPU kind not recorded"
+        kinds.setdefault(kind, []).extend(["", *record_text(path.stem, record)])
+    used = sorted({s for path in records.glob("*.json") for s in json.loads(path.read_text())["settings"]})
+    text = PAGE_HEADER.format(
+        page=page,
+        records=records,
+        settings="\n".join(f"- `{n}`: {setting_text(n)}" for n in used),
+        variants="\n".join(f"- `{v}`: {t}" for v, t in VARIANT_TEXT.items()),
+    )
+    for kind, lines in kinds.items():
+        text += f"\n## {kind}\n" + "\n".join(lines) + "\n"
+    return text
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -454,7 +532,9 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="run all rounds of the variants in one process, alternating (stock, fast, fast-1t)",
     )
-    p.add_argument("--json", default=None, help="also write the raw numbers to this file")
+    p.add_argument("--json", default=None, help="also write the raw numbers to this file (a record)")
+    p.add_argument("--page", default=None, help="write this Markdown page from the --records, measure nothing")
+    p.add_argument("--records", default="docs/bench", help="the folder of bench records --page reads")
     p.add_argument("--child", default=None, help=argparse.SUPPRESS)  # one measurement, inside its own process
     return p
 
@@ -493,6 +573,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.child is not None:
         child_main(json.loads(args.child))
         return 0
+    if args.page is not None:
+        if not Path(args.records).is_dir():
+            fail(f"records={args.records!r} is invalid: a folder of bench records (bench --json)")
+        files.atomic_text(Path(args.page), page_text(Path(args.records), Path(args.page)))
+        print(args.page)
+        return 0
     error = check(args)
     if error:
         fail(error)
@@ -504,8 +590,13 @@ def main(argv: list[str] | None = None) -> int:
         results: dict[str, Any] = {
             "machine": machine.description(),
             "cpu": machine.cpu_kind(),
-            "command": " ".join(sys.argv),
+            "command": shipping.command_line(),
+            "code_version": shipping.code_version(),
+            "torch": th.__version__,
+            "date": time.strftime("%Y-%m-%d"),
             "load": args.load,
+            "whole": args.whole,
+            "rounds": args.rounds,
             "settings": {},
         }
         for setting in args.settings:
@@ -530,9 +621,10 @@ def main(argv: list[str] | None = None) -> int:
                 runs[variant] = [{"steps_per_s": float("nan")}] * args.rounds
             results["settings"][setting] = {"batch_size": SETTINGS[setting]["batch_size"], "runs": runs}
     if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         files.atomic_text(Path(args.json), json.dumps(results, indent=2))
     print("\nsteps/s: median [min–max] over rounds; ratio: per round, median [min–max]")
-    print("\n".join(table(args, results)))
+    print("\n".join(table(args.variants, results)))
     return 0
 
 

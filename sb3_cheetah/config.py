@@ -35,8 +35,8 @@ from stable_baselines3.common.utils import LinearSchedule
 
 from sb3_cheetah.algorithm import PaperDDPG
 from sb3_cheetah.buffers import FIFOReplayBuffer
-from sb3_cheetah.noise import NOISE_CLASSES, AdaptiveGaussianNoise, GaussianNoise, OrnsteinUhlenbeckNoise
-from sb3_cheetah.policies import OPTIMIZERS, PaperPolicy
+from sb3_cheetah.noise import NOISE_CLASSES, AdaptiveGaussianNoise, GaussianNoise, Increments, OrnsteinUhlenbeckNoise
+from sb3_cheetah.policies import OPTIMIZERS, InitScheme, LayerNormChoice, PaperPolicy
 
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 DEFAULT_FILE = HYPERPARAMS_DIR / "ddpg.yml"
@@ -93,7 +93,7 @@ class OUNoiseSpec(BaseModel):
     theta: NonNegative = default(OrnsteinUhlenbeckNoise, "theta")
     dt: Positive = default(OrnsteinUhlenbeckNoise, "dt")
     initial_noise: Number | list[Number] | None = default(OrnsteinUhlenbeckNoise, "initial_noise")
-    increments: Literal["gaussian", "uniform"] = default(OrnsteinUhlenbeckNoise, "increments")
+    increments: Increments = default(OrnsteinUhlenbeckNoise, "increments")
 
 
 class GaussianNoiseSpec(BaseModel):
@@ -137,9 +137,9 @@ class PolicyKwargs(BaseModel):
 
     model_config = Strict
     net_arch: Annotated[list[PositiveInt], Field(min_length=1)] | NetArch | None = None
-    init: Literal["paper", "torch"] = default(PaperPolicy.__init__, "init")
+    init: InitScheme = default(PaperPolicy.__init__, "init")
     final_layer_bound: Positive = default(PaperPolicy.__init__, "final_layer_bound")
-    layer_norm: Literal["none", "critic", "both"] = default(PaperPolicy.__init__, "layer_norm")
+    layer_norm: LayerNormChoice = default(PaperPolicy.__init__, "layer_norm")
     optimizer_kwargs: dict[str, bool | Number | tuple[Number, Number]] | None = None
 
 
@@ -337,11 +337,15 @@ def _check_relations(config: dict[str, Any]) -> None:
         raise ConfigError(
             f"learning_starts={config['learning_starts']} is invalid: must be <= n_timesteps ({config['n_timesteps']})"
         )
-    noise = config["noise"] or {}
-    if noise.get("type") == "adaptive-gaussian" and noise["sigma_min"] > noise["sigma_max"]:
-        raise ConfigError(
-            f"noise.sigma_min={noise['sigma_min']!r} is invalid: must be <= noise.sigma_max={noise['sigma_max']!r}"
-        )
+    # What the noise's constructor checks between its keywords (sigma_min <= sigma_max) it says once, here too:
+    # built with one action dimension (or the lists' length), before any environment exists.
+    noise = config["noise"]
+    sizes = {len(v) for v in (noise or {}).values() if isinstance(v, list)}
+    if noise is not None and len(sizes) <= 1:  # lists of different lengths: check_against_env names them
+        try:
+            make_noise(noise, sizes.pop() if sizes else 1)
+        except ValueError as error:
+            raise ConfigError(f"noise.{error}") from None
 
 
 def check_against_env(config: dict[str, Any], obs_dim: int, n_actions: int, available: int | None) -> None:

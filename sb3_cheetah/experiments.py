@@ -11,12 +11,12 @@ from typing import Any
 import yaml
 
 from sb3_cheetah import config as cfg
-from sb3_cheetah import ledger
 from sb3_cheetah.config import HYPERPARAMS_DIR, ConfigError
 
 EXPERIMENTS_FILE = HYPERPARAMS_DIR / "experiments.yml"
 
 
+LEDGER = Path("docs") / "trials"  # the default record of the packaged experiments' runs, under the current folder
 STUDY_PREFIX = "sb3_cheetah-"
 
 
@@ -94,7 +94,9 @@ def override(key: str, value: Any) -> str:
 
 
 def ledger_folder(args: argparse.Namespace) -> Path | None:
-    """Where finished runs are recorded: ``--ledger``, else the checkout's own record for its own experiments."""
+    """Where finished runs are recorded: ``--ledger``; else, for the packaged experiments file, ``docs/trials``
+    under the current folder (this checkout's committed record when run from its root, as a sweep's database is
+    ``sweeps/`` there); else none."""
     if args.ledger:
         return Path(args.ledger)
-    return ledger.LEDGER_DIR if Path(args.experiments).resolve() == EXPERIMENTS_FILE.resolve() else None
+    return LEDGER if Path(args.experiments).resolve() == EXPERIMENTS_FILE.resolve() else None

@@ -26,8 +26,6 @@ import optuna
 from optuna.distributions import distribution_to_json, json_to_distribution
 from optuna.trial import FrozenTrial, TrialState
 
-# The project's own record, beside its reports in this checkout.
-LEDGER_DIR = Path(__file__).resolve().parent.parent / "docs" / "trials"
 FINISHED = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL)
 
 
@@ -106,7 +104,7 @@ def save(study: optuna.Study, folder: Path) -> Path:
     """Merge the study's finished trials into ``folder/<study name>.jsonl`` (ordered by start time)."""
     # A trial failed before it started (a waiting one given up) ran nothing and has no start time to know it by.
     finished = study.get_trials(deepcopy=False, states=FINISHED)
-    trials = [to_record(t) for t in finished if t.datetime_start is not None]
+    trials = [to_record(t) for t in finished if t.datetime_start is not None and "unrecorded" not in t.system_attrs]
     return merge(folder / f"{study.study_name}.jsonl", trials, _key, lambda r: r["datetime_start"])
 
 
@@ -134,8 +132,17 @@ def restore(
     have = {_key(to_record(t)) for t in study.get_trials(deepcopy=False, states=FINISHED)}
     missing = [r for r in records if _key(r) not in have]
     for record in sorted(missing, key=lambda r: r["number"]):
+        while len(study.get_trials(deepcopy=False)) < record["number"]:
+            study.add_trial(_unrecorded())  # a trial that never finished: the next ones keep their numbers
         study.add_trial(from_record(record))
     return len(missing)
+
+
+def _unrecorded() -> FrozenTrial:
+    """A stand-in for a trial the record lacks (it never finished: interrupted, then given up), so that a study
+    restored into an empty database numbers its trials as the original did. Failed, it is counted as not
+    finished; marked, it is never recorded (:func:`save`)."""
+    return optuna.trial.create_trial(state=TrialState.FAIL, system_attrs={"unrecorded": True})
 
 
 def sync(

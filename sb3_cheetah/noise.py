@@ -7,13 +7,13 @@ travels with it), and draws from its own seeded :class:`numpy.random.Generator` 
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 from stable_baselines3.common.noise import ActionNoise
 
 Increments = Literal["gaussian", "uniform"]
-INCREMENTS: tuple[str, ...] = ("gaussian", "uniform")
+INCREMENTS: tuple[str, ...] = get_args(Increments)  # the one list: the schema reads the Literal
 
 
 def mean_and_sigma(

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import torch as th
 from stable_baselines3.common.policies import ContinuousCritic
@@ -12,9 +12,9 @@ from stable_baselines3.td3.policies import Actor, TD3Policy
 from torch import nn
 
 InitScheme = Literal["paper", "torch"]
-INIT_SCHEMES: tuple[str, ...] = ("paper", "torch")
+INIT_SCHEMES: tuple[str, ...] = get_args(InitScheme)  # the schema (config) and the search (tune) read these
 LayerNormChoice = Literal["none", "critic", "both"]
-LAYER_NORM_CHOICES: tuple[str, ...] = ("none", "critic", "both")
+LAYER_NORM_CHOICES: tuple[str, ...] = get_args(LayerNormChoice)
 
 OPTIMIZERS: dict[str, type[th.optim.Optimizer]] = {
     "adam": th.optim.Adam,

@@ -698,7 +698,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--ledger",
         default=None,
         help="folder of the committed record of finished runs, merged with the storage first (default: "
-        "docs/trials of this checkout for the project's own experiments file, none for another file)",
+        "docs/trials under the current folder for the packaged experiments file, none for another file)",
     )
     parser.add_argument("--table", action="append", help="tables to include (default: all)")
     parser.add_argument(
@@ -714,9 +714,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         nargs=2,
         metavar=("TABLE", "ROW"),
         default=None,
-        help="also copy the lower-median seed's model of TABLE/ROW (of the --verdicts round, if given) into "
-        "sb3_cheetah/models/",
+        help="also copy the lower-median seed's model of TABLE/ROW (of the --verdicts round, if given) into --models",
     )
+    parser.add_argument("--models", default="models", help="the folder --ship writes the model and its provenance to")
     args = parser.parse_args(argv)
     try:
         base, tables = load_tables(Path(args.experiments))
@@ -750,7 +750,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(write_report(args.storage, Path(args.out), tables, names, notes, base, claims, verdicts))
     if args.ship:
         table, row = args.ship
-        print(ship_median(args.storage, tables[table], row, base, shipping.MODELS_DIR, verdicts and verdicts[0]))
+        print(ship_median(args.storage, tables[table], row, base, Path(args.models), verdicts and verdicts[0]))
     return 0
 
 

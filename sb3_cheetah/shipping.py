@@ -93,7 +93,7 @@ def cpu_of(run: Path, env_id: str) -> list[machine.CpuKind]:
     return list(kinds.values())
 
 
-def ship(run: Path, name: str, provenance: dict[str, Any], models: Path = MODELS_DIR) -> Path:
+def ship(run: Path, name: str, provenance: dict[str, Any], models: Path) -> Path:
     """Copy a run's final model to ``<models>/<name>.zip`` and its configuration and provenance to ``<name>.yml``.
 
     The optimizers' moments are dropped: replaying needs the weights only, and the file is half the size (training

@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import os
 import socket
+import statistics
 import sys
 import time
 import warnings
@@ -58,9 +59,6 @@ from sb3_cheetah.experiments import (
     study_name,
 )
 
-# Environment steps per second of one run, two runs with one torch thread each on a 2-core machine, random steps
-# and evaluations included (docs/benchmarks.md): what --plan's CPU-hours assume unless --rate says otherwise.
-PLAN_STEPS_PER_S = 250.0
 # Heartbeats, stale-trial retries and fail_stale_trials are marked experimental by Optuna; we rely on them on purpose.
 warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
 
@@ -209,7 +207,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--best-seeds", type=int, default=5, help="seeds of the paper's best configuration (shared rows)")
     p.add_argument("--plan", action="store_true", help="print the runs and their cost, start nothing")
-    p.add_argument("--rate", type=float, default=PLAN_STEPS_PER_S, help="steps/s of one run, for --plan")
+    p.add_argument(
+        "--rate", type=float, default=None, help="steps/s of one run, for --plan (default: the recorded runs' median)"
+    )
     p.add_argument("--rows", nargs="+", default=None, help="run only these rows (labels) of a single table")
     p.add_argument("--workers", type=int, default=1, help="local worker processes")
     p.add_argument("--storage", default=None, help="Optuna storage URL (default: sqlite:///<out>/sweeps.db)")
@@ -259,15 +259,33 @@ def plan(base: str, tables: dict[str, Table], work_list: Work, args: argparse.Na
         seeds = len(seed_list)
         runs, steps = runs + seeds * len(rows), steps + seeds * sum(budgets)
         lines.append(f"| {name} | {len(rows)} | {seeds} | {seeds * len(rows)} | {seeds * sum(budgets):,} |")
-    hours = steps / args.rate / 3600
+    studies = [study_name(name, args.round) for name, _, _ in work_list]
+    rate, source = (args.rate, "") if args.rate else recorded_rate(ledger_folder(args), studies)
+    if rate is None:
+        return "\n".join([*lines, "", f"{runs} runs, {steps:,} environment steps ({source}: --rate R gives the cost)."])
+    hours = steps / rate / 3600
     lines += [
         "",
-        f"{runs} runs, {steps:,} environment steps: about {hours:.1f} CPU-hours at {args.rate:.0f} steps/s per run "
+        f"{runs} runs, {steps:,} environment steps: about {hours:.1f} CPU-hours at {rate:.0f} steps/s per run{source} "
         f"(one torch thread each). On one 2-core machine with --workers 2: about {hours / 2:.1f} hours. Split "
         "over machines by running the same command with the same PostgreSQL --storage on each "
         f"(M machines × W workers: about {hours:.1f} / (M·W) hours).",
     ]
     return "\n".join(lines)
+
+
+def recorded_rate(folder: Path | None, studies: list[str]) -> tuple[float | None, str]:
+    """The median steps/s of the runs of ``studies`` recorded in ``folder`` (whole runs: random steps and
+    evaluations included), and where it comes from; None where no record has one."""
+    rates = [
+        r["user_attrs"]["steps_per_s"]
+        for name in (studies if folder is not None else [])
+        for r in ledger.read(Path(folder or ".") / f"{name}.jsonl")
+        if "steps_per_s" in r["user_attrs"]
+    ]
+    if not rates:
+        return None, "no run of these tables is recorded with its rate"
+    return statistics.median(rates), f" (the median of their {len(rates)} runs recorded in {folder})"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -282,7 +300,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return fail(f"{key}={getattr(args, key)} is invalid: an integer >= 1")
     if args.n_timesteps == 0 or args.n_timesteps < -1:
         return fail(f"n_timesteps={args.n_timesteps} is invalid: an integer >= 1 (or -1: each row's own)")
-    if not args.rate > 0:
+    if args.rate is not None and not args.rate > 0:
         return fail(f"rate={args.rate} is invalid: steps per second of one run, > 0")
     if args.first_seed < 0 or (args.first_seed and not args.round):
         return fail(f"first-seed={args.first_seed} is invalid: an integer >= 0, with --round")

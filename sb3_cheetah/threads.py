@@ -1,14 +1,14 @@
 """How many torch threads a training run uses when ``num_threads`` is not given.
 
-The matrices of a DDPG update on MuJoCo are small: at batch 32 a second torch (intra-op) thread gains a few
-percent on an idle CPU, and OpenMP threads that wait on each other make training several times slower as soon as
-other programs share the CPU. The C++ update's own second thread, which runs the update's independent products
-side by side, gains about a quarter of the update at batches below 128 (from there the update runs on torch's
-threads). So the default is two threads on an idle CPU where they pay (the C++ update's own, or large updates),
-else one. The C++ update goes back to one thread by itself as soon as its two stall on each other, and tries two
-again every 5,000 updates; torch's threads are chosen again every 5,000 updates from the load of that moment (its
-own threads not counted, so it does not follow its own load). The thread count does not change the computed
-numbers (but for a layer-normalised network on torch's intra-op threads: README).
+The matrices of a DDPG update on MuJoCo are small: at batch 32 a second torch (intra-op) thread gains a few percent
+on an idle CPU, and OpenMP threads that wait on each other make training several times slower as soon as other
+programs share the CPU. The C++ update's own second thread, which runs the update's independent products side by
+side, pays at batches below 128 (from there the update runs on torch's threads; ``fast`` against ``fast-1t`` in
+``docs/benchmarks.md``). So the default is two threads on an idle CPU where they pay (the C++ update's own, or
+large updates), else one. The C++ update goes back to one thread by itself as soon as its two stall on each other,
+and tries two again every 5,000 updates; torch's threads are chosen again every 5,000 updates from the load of that
+moment (its own threads not counted, so it does not follow its own load). The thread count does not change the
+computed numbers (but for a layer-normalised network on torch's intra-op threads: README).
 """
 
 from __future__ import annotations

@@ -14,7 +14,13 @@ promising settings.
 **Confirm.** ``--confirm K`` reruns the K best settings of the search on further tuning seeds (a second study),
 so that the setting chosen rests on more seeds than one lucky pair. ``--best`` prints the setting with the
 highest mean over all its tuning seeds as a ``ddpg.yml`` entry (``--best --trial N``: search trial N's setting).
-Which of them becomes the default is decided on fresh seeds (:mod:`sb3_cheetah.holdout`).
+Which of them becomes the default is decided on fresh seeds, outside the search (this project's own rounds:
+``study/holdout.py``).
+
+``--study`` names the search (its confirm study adds ``-confirm``); ``--enqueue FILE`` names a YAML file whose
+``enqueue`` list of settings (in this search space, as a trial's parameters) runs first, each once, before TPE's
+own samples (this project's search: ``--study sb3_cheetah-tune-3 --enqueue study/tuning.yml``). Finished trials
+are recorded in ``--ledger`` (``docs/trials`` under the current folder), and a search resumes from it.
 
 Storage, workers, heartbeats and resuming work as in :mod:`sb3_cheetah.sweep` (SQLite by default, the same
 command with a PostgreSQL ``--storage`` on other machines joins the search; a dead worker's trial is retried).
@@ -50,17 +56,13 @@ from sb3_cheetah.children import (
     train_run,
 )
 from sb3_cheetah.errors import fail
+from sb3_cheetah.policies import INIT_SCHEMES
 
-# The third search: three tuning seeds a trial. The first two (two seeds a trial; the default entry is the second's
-# trial 8) are described in docs/tuning.md; their database was lost before trials were recorded in docs/trials, so
-# this one starts from their best settings (STARTING_POINTS) rather than from their trials.
-SEARCH_STUDY = "sb3_cheetah-tune-3"
-CONFIRM_STUDY = "sb3_cheetah-tune-3-confirm"
+SEARCH_STUDY = "sb3_cheetah-tune"  # --study; its confirm study adds "-confirm"
 BASE_ENTRY = "HalfCheetah-v5-paper"
 NETS = {"256-256": [256, 256], "400-300": [400, 300]}
-# Batch size × gradient steps per environment step (at most 256 samples per step). The search's first trials
-# found more updates on small batches better than fewer on large ones, so small batches with 2–4 updates were
-# added to the space after trial 10.
+# Batch size × gradient steps per environment step (at most 256 samples per step): small batches with 2–4 updates
+# beside the one-update ones, which a first search found behind them.
 UPDATES = {
     "32x1": (32, 1),
     "64x1": (64, 1),
@@ -73,9 +75,8 @@ UPDATES = {
     "32x4": (32, 4),
 }
 NOISES = ("ornstein-uhlenbeck", "gaussian", "adaptive-gaussian")
-# Learning-rate schedules (joined the second search after its trial 15; the third has them from the start).
 SCHEDULES = ("constant", "linear")
-# Layer normalisation of the critic's hidden layers (PaperPolicy's layer_norm; joined the space after trial 46).
+# Layer normalisation of the critic's hidden layers (PaperPolicy's layer_norm): a later choice, see completed().
 LAYER_NORMS = ("none", "critic")
 
 
@@ -85,7 +86,8 @@ def overrides(params: dict[str, Any]) -> dict[str, Any]:
 
 
 def completed(params: dict[str, Any]) -> dict[str, Any]:
-    """A trial's parameters with the choices that joined the space after it ran, as it ran (no layer norm)."""
+    """A trial's parameters with the choices that joined the space after it ran, as it ran (no layer norm), so a
+    study whose first trials ran without a choice goes on with it."""
     return {"layer_norm": "none", **params}
 
 
@@ -121,7 +123,7 @@ def sample(trial: optuna.Trial) -> dict[str, Any]:
         "noise": noise(kind, scale),
         "policy_kwargs": {
             "net_arch": NETS[str(trial.suggest_categorical("net_arch", list(NETS)))],
-            "init": trial.suggest_categorical("init", ["paper", "torch"]),
+            "init": trial.suggest_categorical("init", list(INIT_SCHEMES)),
             **layer_norm(str(trial.suggest_categorical("layer_norm", list(LAYER_NORMS)))),
         },
     }
@@ -145,68 +147,6 @@ def describe(params: dict[str, Any]) -> str:
         f"τ {params['tau']:.4f}, γ {params['gamma']}, {params['noise']} {params['noise_scale']:.3f}, "
         f"init {params['init']}" + ("" if params.get("layer_norm", "none") == "none" else ", critic layer norm")
     )
-
-
-# Settings tried first: the second search's best ones and what the study of the paper's tables found
-# (docs/reproduction.md).
-DEFAULT_POINT: dict[str, Any] = {
-    "update": "64x2",
-    "noise": "gaussian",
-    "noise_scale": 0.1,
-    "buffer_size": 50_000,
-    "learning_starts": 5_000,
-    "actor_lr": 1e-3,
-    "critic_lr": 1e-3,
-    "lr_schedule": "constant",
-    "tau": 0.005,
-    "gamma": 0.99,
-    "net_arch": "400-300",
-    "init": "paper",
-    "layer_norm": "none",
-}
-"""The earlier default entry (the second search's trial 8; this search's trial 0), enqueued first."""
-STARTING_POINTS: list[dict[str, Any]] = [
-    DEFAULT_POINT,
-    # The second search's best on its tuning seeds after the holdout runs (trial 20, its rates and τ rounded).
-    {
-        **DEFAULT_POINT,
-        "noise": "adaptive-gaussian",
-        "noise_scale": 0.06,
-        "actor_lr": 3.5e-4,
-        "critic_lr": 2e-3,
-        "lr_schedule": "linear",
-        "tau": 0.0028,
-    },
-    {**DEFAULT_POINT, "update": "32x2"},  # the second search's runner-up (trial 12)
-    {**DEFAULT_POINT, "noise_scale": 0.05},  # Table 6's best noise: Gaussian σ 0.05
-    # Table 7's best schedule, σ from 0.2 to 0 over the run: every seed above 3,700 at 100,000 steps.
-    {**DEFAULT_POINT, "noise": "adaptive-gaussian", "noise_scale": 0.2},
-]
-EARLIER_TUNED_POINT: dict[str, Any] = {
-    "update": "32x4",
-    "noise": "adaptive-gaussian",
-    "noise_scale": 0.052461683612986525,
-    "buffer_size": 50_000,
-    "learning_starts": 5_000,
-    "actor_lr": 0.00015963785939882458,
-    "critic_lr": 0.002833790310523676,
-    "lr_schedule": "linear",
-    "tau": 0.0015596463611928116,
-    "gamma": 0.99,
-    "net_arch": "400-300",
-    "init": "paper",
-    "layer_norm": "none",
-}
-"""This search's trial 45, which beat :data:`DEFAULT_POINT` on fresh seeds and was the default until
-:data:`TUNED_POINT` replaced it (``docs/tuning.md``)."""
-TUNED_POINT: dict[str, Any] = {**EARLIER_TUNED_POINT, "layer_norm": "critic"}
-"""The default entry (``HalfCheetah-v5``): this search's trial 47, trial 45 with its critic's hidden layers
-layer-normalised (the seeds trial 45 loses, it loses by collapsing late or never leaving a poor start: what
-normalised critic features are known to prevent at several updates per step)."""
-EARLIER_DEFAULTS: list[dict[str, Any]] = [DEFAULT_POINT, EARLIER_TUNED_POINT]
-"""The settings the default entry had before :data:`TUNED_POINT`, oldest first."""
-CANDIDATES: list[dict[str, Any]] = [TUNED_POINT]
-"""Settings enqueued after the starting points (enqueued as a candidate when trial 45 was the default)."""
 
 
 class Objective:
@@ -263,24 +203,27 @@ class Objective:
         return on_eval
 
 
-def open_search(storage: optuna.storages.BaseStorage, seed: int, enqueue: bool = True) -> optuna.Study:
-    """Create the search study (enqueueing the starting points once) or load it.
+def open_search(
+    storage: optuna.storages.BaseStorage, name: str, seed: int, points: list[dict[str, Any]]
+) -> optuna.Study:
+    """Create the search study ``name`` or load it, and enqueue the ``points`` it has not run (each once).
 
-    :param enqueue: enqueue the starting points not yet run (the parent of ``--workers`` does it once, before its
-        workers start: two workers checking at the same moment would both enqueue a point that failed)
+    :param points: settings to try before TPE's own samples (``--enqueue``); the parent of ``--workers`` enqueues
+        them once, before its workers start (two workers checking at the same moment would both enqueue a point
+        that failed), and its workers pass none
     """
     sampler = optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True, n_startup_trials=10)
     # Periodic evaluations (5 episodes every 5,000 steps) are noisy: no pruning before 25,000 steps of a run.
     pruner = optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=25_000)
     try:
         study = optuna.create_study(
-            study_name=SEARCH_STUDY, storage=storage, sampler=sampler, pruner=pruner, direction="maximize"
+            study_name=name, storage=storage, sampler=sampler, pruner=pruner, direction="maximize"
         )
     except optuna.exceptions.DuplicatedStudyError:
-        study = optuna.load_study(study_name=SEARCH_STUDY, storage=storage, sampler=sampler, pruner=pruner)
-    if enqueue:
+        study = optuna.load_study(study_name=name, storage=storage, sampler=sampler, pruner=pruner)
+    if points:
         fail_stale_trials(study)  # an interrupted run's trials first, so that their retry is seen as waiting
-        enqueue_once(study, [*STARTING_POINTS, *CANDIDATES])
+        enqueue_once(study, points)
     return study
 
 
@@ -297,9 +240,9 @@ def enqueue_once(study: optuna.Study, points: list[dict[str, Any]]) -> None:
 def open_confirm(storage: optuna.storages.BaseStorage, search: optuna.Study, top: int) -> optuna.Study:
     """The confirm study, with the ``top`` best completed search settings enqueued (each once)."""
     try:
-        study = optuna.create_study(study_name=CONFIRM_STUDY, storage=storage, direction="maximize")
+        study = optuna.create_study(study_name=confirm_name(search.study_name), storage=storage, direction="maximize")
     except optuna.exceptions.DuplicatedStudyError:
-        study = optuna.load_study(study_name=CONFIRM_STUDY, storage=storage)
+        study = optuna.load_study(study_name=confirm_name(search.study_name), storage=storage)
     fail_stale_trials(study)
     live = {TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING}
     have = {t.user_attrs.get("search_trial") for t in study.get_trials(deepcopy=False) if t.state in live}
@@ -308,6 +251,30 @@ def open_confirm(storage: optuna.storages.BaseStorage, search: optuna.Study, top
         if trial.number not in have:
             study.enqueue_trial(trial.params, user_attrs={"search_trial": trial.number, "enqueued": True})
     return study
+
+
+def confirm_name(search: str) -> str:
+    """The study of ``--confirm``'s reruns of search ``search``."""
+    return f"{search}-confirm"
+
+
+def load_points(path: str | None) -> list[dict[str, Any]]:
+    """The ``enqueue`` list of an ``--enqueue`` YAML file: settings in this search space, tried first in order."""
+    if path is None:
+        return []
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
+        raise cfg.ConfigError(f"enqueue={path!r} is invalid: {type(error).__name__}: a readable YAML file") from None
+    points = data.get("enqueue") if isinstance(data, dict) else None
+    if not isinstance(points, list) or not all(isinstance(p, dict) for p in points):
+        raise cfg.ConfigError(f"enqueue={path!r} is invalid: a YAML file whose 'enqueue' is a list of settings")
+    for point in points:
+        try:
+            overrides(point)
+        except (KeyError, ValueError, TypeError) as error:
+            raise cfg.ConfigError(f"enqueue={path!r} is invalid: {point} is not a setting of this space") from error
+    return points
 
 
 def sampler_seed(seed: int, worker: int | None) -> int:
@@ -323,17 +290,17 @@ def counted(study: optuna.Study) -> int:
 
 
 def best_setting(
-    storage: str | optuna.storages.BaseStorage, number: int | None = None
+    storage: str | optuna.storages.BaseStorage, name: str = SEARCH_STUDY, number: int | None = None
 ) -> tuple[dict[str, Any], list[float], int]:
-    """The best setting on the tuning seeds: the highest mean final return over all its tuning seeds (search and
-    confirm); with ``number``, that complete search trial's setting and returns."""
-    search = optuna.load_study(study_name=SEARCH_STUDY, storage=storage)
+    """The best setting of search ``name`` on the tuning seeds: the highest mean final return over all its tuning
+    seeds (search and confirm); with ``number``, that complete search trial's setting and returns."""
+    search = optuna.load_study(study_name=name, storage=storage)
     per_trial = {
         t.number: (t.params, list(t.user_attrs["returns"]))
         for t in search.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
     }
     try:
-        confirm = optuna.load_study(study_name=CONFIRM_STUDY, storage=storage)
+        confirm = optuna.load_study(study_name=confirm_name(name), storage=storage)
         for t in confirm.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
             per_trial[t.user_attrs["search_trial"]][1].extend(t.user_attrs["returns"])
     except KeyError:
@@ -341,7 +308,7 @@ def best_setting(
     if number is None:
         number = max(per_trial, key=lambda n: (len(per_trial[n][1]), statistics.fmean(per_trial[n][1])))
     elif number not in per_trial:
-        raise cfg.ConfigError(f"trial={number} is invalid: a complete trial of {SEARCH_STUDY}")
+        raise cfg.ConfigError(f"trial={number} is invalid: a complete trial of {name}")
     params, returns = per_trial[number]
     return params, returns, number
 
@@ -357,6 +324,8 @@ def entry_of(params: dict[str, Any]) -> dict[str, Any]:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m sb3_cheetah.tune", description=__doc__.split("\n")[0])
+    p.add_argument("--study", default=SEARCH_STUDY, help="the search's Optuna study (its reruns: <study>-confirm)")
+    p.add_argument("--enqueue", default=None, help="a YAML file whose 'enqueue' list of settings is tried first")
     p.add_argument("--trials", type=int, default=40, help="search trials in all (finished or running)")
     p.add_argument("--seeds", type=int, nargs="+", default=[1000, 1001, 1002], help="tuning seeds (never reported on)")
     p.add_argument("--confirm", type=int, default=0, help="rerun the K best settings on --seeds instead of searching")
@@ -365,7 +334,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=1, help="local worker processes")
     p.add_argument("--storage", default=None, help="Optuna storage URL (default: sqlite:///<out>/sweeps.db)")
     p.add_argument("--out", default="sweeps", help="folder for run folders and the default SQLite file")
-    p.add_argument("--ledger", default=None, help="folder of the committed record of trials (default: docs/trials)")
+    p.add_argument("--ledger", default="docs/trials", help="folder of the record of finished trials")
     p.add_argument("-n", "--n-timesteps", type=int, default=50_000, help="steps of each training run")
     p.add_argument("-params", "--hyperparams", nargs="+", default=[], help="key:value applied to every run first")
     p.add_argument("--eval-freq", type=int, default=5000)
@@ -382,22 +351,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         if getattr(args, key) < 1:
             return fail(f"{key}={getattr(args, key)} is invalid: an integer >= 1")
     try:
+        points = load_points(args.enqueue)
         out, url, storage = open_storage(args)
     except cfg.ConfigError as error:
         return fail(str(error))
     if args.best:
         try:
-            params, returns, number = best_setting(storage, args.trial)
+            params, returns, number = best_setting(storage, args.study, args.trial)
         except cfg.ConfigError as error:
             return fail(str(error))
         print(f"# search trial {number}: final returns {[round(r) for r in returns]} on the tuning seeds")
         print(yaml.safe_dump(entry_of(params), sort_keys=False, default_flow_style=None), end="")
         return 0
 
-    record = Path(args.ledger) if args.ledger else ledger.LEDGER_DIR
+    record = Path(args.ledger)
     if args.worker is None:  # what is recorded is done: a fresh machine goes on from the committed record
-        ledger.sync(storage, record, [SEARCH_STUDY, CONFIRM_STUDY])
-    search = open_search(storage, sampler_seed(args.sampler_seed, args.worker), enqueue=args.worker is None)
+        ledger.sync(storage, record, [args.study, confirm_name(args.study)])
+    seed = sampler_seed(args.sampler_seed, args.worker)
+    search = open_search(storage, args.study, seed, points if args.worker is None else [])
     study = open_confirm(storage, search, args.confirm) if args.confirm else search
     if args.workers > 1 and args.worker is None:
         child = [*(argv if argv is not None else sys.argv[1:]), "--workers", "1", "--worker"]

@@ -3,13 +3,16 @@
 
 from __future__ import annotations
 
+import json
+import statistics
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import torch as th
 
-from sb3_cheetah import bench
+from sb3_cheetah import bench, machine, shipping
 
 
 @pytest.mark.slow
@@ -117,6 +120,29 @@ def test_table_medians_and_per_round_ratios() -> None:
         "stock": [{"steps_per_s": 100.0}, {"steps_per_s": 200.0}],
         "fast": [{"steps_per_s": 300.0}, {"steps_per_s": 500.0}],
     }
-    rows = bench.table(args, {"settings": {"paper": {"batch_size": 32, "runs": runs}}})
+    rows = bench.table(args.variants, {"settings": {"paper": {"batch_size": 32, "runs": runs}}})
     # medians 150 and 400; per-round ratios 3.0 and 2.5
     assert rows[-1] == "| paper | 32 | 150 [100–200] | 400 [300–500] | 2.75× [2.50–3.00] |"
+
+
+@pytest.mark.slow
+def test_the_page_is_the_records_tables(tmp_path: Path) -> None:
+    """A real (tiny) measurement recorded with --json, and the page written from the record alone."""
+    records = tmp_path / "bench"
+    argv = ["--settings", "paper", "--variants", "stock", "fast", "--rounds", "2", "--steps", "20"]
+    argv += ["--learning-starts", "30", "--warmup", "0", "--json", str(records / "tiny.json")]
+    assert bench.main(argv) == 0
+    record = json.loads((records / "tiny.json").read_text())
+    assert record["command"].startswith("python") and record["cpu"] == machine.cpu_kind()
+    assert record["code_version"] == shipping.code_version() and len(record["settings"]["paper"]["runs"]["fast"]) == 2
+    page = tmp_path / "benchmarks.md"
+    assert bench.main(["--page", str(page), "--records", str(records)]) == 0
+    text = page.read_text()
+    assert f"## {machine.kind_text(record['cpu'])}" in text and "### the learning phase, idle (`tiny`)" in text
+    rates = {v: [r["steps_per_s"] for r in runs] for v, runs in record["settings"]["paper"]["runs"].items()}
+    ratios = [f / s for f, s in zip(rates["fast"], rates["stock"], strict=True)]
+    row = f"| paper | 32 | {bench.spread(rates['stock'])} | {bench.spread(rates['fast'])} | "
+    assert row + f"{statistics.median(ratios):.2f}× [{min(ratios):.2f}–{max(ratios):.2f}] |" in text
+    with pytest.raises(SystemExit) as exit_info:
+        bench.main(["--page", str(page), "--records", str(tmp_path / "none")])
+    assert exit_info.value.code == 2

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+import typing
 from typing import Any
 
 import gymnasium as gym
@@ -128,3 +129,14 @@ def test_a_setting_recorded_before_layer_norm_existed_is_the_same_setting() -> N
     assert cfg.canonical(recorded) == setting
     with_norm = {**setting, "policy_kwargs": {**setting["policy_kwargs"], "layer_norm": "critic"}}
     assert cfg.setting_key(with_norm) != cfg.setting_key(recorded)
+
+
+def test_each_choice_has_one_registry_that_the_schema_reads() -> None:
+    # The schema's allowed values are the library's own lists (no second copy to drift apart).
+    from sb3_cheetah import noise, policies
+
+    assert set(cfg.NOISE_SPECS) == set(noise.NOISE_CLASSES)
+    fields = cfg.PolicyKwargs.model_fields
+    assert typing.get_args(fields["init"].annotation) == policies.INIT_SCHEMES
+    assert typing.get_args(fields["layer_norm"].annotation) == policies.LAYER_NORM_CHOICES
+    assert typing.get_args(cfg.OUNoiseSpec.model_fields["increments"].annotation) == noise.INCREMENTS

@@ -306,6 +306,8 @@ def test_a_run_this_version_cannot_read_names_the_version_that_wrote_it(killed_r
         ("sweep", ["--table", "gamma", "--plan", "--rate", "-1"], "rate=-1.0 is invalid"),
         ("sweep", ["--table", "gamma", "-n", "-5"], "n_timesteps=-5 is invalid"),
         ("sweep", ["--table", "gamma", "-n", "0"], "n_timesteps=0 is invalid"),
+        ("tune", ["--enqueue", "GARBAGE"], "enqueue='GARBAGE' is invalid"),
+        ("tune", ["--enqueue", "missing.yml"], "enqueue='missing.yml' is invalid"),
         ("report", ["--ledger", "missing-folder"], "ledger='missing-folder' is invalid"),
         ("report", ["--storage", "foo://bar"], "storage='foo://bar' is invalid"),
         ("enjoy", ["-i", "corrupt.zip", "--no-render", "-n", "10"], "corrupt.zip"),

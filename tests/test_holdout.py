@@ -11,8 +11,12 @@ import pytest
 import yaml
 
 from sb3_cheetah import config as cfg
-from sb3_cheetah import holdout, ledger, tune
+from sb3_cheetah import ledger, tune
+from study import holdout
 
+POINTS = holdout.TUNING  # study/tuning.yml: the search's study, its enqueued points and the defaults' trials
+STARTING_POINTS, CANDIDATES = POINTS["enqueue"][:5], POINTS["enqueue"][5:]
+DEFAULT_POINT, EARLIER_TUNED_POINT, TUNED_POINT = (POINTS["trials"][n] for n in (0, 45, 47))
 TINY = ["n_timesteps:5000", "learning_starts:4000", "num_threads:1"]  # one periodic evaluation, at 5,000
 
 
@@ -59,14 +63,14 @@ def test_run_trains_each_seed_once(tmp_path: Path) -> None:
 
 def test_the_default_entry_is_found_among_the_search_trials() -> None:
     study = optuna.create_study(direction="maximize")
-    points = [*tune.STARTING_POINTS, tune.TUNED_POINT]
+    points = [*STARTING_POINTS, TUNED_POINT]
     for point in points:
         study.enqueue_trial(point)
     study.optimize(lambda trial: (tune.sample(trial), 0.0)[1], n_trials=len(points))
     # The default (HalfCheetah-v5) is the search's trial 47: batch 32 × 4 updates, decaying Gaussian noise, the
     # critic layer-normalised.
     number = holdout.default_trial(study)
-    assert number == len(points) - 1 and study.trials[number].params == tune.TUNED_POINT
+    assert number == len(points) - 1 and study.trials[number].params == TUNED_POINT
     assert study.trials[number].params["update"] == "32x4" and study.trials[number].params["layer_norm"] == "critic"
     with pytest.raises(ValueError, match="no search trial"):
         holdout.default_trial(optuna.create_study())
@@ -74,50 +78,50 @@ def test_the_default_entry_is_found_among_the_search_trials() -> None:
 
 def test_starting_points_are_enqueued_once_and_a_schedule_reaches_the_yaml() -> None:
     study = optuna.create_study(direction="maximize")
-    tune.enqueue_once(study, tune.STARTING_POINTS)
-    tune.enqueue_once(study, tune.STARTING_POINTS)  # a second worker, or the next command: nothing more
-    assert len(study.get_trials(states=(optuna.trial.TrialState.WAITING,))) == len(tune.STARTING_POINTS) == 5
+    tune.enqueue_once(study, STARTING_POINTS)
+    tune.enqueue_once(study, STARTING_POINTS)  # a second worker, or the next command: nothing more
+    assert len(study.get_trials(states=(optuna.trial.TrialState.WAITING,))) == len(STARTING_POINTS) == 5
     study.optimize(lambda trial: (tune.sample(trial), 0.0)[1], n_trials=2)
     first, second = study.trials[:2]
-    assert first.params == tune.DEFAULT_POINT and tune.entry_of(first.params)["learning_rate"] == 0.001
+    assert first.params == DEFAULT_POINT and tune.entry_of(first.params)["learning_rate"] == 0.001
     # The schedule reaches the YAML as the zoo's lin_<rate>, which config turns into SB3's LinearSchedule.
     assert second.params["lr_schedule"] == "linear"
     assert tune.entry_of(second.params)["learning_rate"] == "lin_0.00035"
     assert "linear" not in tune.describe(first.params) and "(linear to 0)" in tune.describe(second.params)
     study.tell(study.ask(), state=optuna.trial.TrialState.FAIL)  # the third point fails: it is enqueued again
-    tune.enqueue_once(study, tune.STARTING_POINTS)
+    tune.enqueue_once(study, STARTING_POINTS)
     waiting = [t.system_attrs["fixed_params"] for t in study.get_trials(states=(optuna.trial.TrialState.WAITING,))]
-    assert sorted(map(str, waiting)) == sorted(map(str, tune.STARTING_POINTS[2:]))
+    assert sorted(map(str, waiting)) == sorted(map(str, STARTING_POINTS[2:]))
 
 
 def test_layer_norm_joined_the_space_without_changing_earlier_trials() -> None:
     # A trial from before the choice (its parameters have no layer_norm) ran without one: same overrides as before.
-    earlier = {k: v for k, v in tune.EARLIER_TUNED_POINT.items() if k != "layer_norm"}
-    assert tune.overrides(earlier) == tune.overrides(tune.EARLIER_TUNED_POINT)
+    earlier = {k: v for k, v in EARLIER_TUNED_POINT.items() if k != "layer_norm"}
+    assert tune.overrides(earlier) == tune.overrides(EARLIER_TUNED_POINT)
     assert "layer_norm" not in tune.overrides(earlier)["policy_kwargs"]
-    (candidate,) = tune.CANDIDATES
+    (candidate,) = CANDIDATES
     entry = tune.entry_of(candidate)
     assert entry["policy_kwargs"]["layer_norm"] == "critic" and "critic layer norm" in tune.describe(candidate)
     # and everything else is trial 45's setting, the default before it
-    default = tune.entry_of(tune.EARLIER_TUNED_POINT)
+    default = tune.entry_of(EARLIER_TUNED_POINT)
     assert {**entry, "policy_kwargs": default["policy_kwargs"]} == default
     # enqueued once, also beside an earlier trial whose parameters lack the choice
     study = optuna.create_study(direction="maximize")
-    study.enqueue_trial(tune.EARLIER_TUNED_POINT)
+    study.enqueue_trial(EARLIER_TUNED_POINT)
     study.optimize(lambda trial: (tune.sample(trial), 0.0)[1], n_trials=1)
     spaces = {k: v for k, v in study.trials[0].distributions.items() if k != "layer_norm"}
     old = optuna.create_study(direction="maximize")  # a search whose trial ran before the choice existed
     old.add_trial(optuna.trial.create_trial(params=earlier, distributions=spaces, value=0.0))
-    tune.enqueue_once(old, [tune.EARLIER_TUNED_POINT, *tune.CANDIDATES])
+    tune.enqueue_once(old, [EARLIER_TUNED_POINT, *CANDIDATES])
     waiting = [t.system_attrs["fixed_params"] for t in old.get_trials(states=(optuna.trial.TrialState.WAITING,))]
-    assert waiting == tune.CANDIDATES
+    assert waiting == CANDIDATES
 
 
 def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     storage = f"sqlite:///{tmp_path / 'db.sqlite'}"
-    study = optuna.create_study(study_name=tune.SEARCH_STUDY, storage=storage, direction="maximize")
+    study = optuna.create_study(study_name=holdout.SEARCH_STUDY, storage=storage, direction="maximize")
     # trials 0 and 1: the earlier defaults; trial 2: the default now; trial 3: the best on the tuning seeds
-    for point in (*tune.EARLIER_DEFAULTS, tune.TUNED_POINT, tune.STARTING_POINTS[1]):
+    for point in (*holdout.EARLIER_DEFAULTS, TUNED_POINT, STARTING_POINTS[1]):
         study.enqueue_trial(point)
 
     def objective(trial: optuna.Trial) -> float:
@@ -159,7 +163,7 @@ def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatc
     records += [run(first, s, v, first_round) for s, v in zip(first_round, earlier_finals, strict=True)]
     records += [run(earlier, s, v + 2000.0, first_round) for s, v in zip(first_round, earlier_finals, strict=True)]
     ledger.merge(tmp_path / holdout.RECORD, records, holdout.run_key, lambda r: r["seed"])
-    monkeypatch.setattr(cfg, "REFERENCE_FILE", tmp_path / "holdout.yml")
+    monkeypatch.setattr(holdout, "REFERENCE_FILE", tmp_path / "holdout.yml")
     text = holdout.write_report(storage, tmp_path, tmp_path / "docs", "abc1234").read_text()
 
     # mean 5,500, sd 3,027.65, t(0.975, 9) = 2.2622: ± 2,166
@@ -208,7 +212,7 @@ def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatc
 
 
 def test_a_default_is_replaced_on_two_rounds_that_meet_the_targets_it_misses() -> None:
-    earlier, later = (holdout.trial_setting(p) for p in (tune.EARLIER_TUNED_POINT, tune.TUNED_POINT))
+    earlier, later = (holdout.trial_setting(p) for p in (EARLIER_TUNED_POINT, TUNED_POINT))
 
     def rounds(*pairs: tuple[list[float], list[float]]) -> dict:
         grouped = {}

@@ -103,7 +103,7 @@ def test_sync_of_a_study_in_neither_place_does_nothing(tmp_path: Path) -> None:
 def test_the_committed_record_restores_the_studys_recovered_runs(tmp_path: Path) -> None:
     # The paper's best configuration, seeds 0-4: their final returns as the study's report listed them.
     url = f"sqlite:///{tmp_path / 'x.db'}"
-    assert ledger.restore(url, ledger.LEDGER_DIR, "sb3_cheetah-best") >= 5
+    assert ledger.restore(url, Path(__file__).parent.parent / "docs" / "trials", "sb3_cheetah-best") >= 5
     trials = optuna.load_study(study_name="sb3_cheetah-best", storage=url).get_trials(states=(TrialState.COMPLETE,))
     values = {t.params["seed"]: round(t.value or 0.0) for t in trials if t.user_attrs.get("recovered")}
     assert values == {0: 2047, 1: 2498, 2: 2455, 3: -340, 4: 222}
@@ -120,3 +120,22 @@ def test_a_waiting_trial_given_up_before_it_started_is_not_recorded(tmp_path: Pa
     ledger.sync(storage, folder, ["s"])  # and syncing again adds nothing either way
     assert len(ledger.read(folder / "s.jsonl")) == 4
     assert len(optuna.load_study(study_name="s", storage=storage).trials) == 5
+
+
+def test_a_trial_that_never_finished_keeps_the_later_trials_numbers(tmp_path: Path) -> None:
+    # Trial 1 is still running when the database is lost: the record lacks it, and the restored study names
+    # trial 2 as the original did (a report names trials by number), with a stand-in that is never recorded.
+    original = optuna.create_study(study_name="s", storage=f"sqlite:///{tmp_path / 'lost.db'}")
+    original.optimize(lambda t: t.suggest_float("lr", 1e-4, 1e-2, log=True), n_trials=1)
+    original.ask()
+    original.optimize(lambda t: t.suggest_float("lr", 1e-4, 1e-2, log=True), n_trials=1)
+    path = ledger.save(original, tmp_path / "trials")
+    assert [json.loads(line)["number"] for line in path.read_text().splitlines()] == [0, 2]
+    fresh = f"sqlite:///{tmp_path / 'fresh.db'}"
+    assert ledger.restore(fresh, tmp_path / "trials", "s") == 2
+    restored = optuna.load_study(study_name="s", storage=fresh)
+    assert [t.state for t in restored.trials] == [TrialState.COMPLETE, TrialState.FAIL, TrialState.COMPLETE]
+    assert restored.trials[2].params == original.trials[2].params
+    before = path.read_bytes()
+    ledger.save(restored, tmp_path / "trials")
+    assert path.read_bytes() == before

@@ -10,8 +10,9 @@ import pytest
 import yaml
 
 from sb3_cheetah import config as cfg
-from sb3_cheetah import scale, shipping
+from sb3_cheetah import shipping
 from sb3_cheetah.algorithm import PaperDDPG
+from study import scale
 
 TINY = ["n_timesteps:1500", "learning_starts:1000", "buffer_size:2000", "num_threads:1"]
 

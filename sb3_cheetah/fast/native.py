@@ -1,10 +1,10 @@
 """:class:`~sb3_cheetah.fast.update.FastUpdate`'s step as one C++ call (``native.cpp``), compiled on first use.
 
 The C++ step calls the same ATen ops on the same tensors in the same order as the Python step, so it computes the
-same floats (``tests/test_fast.py`` checks that to the bit); what it saves is the interpreter between the ops, a
-sixth of an update at batch 32 and an eighth at batch 256 (``docs/benchmarks.md``). With ``two_threads`` (batches
-below :data:`OWN_THREADS_BELOW`) it runs the update's independent ops on a second thread of its own, each op whole
-on one thread (so again the same floats), about a quarter less time on an idle CPU; when the two threads stall on
+same floats (``tests/test_fast.py`` checks that to the bit); what it saves is the interpreter between the ops
+(its gain: ``fast-1t`` against ``fast-py`` in ``docs/benchmarks.md``). With ``two_threads`` (batches below
+:data:`OWN_THREADS_BELOW`) it runs the update's independent ops on a second thread of its own, each op whole on
+one thread (so again the same floats; its gain: ``fast`` against ``fast-1t``); when the two threads stall on
 each other (other programs busy on the CPU) it goes back to one. From that batch size up it runs on torch's
 intra-op threads, as the Python step does.
 torch's extension loader compiles it once per machine, torch installation and source (30–90 s, with the C++
@@ -99,7 +99,7 @@ def applies(device: th.device) -> bool:
 
 
 # From this batch size torch's two intra-op threads, each product split between them, run the C++ step faster than
-# its own two threads, each product whole on one (batch 256: 1.39× against 1.00× one thread; docs/benchmarks.md).
+# its own two threads, each product whole on one (the zoo and cleanrl settings in docs/benchmarks.md).
 OWN_THREADS_BELOW = 128
 
 

@@ -1,4 +1,8 @@
-"""``python -m sb3_cheetah.holdout``: settings on fresh seeds, and ``docs/tuning.md`` from the search and those runs.
+"""``python -m study.holdout``: settings on fresh seeds, and ``docs/tuning.md`` from the search and those runs.
+
+This project's own study of its default (not part of the installed package): the search is
+``python -m sb3_cheetah.tune`` on ``study/tuning.yml``'s study and starting points; this script runs the rounds
+of fresh seeds that decide the default, and writes what they found.
 
 ``run``: train a setting on seeds never used in tuning, several at a time: an entry of ``ddpg.yml`` (``--label
 tuned``: ``HalfCheetah-v5``; ``--label paper``: ``HalfCheetah-v5-paper``) or a search trial's setting (``--trial
@@ -9,8 +13,9 @@ regenerated on any checkout.
 
 ``report``: the search study (every trial, the importance of each setting by Optuna's PED-ANOVA evaluator) and the
 holdout record (per round of seeds: each setting's per-seed final returns, mean ± 95% t-interval, learning
-curves) as ``docs/tuning.md`` with figures, and ``hyperparams/holdout.yml``: the documented seeds of each entry,
-which the training CLI compares a finished run with.
+curves) as ``docs/tuning.md`` with figures, and the checkout's ``sb3_cheetah/hyperparams/holdout.yml``: the
+documented seeds of each entry, which the training CLI compares a finished run with (``--ship``: the lower-median
+run of an entry into the checkout's ``sb3_cheetah/models/``).
 """
 
 from __future__ import annotations
@@ -33,25 +38,22 @@ from optuna.trial import TrialState
 from scipy import stats
 
 from sb3_cheetah import config as cfg
-from sb3_cheetah import ledger, shipping
+from sb3_cheetah import files, ledger, shipping
 from sb3_cheetah.children import train_command, train_each
 from sb3_cheetah.curves import aggregate
 from sb3_cheetah.errors import fail
 from sb3_cheetah.figures import plot_importance
 from sb3_cheetah.stats import met, t_interval
-from sb3_cheetah.tune import (
-    BASE_ENTRY,
-    CONFIRM_STUDY,
-    EARLIER_DEFAULTS,
-    NETS,
-    SEARCH_STUDY,
-    UPDATES,
-    best_setting,
-    describe,
-    entry_of,
-    overrides,
-)
+from sb3_cheetah.tune import BASE_ENTRY, NETS, UPDATES, best_setting, confirm_name, describe, entry_of, overrides
 
+REPO = Path(__file__).resolve().parent.parent  # this checkout: its record, its package's data and models
+LEDGER = REPO / "docs" / "trials"
+REFERENCE_FILE = REPO / "hyperparams" / "holdout.yml"  # the package's (sb3_cheetah/hyperparams links to it)
+MODELS = REPO / "sb3_cheetah" / "models"
+TUNING = yaml.safe_load((REPO / "study" / "tuning.yml").read_text())
+SEARCH_STUDY: str = TUNING["study"]
+CONFIRM_STUDY = confirm_name(SEARCH_STUDY)
+EARLIER_DEFAULTS: list[dict[str, Any]] = TUNING["earlier_defaults"]
 ENTRIES = {"tuned": "HalfCheetah-v5", "paper": "HalfCheetah-v5-paper"}
 RECORD = "holdout.jsonl"
 Setting = dict[str, Any]
@@ -417,7 +419,7 @@ def since_text(
     was tuned on: with a spread of about 1,000 between seeds, a smaller or unsure gain is as likely the seeds' as
     the setting's, and the default keeps its documented seeds.
     """
-    params, best_returns, best = best_setting(storage)
+    params, best_returns, best = best_setting(storage, SEARCH_STUDY)
     if best == number:
         return (
             f"The default is also the search's best setting on the tuning seeds so far (mean "
@@ -480,7 +482,7 @@ def replaced_text(
 
 
 def adoption_text(grouped: dict[tuple[int, ...], dict[str, list[Record]]], name: Callable[[Setting], str]) -> str:
-    """How the default came to be: from the earlier searches' choice (:data:`~sb3_cheetah.tune.DEFAULT_POINT`),
+    """How the default came to be: from the earlier searches' choice (``study/tuning.yml``'s trial 0),
     each later default replacing the one before it by :func:`replaced_text`'s rules."""
     chain = [trial_setting(point) for point in EARLIER_DEFAULTS] + [cfg.entry_setting(ENTRIES["tuned"])]
     while len(chain) > 1 and key(chain[-2]) == key(chain[-1]):
@@ -556,17 +558,17 @@ def write_report(storage: str, record: Path, docs: Path, commit: str) -> Path:
         ),
     )
     path = docs / "tuning.md"
-    path.write_text(text)
+    files.atomic_text(path, text)
     reference = yaml.safe_dump(pooled, sort_keys=True, default_flow_style=None)
-    header = "# Final returns of the documented holdout seeds (python -m sb3_cheetah.holdout report)\n"
-    cfg.REFERENCE_FILE.write_text(header + reference)
+    header = "# Final returns of the documented holdout seeds (python -m study.holdout report)\n"
+    files.atomic_text(REFERENCE_FILE, header + reference)
     return path
 
 
 TEMPLATE = """# Tuning DDPG for HalfCheetah-v5 within 50,000 steps
 
 Which DDPG setting learns HalfCheetah best within the paper's budget of 50,000 environment steps? This page is
-written by `python -m sb3_cheetah.holdout report` from the committed record of the search (`docs/trials/`) and of
+written by `python -m study.holdout report` from the committed record of the search (`docs/trials/`) and of
 the holdout runs (`docs/trials/holdout.jsonl`), at code version `{commit}` (the runs were made by the code versions
 each table names, which compute the same numbers: `tools/compare_numbers.py`). HalfCheetah-v5; a run's final return
 is the mean of 10 deterministic episodes after 50,000 steps.
@@ -596,13 +598,13 @@ entry took {round_minutes:.0f} minutes of this 2-core CPU (two runs at a time). 
 steps.
 
 ```bash
-python -m sb3_cheetah.holdout run --label tuned --seeds 4000 4001 4002 4003 4004 4005 4006 4007 4008 4009 \\
+python -m study.holdout run --label tuned --seeds 4000 4001 4002 4003 4004 4005 4006 4007 4008 4009 \\
     --workers 2 -params num_threads:1    # an entry (tuned: HalfCheetah-v5, the default when the round ran)
-python -m sb3_cheetah.holdout run --label paper --seeds 4000 4001 4002 4003 4004 4005 4006 4007 4008 4009 \\
+python -m study.holdout run --label paper --seeds 4000 4001 4002 4003 4004 4005 4006 4007 4008 4009 \\
     --workers 2 -params num_threads:1
-python -m sb3_cheetah.holdout run --trial 45 --seeds 4000 4001 4002 4003 4004 4005 4006 4007 4008 4009 \\
+python -m study.holdout run --trial 45 --seeds 4000 4001 4002 4003 4004 4005 4006 4007 4008 4009 \\
     --workers 2 -params num_threads:1    # a search trial's setting
-python -m sb3_cheetah.holdout report --ship tuned    # this page; the default's lower-median run as its model
+python -m study.holdout report --ship tuned    # this page; the default's lower-median run as its model
 ```
 
 ## The tuned setting
@@ -631,10 +633,11 @@ critics, no target-policy smoothing, no delayed actor). The two earlier searches
 and how they chose the default are in [tuning-earlier.md](tuning-earlier.md).
 
 ```bash
-python -m sb3_cheetah.tune --workers 2 -params num_threads:1   # resumes from the record on any checkout
-python -m sb3_cheetah.tune --confirm 3 --seeds 1003 1004 -params num_threads:1   # the best 3 on more seeds
-python -m sb3_cheetah.tune --best      # the best setting on the tuning seeds as a ddpg.yml entry
-python -m sb3_cheetah.tune --best --trial 45   # a given trial's setting as one
+python -m sb3_cheetah.tune --study sb3_cheetah-tune-3 --enqueue study/tuning.yml --workers 2 \\
+    -params num_threads:1                                     # resumes from the record on any checkout
+python -m sb3_cheetah.tune --study sb3_cheetah-tune-3 --confirm 3 --seeds 1003 1004 -params num_threads:1
+python -m sb3_cheetah.tune --study sb3_cheetah-tune-3 --best   # the best setting on the tuning seeds, as an entry
+python -m sb3_cheetah.tune --study sb3_cheetah-tune-3 --best --trial 45   # a given trial's setting as one
 ```
 
 Compute: {runs_done} finished 50,000-step runs, {hours:.1f} hours of training (plus the partial runs of pruned
@@ -711,7 +714,7 @@ def ship(out: Path, label: str, commit: str, models: Path) -> Path:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m sb3_cheetah.holdout", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="python -m study.holdout", description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="train an entry, or a search trial's setting, on holdout seeds")
     what = run.add_mutually_exclusive_group(required=True)
@@ -720,13 +723,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seeds", type=int, nargs="+", required=True)
     run.add_argument("--workers", type=int, default=1)
     run.add_argument("-params", "--hyperparams", nargs="+", default=[])
-    report = sub.add_parser("report", help="write docs/tuning.md and hyperparams/holdout.yml")
+    report = sub.add_parser("report", help="write docs/tuning.md and sb3_cheetah/hyperparams/holdout.yml")
     report.add_argument("--docs", default="docs")
     report.add_argument("--ship", choices=list(ENTRIES), nargs="*", default=[], help="ship these labels' median run")
     for q in (run, report):
         q.add_argument("--out", default="sweeps")
         q.add_argument("--storage", default=None, help="Optuna storage URL (default: sqlite:///<out>/sweeps.db)")
-        q.add_argument("--ledger", default=None, help="folder of the committed record (default: docs/trials)")
+        q.add_argument("--ledger", default=str(LEDGER), help="folder of the committed record (default: docs/trials)")
     return p
 
 
@@ -735,7 +738,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "run" and args.workers < 1:  # before anything is created or synced
         return fail(f"workers={args.workers} is invalid: an integer >= 1")
     out = Path(args.out)
-    record = Path(args.ledger) if args.ledger else ledger.LEDGER_DIR
+    record = Path(args.ledger)
     out.mkdir(parents=True, exist_ok=True)
     storage = args.storage or f"sqlite:///{out / 'sweeps.db'}"
     ledger.sync(storage, record, [SEARCH_STUDY, CONFIRM_STUDY])  # the search as recorded, on any checkout
@@ -759,7 +762,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     commit = shipping.code_version()
     print(write_report(storage, record, Path(args.docs), commit))
     for label in args.ship:
-        print(ship(out, label, commit, shipping.MODELS_DIR))
+        print(ship(out, label, commit, MODELS))
     return 0
 
 

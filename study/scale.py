@@ -1,4 +1,4 @@
-"""``python -m sb3_cheetah.scale``: the 1M-step runs of the ``HalfCheetah-v5-1M`` entry and ``docs/scale.md``.
+"""``python -m study.scale``: the 1M-step runs of the ``HalfCheetah-v5-1M`` entry and ``docs/scale.md``.
 
 ``run``: train each seed (``<out>/scale/seed_<s>``), several at a time, with paired checkpoints every
 ``--save-freq`` steps; a seed whose run folder exists is resumed from its newest intact checkpoint
@@ -6,8 +6,9 @@
 interruption (one ``--out`` folder per setting). ``report``: adds the finished runs to the committed record
 (``docs/scale/runs.jsonl``: resolved setting, seed, final deterministic return over 10 episodes, wall time and
 steps/s summed over the sessions a run took, periodic evaluations) and writes ``docs/scale.md`` from the record:
-a table per setting, the learning curves beside the published 1M-step DDPG results; ``--ship`` copies the best
-seed's model of the entry into the package.
+a table per setting, the learning curves beside the published 1M-step DDPG results (``study/scale.yml``);
+``--ship`` copies the best seed's model of the entry into the checkout's ``sb3_cheetah/models/``. This project's
+own study, not part of the installed package.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import yaml
 from scipy import stats
 
 from sb3_cheetah import config as cfg
-from sb3_cheetah import ledger, machine, shipping
+from sb3_cheetah import files, ledger, machine, shipping
 from sb3_cheetah.children import train_each
 from sb3_cheetah.curves import aggregate, session_number
 from sb3_cheetah.errors import fail
@@ -34,24 +35,9 @@ from sb3_cheetah.stats import met, t_interval
 ENTRY = "HalfCheetah-v5-1M"
 RECORD = Path("scale") / "runs.jsonl"  # under docs/
 Run = dict[str, Any]
-# Published 1M-step DDPG on HalfCheetah: (who, final return, what it was measured on).
-REFERENCES = [
-    ("CleanRL `ddpg_continuous_action.py`", 10374, "HalfCheetah-v4, 3 seeds (± 157), actor updated every 2nd step"),
-    (
-        "OpenAI Spinning Up DDPG (PyTorch)",
-        10000,
-        "HalfCheetah-v3, 10 seeds, 400-300 networks; about 10,000 read off its benchmark plot, which runs 3M steps",
-    ),
-    ('TD3 paper, re-tuned DDPG ("our DDPG")', 8577, "HalfCheetah-v1, 10 seeds, max over evaluations"),
-    ("TD3 paper, DDPG with the original hyperparameters", 3306, "HalfCheetah-v1, 10 seeds"),
-]
-# How each reference measured its number, for the figure's legend: not what our curves show (evaluations).
-PROTOCOLS = [
-    "training episodes with noise, v4",
-    "read off a plot, v3",
-    "max over evaluations, v1",
-    "max over evaluations, v1",
-]
+REPO = Path(__file__).resolve().parent.parent  # this checkout: its record, its package's models
+# Published 1M-step DDPG on HalfCheetah (who, return, measured_on, protocol).
+REFERENCES: list[dict[str, Any]] = yaml.safe_load((REPO / "study" / "scale.yml").read_text())["references"]
 
 
 def seed_folder(out: Path, seed: int) -> Path:
@@ -186,7 +172,9 @@ def namer() -> Any:
     data = cfg.load_file(cfg.DEFAULT_FILE)
     entries = {n: cfg.entry_setting(n) for n in data if n.startswith(ENTRY)}
 
-    def name(setting: dict[str, Any]) -> str:
+    def name(recorded: dict[str, Any]) -> str:
+        setting = cfg.canonical(recorded)  # a record from before a setting joined the schema: the same setting
+
         def differs(n: str) -> list[str]:
             return [k for k in sorted(setting) if entries[n].get(k) != setting[k]]
 
@@ -224,7 +212,8 @@ def plot(groups: dict[str, list[Run]], name: Any, path: Path) -> None:
             (line,) = ax.plot(band.steps, band.mean, label=label)
             ax.fill_between(band.steps, band.low, band.high, alpha=0.2, color=line.get_color())
     styles = ("--", ":", "-.", (0, (1, 3)))
-    for (who, value, _), protocol, style in zip(REFERENCES, PROTOCOLS, styles, strict=True):
+    for reference, style in zip(REFERENCES, styles, strict=True):
+        who, value, protocol = reference["who"], reference["return"], reference["protocol"]
         ax.axhline(value, color="gray", ls=style, lw=1, label=f"{who}: {value:,} ({protocol})".replace("`", ""))
     ax.set(
         xlabel="environment steps",
@@ -244,7 +233,7 @@ def targets(runs: list[Run]) -> str:
         return "No run has finished yet."
     finals = [r["final"] for r in runs]
     minutes = [r["seconds"] / 60 for r in runs]
-    cleanrl = REFERENCES[0][1]
+    cleanrl = REFERENCES[0]["return"]
     # One published number, measured otherwise (training episodes, v4): a one-sample test, and "on par" unless it
     # rejects.
     p = float(stats.ttest_1samp(finals, cleanrl).pvalue) if len(finals) > 1 else math.nan
@@ -297,7 +286,7 @@ def write_report(out: Path, docs: Path, commit: str) -> Path:
     plot(groups, name, docs / "scale" / "curves.png")
     main = groups.get(cfg.setting_key(cfg.entry_setting(ENTRY)), [])
     sections = [f"### {name(runs[0]['setting'])}\n\n{table(runs)}" for runs in groups.values()]
-    references = "\n".join(f"| {who} | {value:,} | {what} |" for who, value, what in REFERENCES)
+    references = "\n".join(f"| {r['who']} | {r['return']:,} | {r['measured_on']} |" for r in REFERENCES)
     text = TEMPLATE.format(
         commit=commit,
         tables="\n\n".join(sections) or "No run has finished yet.",
@@ -305,14 +294,14 @@ def write_report(out: Path, docs: Path, commit: str) -> Path:
         targets=f"`{ENTRY}`: {targets(main)}",
     )
     path = docs / "scale.md"
-    path.write_text(text)
+    files.atomic_text(path, text)
     return path
 
 
 TEMPLATE = """# A million steps: PaperDDPG at the standard budget
 
 The paper works at 50,000 steps; DDPG libraries are judged at 1M steps on HalfCheetah, where published results
-exist. This page is written by `python -m sb3_cheetah.scale report` (code version `{commit}`) from the committed
+exist. This page is written by `python -m study.scale report` (code version `{commit}`) from the committed
 record of the 1M-step runs (`docs/scale/runs.jsonl`: each run's resolved setting, command, returns, time and
 periodic evaluations). The `HalfCheetah-v5-1M` entry of `hyperparams/ddpg.yml` is CleanRL's DDPG setting
 (256-256 networks with PyTorch's default init, Adam 3e-4 for both networks, Gaussian noise 0.1, 25,000 random
@@ -329,7 +318,7 @@ settings the record holds are named by what differs from the nearest entry.
 Final return: mean of 10 deterministic episodes after 1M steps. Training time and steps/s: summed over the
 sessions a run took (first to last TensorBoard event of each), one torch thread, another run sharing the 2-core
 CPU; the machine also ran development work (tests, CI) beside the runs at times, so these times are upper
-bounds. The cost section below gives the idle rates.
+bounds. [benchmarks.md](benchmarks.md) gives the idle rates.
 
 {targets}
 
@@ -337,18 +326,9 @@ bounds. The cost section below gives the idle rates.
 
 ## Cost
 
-On the 2-core AMD EPYC machine of `docs/benchmarks.md` ("Against CleanRL's DDPG"; idle, one process, one thread)
-the entry's learning phase runs at 147 steps/s with `PaperDDPG`'s fast update against 128 steps/s for stock
-SB3's DDPG (CleanRL's XLA-compiled JAX script: 199): about 1.9 hours per 1M steps alone against 2.2 for stock
-SB3. On the 2-core Intel Xeon (AVX-512, AMX) of the current round, with the fast update and one thread (2,000
-learning steps timed after 1,000 of warm-up, buffer 10,000): batch 256 runs at 188 and 201 steps/s alone and at
-191 and 187 with a second identical process beside it; batch 128 at 308 and 315 alone, 312 and 293 beside
-another. Against stock SB3's DDPG with the same settings, each measured twice beside a 1M-step run of the entry
-(the same harness, alternating): batch 128, stock 199 and 181 steps/s, fast 356 and 358 (**1.9×**); batch 256,
-stock 143 and 138, fast 213 and 235 (1.6×). The 75-minute goal needs about 220 steps/s per run while another
-runs: batch 256 falls short on both machines (its update is ten 256×256×256 matrix products, ≈4.5 ms at the
-Intel CPU's single-thread sgemm peak of 81 GFLOP/s); batch 128 clears it on the Intel one, and its runs above
-took about an hour each, where stock SB3 at about 190 steps/s would take an hour and a half.
+What a run costs on an idle machine, per CPU kind, against stock SB3's DDPG and CleanRL's scripts at batch 128
+and 256: [benchmarks.md](benchmarks.md) (generated from the `bench` records). The times above are the runs' own
+(two at a time on two cores).
 
 ## Published 1M-step DDPG on HalfCheetah
 
@@ -362,17 +342,17 @@ bindings) and other evaluation protocols, so they place our numbers rather than 
 ## Commands
 
 ```bash
-python -m sb3_cheetah.scale run --seeds 1 2 3 --workers 2 -params num_threads:1   # repeat after any interruption
-python -m sb3_cheetah.scale report --ship      # adds the finished runs to the record, ships the entry's best
-python -m sb3_cheetah.scale run --seeds 1 2 3 --workers 2 --out sweeps/cleanrl -params batch_size:256 num_threads:1
-python -m sb3_cheetah.scale report --out sweeps/cleanrl          # another setting (here -cleanrl's): its own --out
+python -m study.scale run --seeds 1 2 3 --workers 2 -params num_threads:1   # repeat after any interruption
+python -m study.scale report --ship      # adds the finished runs to the record, ships the entry's best
+python -m study.scale run --seeds 1 2 3 --workers 2 --out sweeps/cleanrl -params batch_size:256 num_threads:1
+python -m study.scale report --out sweeps/cleanrl          # another setting (here -cleanrl's): its own --out
 python -m sb3_cheetah.enjoy --entry HalfCheetah-v5-1M                              # plays the shipped model
 ```
 """
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m sb3_cheetah.scale", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="python -m study.scale", description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="train or resume the 1M-step runs")
     run.add_argument("--seeds", type=int, nargs="+", required=True)
@@ -383,7 +363,7 @@ def build_parser() -> argparse.ArgumentParser:
     report = sub.add_parser("report", help="write docs/scale.md")
     report.add_argument("--docs", default="docs")
     report.add_argument("--ship", action="store_true", help="ship the best seed's model as HalfCheetah-v5-1M")
-    report.add_argument("--models", default=str(shipping.MODELS_DIR), help="where --ship puts the model")
+    report.add_argument("--models", default=str(REPO / "sb3_cheetah" / "models"), help="where --ship puts the model")
     for q in (run, report):
         q.add_argument("--out", default="sweeps")
     return p
