@@ -1,4 +1,4 @@
-# Final returns of the documented holdout seeds (python -m sb3_cheetah.holdout report)
+# Final returns of the documented holdout seeds (python -m study.holdout report)
 HalfCheetah-v5:
   commit: da160ce
   n_timesteps: 50000
