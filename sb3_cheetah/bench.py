@@ -77,11 +77,10 @@ def setting(
 
 # The paper's best configuration (batch 32), the default entry's update (four gradient steps on batches of 32, the
 # critic layer-normalised; its stock variant is SB3's DDPG class on PaperPolicy's networks, as SB3's MlpPolicy has
-# no layer norm), the same update without the layer norm (the default before it: "default" in the tables of
-# earlier rounds, "default-ln" then the default with layer norm), the earlier default's (two on batches of 64;
-# "default" in the tables of the first rounds), the zoo's batch 256, and CleanRL's DDPG (256-256, Adam 3e-4,
-# Gaussian 0.1) at its batch 256 and at 32. An update's cost depends on the batch, the gradient steps and the
-# networks, not on the learning rates, τ or the noise's schedule.
+# no layer norm), the same update without the layer norm, the earlier default's (two on batches of 64), the zoo's
+# batch 256, and CleanRL's DDPG (256-256, Adam 3e-4, Gaussian 0.1) at its batch 256, at 32 and at the 1M entry's
+# 128. An update's cost depends on the batch, the gradient steps and the networks, not on the learning rates, τ or
+# the noise's schedule.
 SETTINGS: dict[str, dict[str, Any]] = {
     "paper": setting(32, 1, [400, 300], 1e-3, "ou"),
     "default": setting(32, 4, [400, 300], 1e-3, "gaussian", layer_norm="critic"),
@@ -90,6 +89,7 @@ SETTINGS: dict[str, dict[str, Any]] = {
     "zoo": setting(256, 1, [400, 300], 1e-3, "ou"),
     "cleanrl": setting(256, 1, [256, 256], 3e-4, "gaussian"),
     "cleanrl-32": setting(32, 1, [256, 256], 3e-4, "gaussian"),
+    "1M": setting(128, 1, [256, 256], 3e-4, "gaussian"),  # HalfCheetah-v5-1M: CleanRL's, on batches of 128
 }
 VARIANT_TEXT = {
     "stock": "stable_baselines3.DDPG as users run it",
