@@ -59,6 +59,16 @@ class PaperDDPG(DDPG):
     * one environment into the FIFO buffer collects through :mod:`sb3_cheetah.rollout`, SB3's loop without its
       generic copies (the same steps and numbers).
 
+    Options beyond the paper, each off by default (so every setting without them computes what it did before):
+
+    * ``n_steps`` > 1: SB3's n-step returns (its ``NStepReplayBuffer``'s samples, from the FIFO buffer): eq. (4)'s
+      y sums up to n rewards and bootstraps from the n-th next state, so rewards propagate n times faster through
+      the critic;
+    * ``reset_interval`` > 0: every that many environment steps (but not at the last), actor, critic, targets and
+      the optimizers' state start afresh, keeping the replay buffer (Nikishin et al. 2022, "The primacy bias in deep
+      RL"; D'Oro et al. 2023, "Sample-efficient RL by breaking the replay ratio barrier"): what lets many updates
+      per environment step keep learning from the data rather than from the networks' first fits.
+
     Process-wide state it changes, and leaves so after ``learn`` (a model built later in the same process sees it):
     torch's intra-op thread count (``torch.set_num_threads``: ``num_threads``, or the default of
     :func:`~sb3_cheetah.threads.default_threads`), and with the fast update the flush of denormal floats to zero
@@ -74,6 +84,8 @@ class PaperDDPG(DDPG):
     :param fast: use the fast update path
     :param num_threads: threads the update runs on (None: :func:`~sb3_cheetah.threads.default_threads` on CPU):
         the C++ update's own, at most two, with torch on one thread; else torch's intra-op threads
+    :param n_steps: the critic's target looks this many transitions ahead (1: eq. 4; needs the FIFO buffer)
+    :param reset_interval: environment steps between resets of the networks and optimizers (0: none)
     :param args: see :class:`~stable_baselines3.DDPG`
     """
 
@@ -107,6 +119,8 @@ class PaperDDPG(DDPG):
         optimizer: str = "adam",
         fast: bool = True,
         num_threads: int | None = None,
+        n_steps: int = 1,
+        reset_interval: int = 0,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
         verbose: int = 0,
@@ -116,6 +130,10 @@ class PaperDDPG(DDPG):
     ) -> None:
         if optimizer not in OPTIMIZERS:
             raise ValueError(f"optimizer={optimizer!r}: allowed values are {', '.join(OPTIMIZERS)}")
+        if n_steps < 1:
+            raise ValueError(f"n_steps={n_steps}: must be >= 1")  # SB3 would take 0 as one step
+        if reset_interval < 0:
+            raise ValueError(f"reset_interval={reset_interval}: must be >= 0 (0: no resets)")
         policy_kwargs = dict(policy_kwargs or {})
         policy_kwargs.setdefault("optimizer_class", OPTIMIZERS[optimizer])
         super().__init__(
@@ -133,6 +151,7 @@ class PaperDDPG(DDPG):
             replay_buffer_class=replay_buffer_class,
             replay_buffer_kwargs=replay_buffer_kwargs,
             optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
             tensorboard_log=tensorboard_log,
             policy_kwargs=policy_kwargs,
             verbose=verbose,
@@ -144,6 +163,7 @@ class PaperDDPG(DDPG):
         self.critic_learning_rate = learning_rate if critic_learning_rate is None else critic_learning_rate
         self.fast = fast
         self.num_threads = num_threads
+        self.reset_interval = reset_interval
         if _init_setup_model:
             self._setup_model()
 
@@ -154,7 +174,16 @@ class PaperDDPG(DDPG):
             flush_denormals()
         if self.replay_buffer_class is None and not isinstance(self.observation_space, spaces.Dict):
             self.replay_buffer_class = FIFOReplayBuffer  # dict observations keep SB3's DictReplayBuffer
-        super()._setup_model()
+        if getattr(self, "n_steps", 1) > 1:  # (a model saved before SB3 had the option has none)
+            fifo = isinstance(self.replay_buffer_class, type) and issubclass(self.replay_buffer_class, FIFOReplayBuffer)
+            if not fifo:
+                raise ValueError(f"n_steps={self.n_steps}: needs the FIFO replay buffer (flat observations)")
+            # What SB3 does for its own buffer, for ours: the buffer samples n-step returns with the algorithm's γ.
+            self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, "n_steps": self.n_steps, "gamma": self.gamma}
+        with warnings.catch_warnings():
+            # SB3 warns that n_steps is ignored with a buffer class of one's own: ours takes it (above).
+            warnings.filterwarnings("ignore", message=r"`n_steps=\d+` is ignored", category=UserWarning)
+            super()._setup_model()
         self.critic_lr_schedule = FloatSchedule(self.critic_learning_rate)
         for noise in member_noises(self.action_noise):
             if isinstance(noise, SeededNoise):
@@ -299,6 +328,26 @@ class PaperDDPG(DDPG):
         update_learning_rate(self.critic.optimizer, critic_lr)
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        interval = getattr(self, "reset_interval", 0)
+        if interval and self.num_timesteps < self._total_timesteps:
+            due = self.num_timesteps // interval  # resets there should have been by now
+            if due > getattr(self, "_resets", 0):
+                self.reset_networks()
+                self._resets = due
+        self._train(gradient_steps, batch_size)
+
+    def reset_networks(self) -> None:
+        """Actor, critic and targets initialised afresh (:meth:`PaperPolicy.reset_networks`) and the optimizers'
+        state zeroed, in place, so both updates (and a checkpoint) go on with the same objects."""
+        self.policy.reset_networks()  # type: ignore[operator]
+        for optimizer in (self.actor.optimizer, self.critic.optimizer):
+            for state in optimizer.state.values():
+                for value in state.values():
+                    if isinstance(value, th.Tensor):
+                        value.zero_()  # moments and step count: Adam's bias correction starts again
+        self.logger.record("train/resets", getattr(self, "_resets", 0) + 1)
+
+    def _train(self, gradient_steps: int, batch_size: int) -> None:
         if self._fast_update is None:
             super().train(gradient_steps, batch_size)
             return
@@ -310,10 +359,11 @@ class PaperDDPG(DDPG):
         if self._auto_threads and self._n_updates % 5000 == 0 and self._n_updates > 0:
             own = self._threads > 1 and self._fast_update.own_threads(self.batch_size)
             self._use_threads(min(2, usable_cpus()) if own else self._default_threads())
+        gamma = 1.0 if self.n_steps > 1 else self.gamma  # an n-step batch holds its discounts (fast.sampler)
         for _ in range(gradient_steps):
             self._n_updates += 1
             batch = self._sampler.sample(self.replay_buffer, batch_size, self._vec_normalize_env)  # type: ignore[arg-type]
-            self._fast_update.step(batch, self.gamma, self.tau)
+            self._fast_update.step(batch, gamma, self.tau)
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
 
     def dump_logs(self) -> None:

@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.preprocessing import get_action_dim, get_obs_shape
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
+from stable_baselines3.common.vec_env import VecNormalize
 
 
 def available_memory_bytes() -> int | None:
@@ -40,6 +42,8 @@ class FIFOReplayBuffer(ReplayBuffer):
     :param n_envs: number of parallel environments
     :param optimize_memory_usage: SB3's variant that stores each observation once (next obs = following slot)
     :param timeout_as_terminal: store time-limit truncations as terminal (the paper) instead of bootstrapping
+    :param n_steps: sample n-step returns as SB3's ``NStepReplayBuffer`` does (1: one-step, eq. 4 as it is)
+    :param gamma: the discount of the n-step sums (the algorithm's γ, given by ``PaperDDPG``)
     """
 
     def __init__(
@@ -51,10 +55,14 @@ class FIFOReplayBuffer(ReplayBuffer):
         n_envs: int = 1,
         optimize_memory_usage: bool = False,
         timeout_as_terminal: bool = False,
+        n_steps: int = 1,
+        gamma: float = 0.99,
     ) -> None:
         if buffer_size <= 0:
             raise ValueError(f"buffer_size={buffer_size}: must be > 0")
-        self.timeout_as_terminal = timeout_as_terminal
+        if n_steps < 1 or (n_steps > 1 and optimize_memory_usage):
+            raise ValueError(f"n_steps={n_steps}: must be >= 1, and 1 with optimize_memory_usage")
+        self.timeout_as_terminal, self.n_steps, self.gamma = timeout_as_terminal, n_steps, gamma
         # Check the size before SB3's np.zeros, which only reserves address space and would fail late.
         obs_dim = int(np.prod(get_obs_shape(observation_space)))  # type: ignore[arg-type]
         act_dim = get_action_dim(action_space)
@@ -82,6 +90,14 @@ class FIFOReplayBuffer(ReplayBuffer):
         self.actions = np.zeros(self.actions.shape, dtype=np.float32)
         for array in self._storage():
             array.fill(0)
+
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> ReplayBufferSamples:
+        """SB3's samples; with ``n_steps`` > 1 SB3's own n-step samples (``NStepReplayBuffer``'s computation on
+        this storage: the return of up to n rewards, the next observation and done of the window's last step and
+        the bootstrap's discount γ^m, stopping at an episode's end and at the newest stored step)."""
+        if self.n_steps == 1:
+            return super()._get_samples(batch_inds, env)
+        return NStepReplayBuffer._get_samples(self, batch_inds, env)  # type: ignore[arg-type]
 
     def _storage(self) -> list[np.ndarray]:
         arrays = [self.observations, self.actions, self.rewards, self.dones, self.timeouts]

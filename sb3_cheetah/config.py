@@ -140,7 +140,8 @@ class PolicyKwargs(BaseModel):
     init: InitScheme = default(PaperPolicy.__init__, "init")
     final_layer_bound: Positive = default(PaperPolicy.__init__, "final_layer_bound")
     layer_norm: LayerNormChoice = default(PaperPolicy.__init__, "layer_norm")
-    optimizer_kwargs: dict[str, bool | Number | tuple[Number, Number]] | None = None
+    # Adam's betas as YAML writes them: a list of two numbers (YAML has no tuples).
+    optimizer_kwargs: dict[str, bool | Number | Annotated[tuple[Number, Number], Field(strict=False)]] | None = None
 
 
 class BufferKwargs(BaseModel):
@@ -179,6 +180,8 @@ class Entry(BaseModel):
     policy_kwargs: PolicyKwargs = PolicyKwargs()
     fast: bool = default(ALGORITHM, "fast")
     num_threads: PositiveInt | None = default(ALGORITHM, "num_threads")
+    n_steps: PositiveInt = default(ALGORITHM, "n_steps")
+    reset_interval: Annotated[int, Field(ge=0)] = default(ALGORITHM, "reset_interval")
 
 
 # Where an unknown key is reported, the keys allowed there.
@@ -466,7 +469,11 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 
 # ---------------------------------------------------------------- settings as records keep them
-LATER_SETTINGS: dict[tuple[str, str], Any] = {("policy_kwargs", "layer_norm"): "none"}
+LATER_SETTINGS: dict[tuple[str, ...], Any] = {
+    ("policy_kwargs", "layer_norm"): "none",
+    ("n_steps",): 1,
+    ("reset_interval",): 0,
+}
 """Settings that joined the schema after runs were recorded, with the value those runs trained with (the
 constructor's default, then and now): a recorded configuration without one is the same setting as one that states
 it."""
@@ -478,9 +485,11 @@ def canonical(config: dict[str, Any]) -> dict[str, Any]:
     setting = {k: v for k, v in config.items() if k != "num_threads"}
     if setting.get("critic_learning_rate") is None:
         setting["critic_learning_rate"] = setting["learning_rate"]
-    for (outer, inner), value in LATER_SETTINGS.items():
-        if isinstance(setting.get(outer), dict) and inner not in setting[outer]:
-            setting[outer] = {**setting[outer], inner: value}
+    for path, value in LATER_SETTINGS.items():
+        if len(path) == 1:
+            setting.setdefault(path[0], value)
+        elif isinstance(setting.get(path[0]), dict) and path[1] not in setting[path[0]]:
+            setting[path[0]] = {**setting[path[0]], path[1]: value}
     return setting
 
 

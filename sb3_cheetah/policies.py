@@ -122,6 +122,21 @@ class PaperPolicy(TD3Policy):
             self.actor_target.load_state_dict(self.actor.state_dict())
             self.critic_target.load_state_dict(self.critic.state_dict())
 
+    def reset_networks(self) -> None:
+        """Initialise actor and critic again as at construction (the ``init`` scheme; layer norms to gain 1, shift
+        0) and their targets as copies, in place: the same Parameter objects, so optimizers and the fast update's
+        flat storages stay bound to them (Nikishin et al. 2022, "The primacy bias in deep RL")."""
+        with th.no_grad():
+            nets = [self.actor.mu, *self.critic.q_networks]
+            for net in nets:
+                for module in net.modules():
+                    if isinstance(module, nn.LayerNorm) or (isinstance(module, nn.Linear) and self.init == "torch"):
+                        module.reset_parameters()
+                if self.init == "paper":
+                    paper_init_(linear_layers(net), self.final_layer_bound)
+            self.actor_target.load_state_dict(self.actor.state_dict())  # copies into the targets' own tensors
+            self.critic_target.load_state_dict(self.critic.state_dict())
+
     def set_training_mode(self, mode: bool) -> None:
         # SB3 toggles the mode around every rollout step and update; walking the modules each time is not free.
         if getattr(self, "_mode", None) is not mode:

@@ -35,6 +35,7 @@ import statistics
 import sys
 import zlib
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -80,9 +81,10 @@ SCHEDULES = ("constant", "linear")
 LAYER_NORMS = ("none", "critic")
 
 
-def overrides(params: dict[str, Any]) -> dict[str, Any]:
-    """The ``-params`` overrides of a trial's parameters (see :func:`sample`)."""
-    return sample(optuna.trial.FixedTrial(completed(params)))  # type: ignore[arg-type]
+def overrides(params: dict[str, Any], space: Space | None = None) -> dict[str, Any]:
+    """The ``-params`` overrides of a trial's parameters in ``space`` (default: :data:`DDPG`)."""
+    space = space or DDPG
+    return space.sample(optuna.trial.FixedTrial(space.completed(params)))  # type: ignore[arg-type]
 
 
 def completed(params: dict[str, Any]) -> dict[str, Any]:
@@ -149,6 +151,58 @@ def describe(params: dict[str, Any]) -> str:
     )
 
 
+def describe_params(params: dict[str, Any]) -> str:
+    """A trial's parameters as ``name value`` pairs (a space without a description of its own)."""
+    return ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in params.items())
+
+
+# More learning per environment step (docs/sample-efficiency.md): the default entry with more updates on each step,
+# n-step targets, resets, a wider critic, Adam's β1, and its rates, τ and noise searched again.
+SE_UPDATES = {"32x4": (32, 4), "32x6": (32, 6), "32x8": (32, 8), "64x4": (64, 4), "64x6": (64, 6), "128x4": (128, 4)}
+SE_CRITICS = {"400-300": [400, 300], "512-512": [512, 512], "1024-1024": [1024, 1024]}
+
+
+def sample_efficient(trial: optuna.Trial) -> dict[str, Any]:
+    """The ``sample-efficient`` space: overrides of the default entry (``HalfCheetah-v5``), whose other settings
+    (buffer 50,000, 5,000 random steps, γ 0.99, the paper's init, the critic layer-normalised) stay."""
+    batch, steps = SE_UPDATES[str(trial.suggest_categorical("update", list(SE_UPDATES)))]
+    actor_lr = trial.suggest_float("actor_lr", 5e-5, 1e-3, log=True)
+    critic_lr = trial.suggest_float("critic_lr", 3e-4, 5e-3, log=True)
+    beta1 = trial.suggest_categorical("beta1", [0.9, 0.5])  # CrossQ's 0.5 for fast-moving targets
+    critic = SE_CRITICS[str(trial.suggest_categorical("critic", list(SE_CRITICS)))]
+    return {
+        "batch_size": batch,
+        "gradient_steps": steps,
+        "learning_rate": f"lin_{actor_lr}",
+        "critic_learning_rate": f"lin_{critic_lr}",
+        "tau": trial.suggest_float("tau", 1e-3, 2e-2, log=True),
+        "n_steps": trial.suggest_categorical("n_steps", [1, 2, 3, 5]),
+        "reset_interval": trial.suggest_categorical("reset_interval", [0, 10_000, 15_000, 25_000]),
+        "noise": noise("adaptive-gaussian", trial.suggest_float("noise_scale", 0.03, 0.2, log=True)),
+        "policy_kwargs": {
+            # The default's own networks and Adam are no override: its point is the default entry itself.
+            **({} if critic == [400, 300] else {"net_arch": {"pi": [400, 300], "qf": critic}}),
+            "layer_norm": trial.suggest_categorical("layer_norm", ["critic", "both"]),
+            **({} if beta1 == 0.9 else {"optimizer_kwargs": {"betas": [beta1, 0.999]}}),
+        },
+    }
+
+
+@dataclass(frozen=True)
+class Space:
+    """A search space: the ``ddpg.yml`` entry its overrides change, how a trial samples them, how a trial's
+    parameters read, and the parameters of trials from before a choice joined it (as they ran)."""
+
+    base_entry: str
+    sample: Callable[[optuna.Trial], dict[str, Any]]
+    describe: Callable[[dict[str, Any]], str]
+    completed: Callable[[dict[str, Any]], dict[str, Any]] = dict
+
+
+DDPG = Space(BASE_ENTRY, sample, describe, completed)
+SPACES = {"ddpg": DDPG, "sample-efficient": Space("HalfCheetah-v5", sample_efficient, describe_params)}
+
+
 class Objective:
     """Train one setting on each tuning seed in turn; the value is the mean final return over the seeds.
 
@@ -158,26 +212,36 @@ class Objective:
     :param n_timesteps: total steps of each run (50,000: the paper's budget)
     :param eval_freq: steps between periodic evaluations
     :param prune: report after each seed and let the study's pruner stop the trial
+    :param space: the search space
     """
 
     def __init__(
-        self, seeds: list[int], out: Path, extra: list[str], n_timesteps: int, eval_freq: int, prune: bool
+        self,
+        seeds: list[int],
+        out: Path,
+        extra: list[str],
+        n_timesteps: int,
+        eval_freq: int,
+        prune: bool,
+        space: Space = DDPG,
     ) -> None:
         self.seeds, self.out, self.extra = seeds, out, extra
-        self.n_timesteps, self.eval_freq, self.prune = n_timesteps, eval_freq, prune
+        self.n_timesteps, self.eval_freq, self.prune, self.space = n_timesteps, eval_freq, prune, space
 
     def __call__(self, trial: optuna.Trial) -> float:
         if not self.prune and not trial.user_attrs.get("enqueued"):
             # Confirming: only the enqueued best settings run, never a fresh sample.
             raise optuna.TrialPruned("not an enqueued setting")
-        params = sample(trial)
-        trial.set_user_attr("setting", describe(trial.params))
+        params = self.space.sample(trial)
+        trial.set_user_attr("setting", self.space.describe(trial.params))
+        trial.set_user_attr("space", next(name for name, s in SPACES.items() if s is self.space))
         trial.set_user_attr("host", socket.gethostname())
         trial.set_user_attr("seeds", self.seeds)
         values: list[float] = []
         for i, seed in enumerate(self.seeds):
             folder = fresh_folder(self.out / f"trial_{trial.number}" / f"seed_{seed}")
-            cmd = train_command(BASE_ENTRY, params, seed, folder, self.extra, self.n_timesteps, self.eval_freq)
+            entry = self.space.base_entry
+            cmd = train_command(entry, params, seed, folder, self.extra, self.n_timesteps, self.eval_freq)
             trial.set_user_attr(f"command_{seed}", shipping.command_line(cmd))
             on_eval = self.pruning(trial, i) if self.prune else None
             run, final = train_run(cmd, folder, on_eval=on_eval, study=trial.study)
@@ -227,11 +291,11 @@ def open_search(
     return study
 
 
-def enqueue_once(study: optuna.Study, points: list[dict[str, Any]]) -> None:
+def enqueue_once(study: optuna.Study, points: list[dict[str, Any]], space: Space | None = None) -> None:
     """Enqueue each point unless a trial of the study has run, runs or waits with it (a failed one runs again)."""
     live = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING, TrialState.WAITING)
     trials = study.get_trials(deepcopy=False, states=live)
-    have = [completed(t.params or t.system_attrs.get("fixed_params", {})) for t in trials]
+    have = [(space or DDPG).completed(t.params or t.system_attrs.get("fixed_params", {})) for t in trials]
     for point in points:
         if point not in have:
             study.enqueue_trial(point)
@@ -258,7 +322,7 @@ def confirm_name(search: str) -> str:
     return f"{search}-confirm"
 
 
-def load_points(path: str | None) -> list[dict[str, Any]]:
+def load_points(path: str | None, space: Space | None = None) -> list[dict[str, Any]]:
     """The ``enqueue`` list of an ``--enqueue`` YAML file: settings in this search space, tried first in order."""
     if path is None:
         return []
@@ -271,7 +335,7 @@ def load_points(path: str | None) -> list[dict[str, Any]]:
         raise cfg.ConfigError(f"enqueue={path!r} is invalid: a YAML file whose 'enqueue' is a list of settings")
     for point in points:
         try:
-            overrides(point)
+            overrides(point, space)
         except (KeyError, ValueError, TypeError) as error:
             raise cfg.ConfigError(f"enqueue={path!r} is invalid: {point} is not a setting of this space") from error
     return points
@@ -313,10 +377,11 @@ def best_setting(
     return params, returns, number
 
 
-def entry_of(params: dict[str, Any]) -> dict[str, Any]:
-    """A ``ddpg.yml`` entry for a trial's parameters: the paper's entry changed by the sampled overrides."""
-    paper = cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), BASE_ENTRY, cfg.DEFAULT_FILE)
-    entry = cfg.merge(paper, overrides(params))
+def entry_of(params: dict[str, Any], space: Space | None = None) -> dict[str, Any]:
+    """A ``ddpg.yml`` entry for a trial's parameters: the space's base entry changed by the sampled overrides."""
+    space = space or DDPG
+    base = cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), space.base_entry, cfg.DEFAULT_FILE)
+    entry = cfg.merge(base, overrides(params, space))
     if entry["critic_learning_rate"] == entry["learning_rate"]:
         del entry["critic_learning_rate"]  # the critic takes learning_rate by default
     return entry
@@ -326,6 +391,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m sb3_cheetah.tune", description=__doc__.split("\n")[0])
     p.add_argument("--study", default=SEARCH_STUDY, help="the search's Optuna study (its reruns: <study>-confirm)")
     p.add_argument("--enqueue", default=None, help="a YAML file whose 'enqueue' list of settings is tried first")
+    p.add_argument("--space", default="ddpg", choices=list(SPACES), help="the search space (recorded in the study)")
     p.add_argument("--trials", type=int, default=40, help="search trials in all (finished or running)")
     p.add_argument("--seeds", type=int, nargs="+", default=[1000, 1001, 1002], help="tuning seeds (never reported on)")
     p.add_argument("--confirm", type=int, default=0, help="rerun the K best settings on --seeds instead of searching")
@@ -350,8 +416,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     for key in ("trials", "workers", "heartbeat", "grace", "n_timesteps"):
         if getattr(args, key) < 1:
             return fail(f"{key}={getattr(args, key)} is invalid: an integer >= 1")
+    space = SPACES[args.space]
     try:
-        points = load_points(args.enqueue)
+        points = load_points(args.enqueue, space)
         out, url, storage = open_storage(args)
     except cfg.ConfigError as error:
         return fail(str(error))
@@ -361,7 +428,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         except cfg.ConfigError as error:
             return fail(str(error))
         print(f"# search trial {number}: final returns {[round(r) for r in returns]} on the tuning seeds")
-        print(yaml.safe_dump(entry_of(params), sort_keys=False, default_flow_style=None), end="")
+        print(yaml.safe_dump(entry_of(params, space), sort_keys=False, default_flow_style=None), end="")
         return 0
 
     record = Path(args.ledger)
@@ -369,12 +436,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         ledger.sync(storage, record, [args.study, confirm_name(args.study)])
     seed = sampler_seed(args.sampler_seed, args.worker)
     search = open_search(storage, args.study, seed, points if args.worker is None else [])
+    spaces = {t.user_attrs.get("space", "ddpg") for t in search.get_trials(deepcopy=False) if t.params}
+    if spaces - {args.space}:
+        return fail(f"space={args.space!r} is invalid: {args.study}'s trials searched {', '.join(sorted(spaces))}")
     study = open_confirm(storage, search, args.confirm) if args.confirm else search
     if args.workers > 1 and args.worker is None:
         child = [*(argv if argv is not None else sys.argv[1:]), "--workers", "1", "--worker"]
         return run_workers([[sys.executable, "-m", "sb3_cheetah.tune", *child, str(i)] for i in range(args.workers)])
     folder = out / "tune" / ("confirm" if args.confirm else "search")
-    objective = Objective(args.seeds, folder, args.hyperparams, args.n_timesteps, args.eval_freq, not args.confirm)
+    prune = not args.confirm
+    objective = Objective(args.seeds, folder, args.hyperparams, args.n_timesteps, args.eval_freq, prune, space)
     while True:
         fail_stale_trials(study)  # a dead worker's trial: failed, then enqueued again by the retry callback
         waiting = study.get_trials(deepcopy=False, states=(TrialState.WAITING,))

@@ -19,30 +19,36 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from sb3_cheetah.algorithm import PaperDDPG
 from sb3_cheetah.buffers import FIFOReplayBuffer
 from sb3_cheetah.fast import Batch, BufferSampler, native
+from sb3_cheetah.fast.sampler import from_samples
 
 
-def random_batch(rng: th.Generator, size: int = 32) -> ReplayBufferSamples:
+def random_batch(rng: th.Generator, size: int = 32, n_step: bool = False) -> ReplayBufferSamples:
     obs, next_obs = th.randn(size, 17, generator=rng), th.randn(size, 17, generator=rng)
     actions = th.rand(size, 6, generator=rng) * 2 - 1
     rewards = th.randn(size, 1, generator=rng)
     dones = (th.rand(size, 1, generator=rng) < 0.2).float()
-    return ReplayBufferSamples(obs, actions, next_obs, dones, rewards)
+    # an n-step sample (SB3's NStepReplayBuffer) carries its bootstrap discount γ^m, m = 1..3
+    discounts = 0.99 ** th.randint(1, 4, (size, 1), generator=rng).float() if n_step else None
+    return ReplayBufferSamples(obs, actions, next_obs, dones, rewards, discounts)
 
 
 # batch 256 also covers the oneDNN linear+ReLU forward the fast path uses from batch 128 up; the Adam options go
 # through the direct fused-Adam call (amsgrad, weight decay) or back to optimizer.step() (foreach)
 @pytest.mark.parametrize(
-    ("optimizer", "batch_size", "optimizer_kwargs"),
+    ("optimizer", "batch_size", "optimizer_kwargs", "n_step"),
     [
-        ("adam", 32, {}),
-        ("rmsprop", 32, {}),
-        ("sgd", 32, {}),
-        ("adam", 256, {}),
-        ("adam", 32, {"amsgrad": True, "weight_decay": 1e-2}),
-        ("adam", 32, {"foreach": True}),
+        ("adam", 32, {}, False),
+        ("rmsprop", 32, {}, False),
+        ("sgd", 32, {}, False),
+        ("adam", 256, {}, False),
+        ("adam", 32, {"amsgrad": True, "weight_decay": 1e-2}, False),
+        ("adam", 32, {"foreach": True}, False),
+        ("adam", 32, {"betas": (0.5, 0.999)}, True),  # CrossQ's β1 on n-step samples
     ],
 )
-def test_fast_update_equals_stock_update(cheetah, optimizer: str, batch_size: int, optimizer_kwargs: dict) -> None:
+def test_fast_update_equals_stock_update(
+    cheetah, optimizer: str, batch_size: int, optimizer_kwargs: dict, n_step: bool
+) -> None:
     fast = PaperDDPG(
         env=cheetah,
         seed=0,
@@ -72,11 +78,9 @@ def test_fast_update_equals_stock_update(cheetah, optimizer: str, batch_size: in
 
     rng = th.Generator().manual_seed(1)
     for _ in range(3):  # several steps, so optimizer moments matter
-        samples = random_batch(rng, batch_size)
-        batch = Batch(
-            samples.observations, samples.actions, samples.rewards, samples.next_observations, 1 - samples.dones
-        )
-        fast._fast_update.step(batch, fast.gamma, fast.tau)  # type: ignore[union-attr]
+        samples = random_batch(rng, batch_size, n_step)
+        batch = from_samples(samples)  # an n-step batch holds its discounts: the update runs with γ = 1
+        fast._fast_update.step(batch, 1.0 if n_step else fast.gamma, fast.tau)  # type: ignore[union-attr]
         stock.replay_buffer.sample = lambda *args, s=samples, **kwargs: s  # the same minibatch for SB3
         stock.train(gradient_steps=1, batch_size=batch_size)
 

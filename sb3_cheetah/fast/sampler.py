@@ -7,6 +7,7 @@ from typing import NamedTuple
 import numpy as np
 import torch as th
 from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.vec_env import VecNormalize
 
 
@@ -51,12 +52,21 @@ class BufferSampler:
         VecNormalize (observations normalised when sampled) and non-float32 storage.
         """
         if buffer.optimize_memory_usage or vec_normalize is not None or buffer.observations.dtype != np.float32:
-            data = buffer.sample(batch_size, env=vec_normalize)
-            return Batch(data.observations, data.actions, data.rewards, data.next_observations, 1.0 - data.dones)
+            return from_samples(buffer.sample(batch_size, env=vec_normalize))
         obs, actions, rewards, next_obs, dones, timeouts = self._buffer_views(buffer)
         filled = (buffer.buffer_size if buffer.full else buffer.pos) * buffer.n_envs
         idx = th.randint(filled, (batch_size,), generator=self.generator)
+        if getattr(buffer, "n_steps", 1) > 1:  # SB3's n-step samples of these slots (the env drawn by SB3)
+            batch = from_samples(buffer._get_samples(th.div(idx, buffer.n_envs, rounding_mode="floor").numpy()))
+            return batch if self.device.type == "cpu" else Batch(*(t.to(self.device) for t in batch))
         done = dones[idx]
         not_done = th.addcmul(1.0 - done, done, timeouts[idx])  # 1 - d (1 - timeout)
         batch = Batch(obs[idx], actions[idx], rewards[idx], next_obs[idx], not_done)
         return batch if self.device.type == "cpu" else Batch(*(t.to(self.device) for t in batch))
+
+
+def from_samples(data: ReplayBufferSamples) -> Batch:
+    """A batch of SB3's samples. An n-step sample's bootstrap discount γ^m (``discounts``) goes into ``not_done``,
+    and the update then runs with γ = 1 (``PaperDDPG`` passes it): (1 - d) γ^m Q', as SB3's ``TD3.train``."""
+    not_done = 1.0 - data.dones if data.discounts is None else (1.0 - data.dones) * data.discounts
+    return Batch(data.observations, data.actions, data.rewards, data.next_observations, not_done)

@@ -1,0 +1,9 @@
+# The pre-registered round of the sample-efficient setting (README.md beside this file). Committed before its runs.
+seeds: [9000, 9001, 9002, 9003, 9004, 9005, 9006, 9007, 9008, 9009]
+default: HalfCheetah-v5
+candidate: null   # the setting chosen on the tuning seeds: written and committed here before the round runs
+rule:
+  mean_at_least: 5500
+  every_seed_at_least: 4000
+  welch_two_sided_p_below: 0.05   # against the default on the same seeds, candidate mean higher
+  minutes_alone_at_most: 15        # one run alone on the idle 2-core machine, /usr/bin/time

@@ -1,0 +1,52 @@
+"""The search tool's spaces: every sampled setting is a valid entry of the space's base entry, and a study keeps
+the space it was started with."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import optuna
+import pytest
+
+from sb3_cheetah import config as cfg
+from sb3_cheetah import tune
+
+
+@pytest.mark.parametrize("name", list(tune.SPACES))
+def test_every_sample_of_a_space_is_an_entry_the_schema_accepts(name: str) -> None:
+    space = tune.SPACES[name]
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    for _ in range(30):
+        trial = study.ask()
+        space.sample(trial)
+        entry = tune.entry_of(trial.params, space)
+        resolved = cfg.resolve(entry)  # raises ConfigError on anything the schema refuses
+        assert space.describe(trial.params)
+        study.tell(trial, 0.0)
+    if name == "sample-efficient":  # the default entry, changed by the new options only where sampled
+        default = cfg.resolve(cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), "HalfCheetah-v5", cfg.DEFAULT_FILE))
+        assert resolved["buffer_size"] == default["buffer_size"] and resolved["gamma"] == default["gamma"]
+        assert {t.params["n_steps"] for t in study.trials} == {1, 2, 3, 5}
+
+
+def test_a_study_refuses_another_space(tmp_path: Path) -> None:
+    storage = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    study = optuna.create_study(study_name="s", storage=storage, direction="maximize")
+    trial = study.ask()
+    tune.sample(trial)
+    study.tell(trial, 1.0)
+    cmd = [sys.executable, "-m", "sb3_cheetah.tune", "--study", "s", "--storage", storage, "--space"]
+    done = subprocess.run([*cmd, "sample-efficient", "--ledger", str(tmp_path)], capture_output=True, text=True)
+    assert done.returncode == 2 and done.stderr.strip().splitlines()[-1].endswith("s's trials searched ddpg")
+
+
+def test_the_ablations_first_point_is_the_default_entry_itself() -> None:
+    space = tune.SPACES["sample-efficient"]
+    points = tune.load_points(str(Path(__file__).parent.parent / "study/sample_efficiency/start.yml"), space)
+    assert len(points) == 8 and points[1] == {**points[0], "n_steps": 3}
+    default = cfg.entry_setting("HalfCheetah-v5")
+    assert cfg.setting_key(cfg.canonical(cfg.resolve(tune.entry_of(points[0], space)))) == cfg.setting_key(default)
+    wider = cfg.resolve(tune.entry_of(points[5], space))["policy_kwargs"]["net_arch"]
+    assert wider == {"pi": [400, 300], "qf": [512, 512]}
