@@ -30,6 +30,7 @@ from sb3_cheetah import config as cfg
 from sb3_cheetah.config import ConfigError
 from sb3_cheetah.curves import read_scalars
 from sb3_cheetah.experiments import override
+from sb3_cheetah.private import set_trial_system_attr
 
 # Heartbeats, stale-trial retries and fail_stale_trials are marked experimental by Optuna; we rely on them on purpose.
 warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
@@ -96,7 +97,7 @@ def stop_with_parent() -> None:
 def store_curves(trial: optuna.Trial, key: str, curves: dict[str, list[list[float]]]) -> None:
     """Keep a run's learning curves with its trial, in the database but out of the user attributes that
     optuna-dashboard lists (they are thousands of numbers): in the trial's system attributes."""
-    trial.study._storage.set_trial_system_attr(trial._trial_id, key, curves)
+    set_trial_system_attr(trial, key, curves)
 
 
 def trial_curves(trial: optuna.trial.FrozenTrial, key: str = "curves") -> dict[str, list[list[float]]]:

@@ -20,7 +20,7 @@ The parts, one job each (``tests/test_fast.py`` checks an update against SB3's f
 * :mod:`~sb3_cheetah.fast.actor`: action selection on the actor's weights in numpy (through torch for a
   layer-normalised actor);
 * :mod:`~sb3_cheetah.fast.denormals`: denormal floats flushed to zero in every thread;
-* :mod:`~sb3_cheetah.fast.private`: the private torch APIs used, with their public fallbacks.
+* :mod:`~sb3_cheetah.private` (beside this package): the private APIs used, with their fallbacks.
 """
 
 from sb3_cheetah.fast.actor import Actor

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import ctypes
-import os
-
 import torch as th
+
+from sb3_cheetah.private import GOMP_BODY, gomp_parallel
 
 
 def flush_denormals() -> bool:
@@ -24,18 +23,13 @@ def flush_denormals() -> bool:
     threads = th.get_num_threads()
     if threads <= 1:
         return True
-    path = os.path.join(os.path.dirname(th.__file__), "lib", "libgomp.so.1")
-    try:
-        gomp = ctypes.CDLL(path, mode=os.RTLD_NOLOAD | os.RTLD_LAZY)  # type: ignore[attr-defined]
-        callback_type = ctypes.CFUNCTYPE(None, ctypes.c_void_p)
-        gomp.GOMP_parallel.argtypes = [callback_type, ctypes.c_void_p, ctypes.c_uint, ctypes.c_uint]
-        gomp.GOMP_parallel.restype = None
-    except (OSError, AttributeError):
+    parallel = gomp_parallel()
+    if parallel is None:
         return False
 
     def set_in_this_thread(_: int | None) -> None:
         th.set_flush_denormal(True)
 
-    body = callback_type(set_in_this_thread)
-    gomp.GOMP_parallel(body, None, threads, 0)  # runs the body once on each thread of the team, then joins
+    body = GOMP_BODY(set_in_this_thread)
+    parallel(body, None, threads, 0)  # runs the body once on each thread of the team, then joins
     return True

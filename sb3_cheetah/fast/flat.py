@@ -8,7 +8,7 @@ import inspect
 import torch as th
 from torch import nn
 
-from sb3_cheetah.fast.private import FUSED_ADAM
+from sb3_cheetah.private import FUSED_ADAM
 
 
 def flatten_modules_(modules: list[nn.Module], with_grad: bool) -> tuple[th.Tensor, list[nn.Parameter]]:

@@ -7,7 +7,7 @@ from typing import NamedTuple
 import torch as th
 from torch import nn
 
-from sb3_cheetah.fast.private import LINEAR_RELU, relu_backward
+from sb3_cheetah.private import LINEAR_RELU, layer_norm_backward, relu_backward
 
 # oneDNN's fused linear + bias + ReLU beat MKL's addmm + relu_ from batch 128 up and lost below
 # (docs/benchmarks.md). The choice depends only on the batch size, so a seeded run computes the same floats.
@@ -135,7 +135,7 @@ class MLP:
         # The kernel autograd runs for nn.LayerNorm, so the gradients are the ones SB3's update computes.
         z, mean, rstd = saved
         write = param_grads and norm.gain_grad is not None and norm.shift_grad is not None
-        dz, d_gain, d_shift = th.ops.aten.native_layer_norm_backward(
+        dz, d_gain, d_shift = layer_norm_backward(
             dy, z, norm.shape, mean, rstd, norm.gain, norm.shift, [True, write, write]
         )
         if write:

@@ -11,8 +11,8 @@ from stable_baselines3.td3.policies import TD3Policy
 from sb3_cheetah.fast import native
 from sb3_cheetah.fast.flat import OptimizerStep, flatten_modules_, make_optimizer
 from sb3_cheetah.fast.mlp import FUSED_FROM, MLP, is_plain_mlp
-from sb3_cheetah.fast.private import tanh_backward
 from sb3_cheetah.fast.sampler import Batch
+from sb3_cheetah.private import tanh_backward
 
 _UNBUILT = object()  # FastUpdate._native before its first use
 
