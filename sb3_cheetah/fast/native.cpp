@@ -288,8 +288,8 @@ struct Update {
   // allows. The helper runs the target branch beside the critic's and actor's forward passes, the input-gradient
   // chains beside the weight gradients, half of each Adam step and the soft update of each target beside the
   // main thread's work. After 64 stalls within 256 updates it runs on one thread until Python resets `contended`:
-  // on a CPU that other programs keep busy, an update stalls several times (each update then takes 10-45 ms
-  // instead of 1), while a training run on an idle machine showed about 20 in 4,000 updates, some close together.
+  // on a CPU that other programs keep busy, nearly every update stalls (and takes many times longer), while on an
+  // idle machine stalls are rare, if some come close together (docs/design.md lists these constants).
   void step_two_threads(const Tensors& batch, double gamma, double tau, const Tensors& critic_state,
                         const std::vector<double>& critic_hyper, const Tensors& actor_state,
                         const std::vector<double>& actor_hyper, const Tensors& stats) {
