@@ -180,7 +180,7 @@ def child_main(spec: dict[str, Any]) -> None:
         result = {"steps_per_s": spec["whole"] / seconds, "seconds": seconds, "rss_mib": rss}
         print(json.dumps({**result, "evaluation_steps": evaluated, "updates": model._n_updates}))
         return
-    print(json.dumps(learning_phase(model, spec)))
+    print(json.dumps({**learning_phase(model, spec), "package": shipping.code_version()}))
 
 
 def learning_phase(model: Any, spec: dict[str, Any]) -> dict[str, Any]:
@@ -229,11 +229,13 @@ def child_run(
     threads: int | None = None,
     device: str = "cpu",
     whole: int = 0,
+    checkout: Path | None = None,
 ) -> dict[str, Any]:
     """Train ``variant`` alone in a fresh process: steps/s over ``chunks`` consecutive timed windows of ``steps``
     learning steps after ``warmup`` untimed ones, their overall rate, and the peak RSS (MiB).
     ``threads``: torch intra-op threads (None: the variant's default). ``whole``: instead, time a whole run of
-    that many steps (:func:`whole_run`): its seconds and overall steps/s."""
+    that many steps (:func:`whole_run`): its seconds and overall steps/s. ``checkout``: run the package of that
+    checkout instead (another code version, ``--against``)."""
     spec = dict(
         variant=variant,
         setting=setting,
@@ -246,7 +248,8 @@ def child_run(
         whole=whole,
     )
     cmd = [sys.executable, "-m", "sb3_cheetah.bench", "--child", json.dumps(spec)]
-    out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    # From another checkout's root, ``python -m`` imports that checkout's package before the installed one.
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd=checkout).stdout
     return json.loads(out.strip().splitlines()[-1])
 
 
@@ -400,8 +403,9 @@ def measure(args: argparse.Namespace, setting: str, variant: str) -> dict[str, A
             Path(args.cleanrl),
             args.peer_python,
         )
+    base, _, other = variant.partition("@")  # "fast@<version>": the variant from the --against checkout
     return child_run(
-        variant,
+        base,
         setting,
         args.steps,
         args.learning_starts,
@@ -410,24 +414,23 @@ def measure(args: argparse.Namespace, setting: str, variant: str) -> dict[str, A
         args.threads,
         args.device,
         args.whole,
+        Path(args.against) if other else None,
     )
 
 
 def table(variants: list[str], results: dict[str, Any]) -> list[str]:
     """Markdown rows: median [min–max] steps/s per variant, then each variant's per-round ratio to stock."""
-    header = (
-        "| setting | batch | "
-        + " | ".join(variants)
-        + " | "
-        + " | ".join(f"{v}/stock" for v in variants if v != "stock")
-        + " |"
-    )
+    ratios = [f"{v.split('@')[0]}/{v}" if "@" in v else f"{v}/stock" for v in variants if v != "stock"]
+    header = "| setting | batch | " + " | ".join(variants) + " | " + " | ".join(ratios) + " |"
     rows = [header, "|" + "---|" * (header.count("|") - 1)]
     for setting, data in results["settings"].items():
         rates = {v: [r["steps_per_s"] for r in data["runs"][v]] for v in variants}
         cells = [spread(rates[v]) for v in variants]
         for v in variants:
-            if v != "stock" and "stock" in rates:
+            if "@" in v:  # the same variant of two code versions, round by round
+                ratio = [a / b for a, b in zip(rates[v.split("@")[0]], rates[v], strict=True)]
+                cells.append(f"{statistics.median(ratio):.2f}× [{min(ratio):.2f}–{max(ratio):.2f}]")
+            elif v != "stock" and "stock" in rates:
                 ratio = [a / b for a, b in zip(rates[v], rates["stock"], strict=True)]
                 cells.append(f"{statistics.median(ratio):.2f}× [{min(ratio):.2f}–{max(ratio):.2f}]")
             elif v != "stock":
@@ -464,7 +467,8 @@ def setting_text(name: str) -> str:
 
 def record_text(name: str, record: dict[str, Any]) -> list[str]:
     """One record's section: what it measured, its command and code version, its table."""
-    variants = [v for v in VARIANTS if any(v in data["runs"] for data in record["settings"].values())]
+    measured = {v for data in record["settings"].values() for v in data["runs"]}
+    variants = [v for v in VARIANTS if v in measured] + sorted(v for v in measured if "@" in v)
     what = f"whole runs of {record['whole']:,} steps" if record.get("whole") else "the learning phase"
     load = record.get("load", 0)
     beside = f"{load} busy processes beside it" if load else "idle"
@@ -472,7 +476,13 @@ def record_text(name: str, record: dict[str, Any]) -> list[str]:
         f"### {what}, {beside} (`{name}`)",
         "",
         f"`{record['command']}` at code version `{record.get('code_version', 'not recorded')}`, torch "
-        f"{record.get('torch', 'not recorded')}, {record.get('date', 'undated')}.",
+        f"{record.get('torch', 'not recorded')}, {record.get('date', 'undated')}."
+        + (
+            f" `v@{record['against']}` is variant v from a checkout of code version `{record['against']}`, "
+            "alternating with this version's round by round; `v/v@…` is their ratio."
+            if record.get("against")
+            else ""
+        ),
         "",
         *table(variants, record),
     ]
@@ -532,6 +542,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="run all rounds of the variants in one process, alternating (stock, fast, fast-1t)",
     )
+    p.add_argument(
+        "--against",
+        default=None,
+        metavar="CHECKOUT",
+        help="also run each variant from this checkout of another code version, alternating (before/after a change)",
+    )
     p.add_argument("--json", default=None, help="also write the raw numbers to this file (a record)")
     p.add_argument("--page", default=None, help="write this Markdown page from the --records, measure nothing")
     p.add_argument("--records", default="docs/bench", help="the folder of bench records --page reads")
@@ -562,6 +578,10 @@ def check(args: argparse.Namespace) -> str | None:
         return f"variants={odd[0]!r} is invalid with --same-process: stock, fast or fast-1t"
     if args.same_process and (args.whole or args.threads or args.drift):
         return "same_process: not with --whole, --threads or --drift (each variant keeps the settings it finds)"
+    if args.against is not None and not (Path(args.against) / "sb3_cheetah" / "bench.py").is_file():
+        return f"against={args.against!r} is invalid: a checkout of sb3_cheetah (holding sb3_cheetah/bench.py)"
+    if args.against is not None and (args.same_process or any(v in PEERS for v in args.variants)):
+        return "against: not with --same-process or CleanRL's variants (it reruns this package's own variants)"
     peers = [v for v in args.variants if v in PEERS]
     if peers and not (args.cleanrl and (Path(args.cleanrl) / "cleanrl" / PEERS[peers[0]]).is_file()):
         return f"cleanrl={args.cleanrl!r}: {', '.join(peers)} need --cleanrl, a checkout of CleanRL holding cleanrl/"
@@ -582,6 +602,9 @@ def main(argv: list[str] | None = None) -> int:
     error = check(args)
     if error:
         fail(error)
+    against = shipping.code_version(Path(args.against).resolve()) if args.against else None
+    if against:  # each variant also from the other checkout, alternating with this one's
+        args.variants = [*args.variants, *(f"{v}@{against}" for v in args.variants)]
     with busy_processes(args.load):
         print(f"Machine: {machine.description()}; {args.load} busy processes beside it", flush=True)
         if args.sgemm:
@@ -596,6 +619,7 @@ def main(argv: list[str] | None = None) -> int:
             "date": time.strftime("%Y-%m-%d"),
             "load": args.load,
             "whole": args.whole,
+            "against": against,
             "rounds": args.rounds,
             "settings": {},
         }

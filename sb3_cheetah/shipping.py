@@ -28,19 +28,19 @@ def _git(*args: str, root: Path = ROOT) -> str:
     return done.stdout.strip() if done.returncode == 0 else ""
 
 
-def code_version() -> str:
+def code_version(root: Path = ROOT) -> str:
     """The last git commit (short) that changed the package's code, hyperparameters or requirements, with
     ``-dirty`` when they have uncommitted changes; outside a git checkout (an installed wheel) the package's version,
     without running git. A commit that adds only results or docs is not a new code version."""
-    if not (ROOT / ".git").exists():  # an installed package (a wheel in site-packages): its version, and no git
+    if not (root / ".git").exists():  # an installed package (a wheel in site-packages): its version, and no git
         try:
             return f"sb3_cheetah {importlib.metadata.version('sb3_cheetah')}"
         except importlib.metadata.PackageNotFoundError:
             return "unknown"
-    commit = code_commit("HEAD")
+    commit = code_commit("HEAD", root)
     if commit == "HEAD":
         return "unknown"
-    changed = _git("status", "--porcelain", "--untracked-files=no", "--", *CODE_PATHS)
+    changed = _git("status", "--porcelain", "--untracked-files=no", "--", *CODE_PATHS, root=root)
     return f"{commit}-dirty" if changed else commit
 
 

@@ -3,7 +3,9 @@
 
 from __future__ import annotations
 
+import importlib.metadata
 import json
+import shutil
 import statistics
 import subprocess
 import sys
@@ -146,3 +148,20 @@ def test_the_page_is_the_records_tables(tmp_path: Path) -> None:
     with pytest.raises(SystemExit) as exit_info:
         bench.main(["--page", str(page), "--records", str(tmp_path / "none")])
     assert exit_info.value.code == 2
+
+
+@pytest.mark.slow
+def test_against_runs_each_variant_from_the_other_checkout_too(tmp_path: Path) -> None:
+    """Before and after a change in one alternating run: the other checkout's package is what its rounds import."""
+    other = tmp_path / "other"
+    shutil.copytree(Path(bench.__file__).parent, other / "sb3_cheetah")  # a checkout without git: its version
+    argv = ["--settings", "paper", "--variants", "fast", "--rounds", "2", "--steps", "20", "--learning-starts", "30"]
+    argv += ["--warmup", "0", "--against", str(other), "--json", str(tmp_path / "ab.json")]
+    assert bench.main(argv) == 0
+    record = json.loads((tmp_path / "ab.json").read_text())
+    runs, version = record["settings"]["paper"]["runs"], f"sb3_cheetah {importlib.metadata.version('sb3_cheetah')}"
+    assert record["against"] == version and set(runs) == {"fast", f"fast@{version}"}
+    assert {r["package"] for r in runs[f"fast@{version}"]} == {version}
+    assert {r["package"] for r in runs["fast"]} == {shipping.code_version()}
+    text = bench.page_text(tmp_path, tmp_path / "page.md")
+    assert f"| fast/fast@{version} |" in text and "alternating with this version's round by round" in text
