@@ -18,8 +18,27 @@ import os
 import time
 from pathlib import Path
 
-# From this many samples per environment step (batch size × gradient steps) a second thread pays on an idle CPU.
+# The thread choice's constants, all here. Each update path and the choice itself shows its gain in
+# docs/benchmarks.md (fast, fast-1t, fast-py against stock); these values are not yet each measured by a bench
+# variant of their own (docs/design.md).
 TWO_THREADS_FROM = 256
+"""From this many samples per environment step (batch size × gradient steps) torch's second thread pays."""
+OWN_THREADS_BELOW = 128
+"""Below this batch size the C++ update's own two threads (each product whole on one) beat torch's two (each
+product split): the zoo, cleanrl and 1M settings of the benchmarks page."""
+RECHOOSE_EVERY = 5_000
+"""Updates between two choices of the thread count (other programs start and end meanwhile)."""
+LOAD_LOOKS, LOAD_INTERVAL = 10, 1e-3
+"""The load of other programs: the least of this many looks at ``procs_running``, this many seconds apart."""
+CPP_TIMING = {
+    "yield_after_us": 50,  # a thread spinning on the other yields after this long
+    "stall_after_us": 1_000,  # a wait this long is a stall: the other thread was not running (a busy CPU)
+    "sleep_after_us": 2_000,  # the helper thread with no work sleeps after spinning this long (an update comes
+    # every environment step)
+    "stalls_to_give_up": 64,  # this many stalls within
+    "stall_window": 256,  # this many updates: the C++ update goes back to one thread
+}
+"""How the C++ update's two threads wait on each other (passed to it at construction, in this order)."""
 
 
 def usable_cpus() -> int:
@@ -36,7 +55,7 @@ def own_running() -> int:
     return count
 
 
-def load_of_others(looks: int = 10, interval: float = 1e-3) -> float:
+def load_of_others(looks: int = LOAD_LOOKS, interval: float = LOAD_INTERVAL) -> float:
     """Threads of other programs running or runnable now: the kernel's count (``procs_running`` in /proc/stat)
     less this process's own, the least of ``looks`` looks ``interval`` seconds apart. Unlike the load average,
     which follows a minute behind, it sees the load of this moment; a busy program shows in every look, a

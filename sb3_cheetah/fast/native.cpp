@@ -143,6 +143,13 @@ static void adam(const Tensors& s, const std::vector<double>& hyper) {
 // tail are the whole vector's.
 static int64_t cut(int64_t n) { return (n / 2) / 1024 * 1024; }
 
+// How the two threads wait on each other (sb3_cheetah/threads.py names each value and passes them in).
+struct Timing {
+  std::chrono::microseconds yield_after, stall_after, sleep_after;  // spinning: yield; a wait this long is a stall;
+                                                                    // the helper idle this long sleeps
+  int stalls_to_give_up, stall_window;  // this many stalls within this many updates: back to one thread
+};
+
 // The second thread of the two-thread step: it waits for work spinning a little (an update comes every
 // environment step), then sleeping; inside an update the two threads hand over through counters they spin on.
 class Helper {
@@ -150,7 +157,7 @@ class Helper {
   using Clock = std::chrono::steady_clock;
   static constexpr int kFailed = 1 << 30;
 
-  Helper() : thread_([this] { loop(); }) {}
+  explicit Helper(const Timing& timing) : timing_(timing), thread_([this] { loop(); }) {}
   ~Helper() {
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -174,8 +181,8 @@ class Helper {
     }
   }
 
-  // Spin until `counter` reaches `value` (yielding after 50 µs); a wait over 1 ms counts as a stall: the other
-  // thread was not running, the sign of a CPU shared with other programs.
+  // Spin until `counter` reaches `value` (yielding after `yield_after`); a wait over `stall_after` counts as a
+  // stall: the other thread was not running, the sign of a CPU shared with other programs.
   void wait(const std::atomic<int>& counter, int value) {
     wait_until([&] { return counter.load(std::memory_order_acquire) >= value; });
   }
@@ -186,9 +193,9 @@ class Helper {
     const auto start = Clock::now();
     for (unsigned spins = 1; !ready(); ++spins) {
       CPU_RELAX();
-      if (spins % 64 == 0 && Clock::now() - start > std::chrono::microseconds(50)) std::this_thread::yield();
-    }
-    if (Clock::now() - start > std::chrono::milliseconds(1)) stalls.fetch_add(1);
+      if (spins % 64 == 0 && Clock::now() - start > timing_.yield_after) std::this_thread::yield();  // 64: a
+    }                                                                        // clock read is dearer than a pause
+    if (Clock::now() - start > timing_.stall_after) stalls.fetch_add(1);
   }
 
   void finish() {  // the main thread's part is done: wait for the helper's, pass on its exception
@@ -204,7 +211,7 @@ class Helper {
     uint64_t seen = 0;
     for (;;) {
       const auto start = Clock::now();
-      while (posted_.load() == seen && Clock::now() - start < std::chrono::milliseconds(2)) CPU_RELAX();
+      while (posted_.load() == seen && Clock::now() - start < timing_.sleep_after) CPU_RELAX();
       if (posted_.load() == seen) {
         std::unique_lock<std::mutex> lock(mutex_);
         sleeping_.store(true);
@@ -233,6 +240,7 @@ class Helper {
   bool stop_ = false;
   std::mutex mutex_;
   std::condition_variable wake_;
+  const Timing timing_;
   std::thread thread_;  // last: starts after the members above exist
 };
 
@@ -240,14 +248,18 @@ struct Update {
   Net mu, mu_target, q, q_target;
   Tensor online, target;
   int64_t action_row, fused_from;  // fused_from: the batch size from which `forward` uses oneDNN (see linear_relu)
+  Timing timing;
   std::unique_ptr<Helper> helper;
   int stalls_in_window = 0, steps_in_window = 0;
   bool contended = false;  // two threads stalled on each other: one thread until Python resets it
 
+  // timing: yield_after, stall_after, sleep_after (µs), stalls_to_give_up, stall_window (see Timing)
   Update(Net mu, Net mu_target, Net q, Net q_target, Tensor online, Tensor target, int64_t action_row,
-         int64_t fused_from)
+         int64_t fused_from, std::vector<int64_t> t)
       : mu(std::move(mu)), mu_target(std::move(mu_target)), q(std::move(q)), q_target(std::move(q_target)),
-        online(std::move(online)), target(std::move(target)), action_row(action_row), fused_from(fused_from) {}
+        online(std::move(online)), target(std::move(target)), action_row(action_row), fused_from(fused_from),
+        timing{std::chrono::microseconds(t.at(0)), std::chrono::microseconds(t.at(1)),
+               std::chrono::microseconds(t.at(2)), static_cast<int>(t.at(3)), static_cast<int>(t.at(4))} {}
 
   // update.FastUpdate.step; batch = [s, a, r, s', 1 - d]; stats = [Q(s, μ(s)) sum, TD error² sum, Q(s, a) sum,
   // the actor loss's gradient -1/batch].
@@ -287,14 +299,14 @@ struct Update {
   // step() on two threads: the same ops on the same tensors, each computed by one thread, in an order the data
   // allows. The helper runs the target branch beside the critic's and actor's forward passes, the input-gradient
   // chains beside the weight gradients, half of each Adam step and the soft update of each target beside the
-  // main thread's work. After 64 stalls within 256 updates it runs on one thread until Python resets `contended`:
-  // on a CPU that other programs keep busy, nearly every update stalls (and takes many times longer), while on an
-  // idle machine stalls are rare, if some come close together (docs/design.md lists these constants).
+  // main thread's work. After `stalls_to_give_up` stalls within `stall_window` updates it runs on one thread until
+  // Python resets `contended`: on a CPU that other programs keep busy, nearly every update stalls (and takes many
+  // times longer), while on an idle machine stalls are rare, if some come close together.
   void step_two_threads(const Tensors& batch, double gamma, double tau, const Tensors& critic_state,
                         const std::vector<double>& critic_hyper, const Tensors& actor_state,
                         const std::vector<double>& actor_hyper, const Tensors& stats) {
     TORCH_CHECK(critic_state[0].data_ptr() == online.data_ptr(), "the critic must lead the online storage");
-    if (!helper) helper = std::make_unique<Helper>();
+    if (!helper) helper = std::make_unique<Helper>(timing);
     Helper& h = *helper;
     const Tensor &obs = batch[0], &actions = batch[1], &rewards = batch[2], &next_obs = batch[3],
                  &not_done = batch[4];
@@ -383,8 +395,8 @@ struct Update {
 
   void count_stalls(int stalls) {
     stalls_in_window += stalls;
-    if (stalls_in_window >= 64) contended = true;
-    if (++steps_in_window == 256) stalls_in_window = 0, steps_in_window = 0;
+    if (stalls_in_window >= timing.stalls_to_give_up) contended = true;
+    if (++steps_in_window == timing.stall_window) stalls_in_window = 0, steps_in_window = 0;
   }
 };
 
@@ -393,7 +405,7 @@ PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
       .def(pybind11::init<Tensors, Tensors, Tensors, Tensors, Tensors, Tensors, Tensors, Tensors,
                           std::vector<double>, bool>());
   pybind11::class_<Update>(m, "Update")
-      .def(pybind11::init<Net, Net, Net, Net, Tensor, Tensor, int64_t, int64_t>())
+      .def(pybind11::init<Net, Net, Net, Net, Tensor, Tensor, int64_t, int64_t, std::vector<int64_t>>())
       .def("step", &Update::step)
       .def_readwrite("contended", &Update::contended);
 }

@@ -27,6 +27,7 @@ from typing import Any
 
 import torch as th
 
+from sb3_cheetah import threads
 from sb3_cheetah.fast.mlp import MLP
 
 _SOURCE = Path(__file__).with_name("native.cpp")
@@ -98,9 +99,7 @@ def applies(device: th.device) -> bool:
     return device.type == "cpu"
 
 
-# From this batch size torch's two intra-op threads, each product split between them, run the C++ step faster than
-# its own two threads, each product whole on one (the zoo and cleanrl settings in docs/benchmarks.md).
-OWN_THREADS_BELOW = 128
+OWN_THREADS_BELOW = threads.OWN_THREADS_BELOW  # (its value and reason: sb3_cheetah.threads)
 
 
 def net(mlp: MLP) -> Any:

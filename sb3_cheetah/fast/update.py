@@ -8,6 +8,7 @@ import torch as th
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.td3.policies import TD3Policy
 
+from sb3_cheetah import threads
 from sb3_cheetah.fast import native
 from sb3_cheetah.fast.flat import OptimizerStep, flatten_modules_, make_optimizer
 from sb3_cheetah.fast.mlp import FUSED_FROM, MLP, is_plain_mlp
@@ -63,7 +64,14 @@ class FastUpdate:
             self._native = (
                 None
                 if ext is None
-                else ext.Update(*map(native.net, nets), self.online, self.target, self.action_rows.start, FUSED_FROM)
+                else ext.Update(
+                    *map(native.net, nets),
+                    self.online,
+                    self.target,
+                    self.action_rows.start,
+                    FUSED_FROM,
+                    list(threads.CPP_TIMING.values()),
+                )
             )
         return self._native
 
