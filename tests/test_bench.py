@@ -128,31 +128,9 @@ def test_table_medians_and_per_round_ratios() -> None:
 
 
 @pytest.mark.slow
-def test_the_page_is_the_records_tables(tmp_path: Path) -> None:
-    """A real (tiny) measurement recorded with --json, and the page written from the record alone."""
-    records = tmp_path / "bench"
-    argv = ["--settings", "paper", "--variants", "stock", "fast", "--rounds", "2", "--steps", "20"]
-    argv += ["--learning-starts", "30", "--warmup", "0", "--json", str(records / "tiny.json")]
-    assert bench.main(argv) == 0
-    record = json.loads((records / "tiny.json").read_text())
-    assert record["command"].startswith("python") and record["cpu"] == machine.cpu_kind()
-    assert record["code_version"] == shipping.code_version() and len(record["settings"]["paper"]["runs"]["fast"]) == 2
-    page = tmp_path / "benchmarks.md"
-    assert bench.main(["--page", str(page), "--records", str(records)]) == 0
-    text = page.read_text()
-    assert f"## {machine.kind_text(record['cpu'])}" in text and "### the learning phase, idle (`tiny`)" in text
-    rates = {v: [r["steps_per_s"] for r in runs] for v, runs in record["settings"]["paper"]["runs"].items()}
-    ratios = [f / s for f, s in zip(rates["fast"], rates["stock"], strict=True)]
-    row = f"| paper | 32 | {bench.spread(rates['stock'])} | {bench.spread(rates['fast'])} | "
-    assert row + f"{statistics.median(ratios):.2f}× [{min(ratios):.2f}–{max(ratios):.2f}] |" in text
-    with pytest.raises(SystemExit) as exit_info:
-        bench.main(["--page", str(page), "--records", str(tmp_path / "none")])
-    assert exit_info.value.code == 2
-
-
-@pytest.mark.slow
-def test_against_runs_each_variant_from_the_other_checkout_too(tmp_path: Path) -> None:
-    """Before and after a change in one alternating run: the other checkout's package is what its rounds import."""
+def test_against_runs_each_variant_from_the_other_checkout_too_and_the_page_shows_the_record(tmp_path: Path) -> None:
+    """Before and after a change in one alternating run (the other checkout's package is what its rounds import),
+    recorded with --json, and the page written from the record."""
     other = tmp_path / "other"
     shutil.copytree(Path(bench.__file__).parent, other / "sb3_cheetah")  # a checkout without git: its version
     argv = ["--settings", "paper", "--variants", "fast", "--rounds", "2", "--steps", "20", "--learning-starts", "30"]
@@ -163,5 +141,18 @@ def test_against_runs_each_variant_from_the_other_checkout_too(tmp_path: Path) -
     assert record["against"] == version and set(runs) == {"fast", f"fast@{version}"}
     assert {r["package"] for r in runs[f"fast@{version}"]} == {version}
     assert {r["package"] for r in runs["fast"]} == {shipping.code_version()}
-    text = bench.page_text(tmp_path, tmp_path / "page.md")
-    assert f"| fast/fast@{version} |" in text and "alternating with this version's round by round" in text
+    assert record["command"].startswith("python") and record["cpu"] == machine.cpu_kind()
+    # the page, from the record alone: its CPU kind's section, this record's table with the medians and ratios
+    page = tmp_path / "benchmarks.md"
+    assert bench.main(["--page", str(page), "--records", str(tmp_path)]) == 0
+    text = page.read_text()
+    assert f"## {machine.kind_text(record['cpu'])}" in text and "### the learning phase, idle (`ab`)" in text
+    rates = {v: [r["steps_per_s"] for r in rs] for v, rs in runs.items()}
+    ratios = [a / b for a, b in zip(rates["fast"], rates[f"fast@{version}"], strict=True)]
+    row = f"| paper | 32 | {bench.spread(rates['fast'])} | {bench.spread(rates[f'fast@{version}'])} | "
+    ratio = f"{statistics.median(ratios):.2f}× [{min(ratios):.2f}–{max(ratios):.2f}]"
+    assert row + f"– | {ratio} |" in text  # no stock variant ran: its ratio is a dash
+    assert "alternating with this version's round by round" in text
+    with pytest.raises(SystemExit) as exit_info:
+        bench.main(["--page", str(page), "--records", str(tmp_path / "none")])
+    assert exit_info.value.code == 2
