@@ -107,3 +107,19 @@ def test_training_with_n_step_returns_runs_on_both_updates(fast: bool) -> None:
     model.learn(300)
     assert model.replay_buffer.n_steps == 3 and model.replay_buffer.gamma == model.gamma  # type: ignore[attr-defined]
     assert all(th.isfinite(p).all() for p in model.policy.parameters())
+
+
+def test_the_fast_sampler_keeps_each_window_in_its_own_environment() -> None:
+    buffer = FIFOReplayBuffer(2 * 20, OBS, ACT, "cpu", n_envs=2, n_steps=3, gamma=GAMMA)  # 20 slots per env
+    for step in range(12):
+        obs = np.array([[float(step)], [100.0 + step]])  # env 1's steps are 100 on
+        infos = [{"TimeLimit.truncated": False}] * 2
+        buffer.add(obs, obs + 0.5, np.zeros((2, 1)), obs[:, 0] + 1.0, np.array([False, False]), infos)
+    batch = BufferSampler(seed=0, device=th.device("cpu")).sample(buffer, 500)
+    columns = (batch.observations, batch.rewards, batch.next_observations, batch.not_done)
+    for o, r, nxt, nd in zip(*(t[:, 0].tolist() for t in columns), strict=True):
+        step, env = int(o) % 100, int(o) // 100
+        m = min(3, 12 - step)  # stops at the newest stored step (11)
+        assert r == pytest.approx(sum(GAMMA**k * (o + k + 1) for k in range(m)), rel=1e-6)
+        assert nxt == o + m - 1 + 0.5 and nd == pytest.approx(GAMMA**m, rel=1e-6)
+        assert int(nxt) // 100 == env
