@@ -164,6 +164,8 @@ def test_sweep_plan_counts_each_run_once() -> None:
     # Steps: per seed, Table 3's rows other than 50,000 (840,000), four 100,000-step noise rows and 52 rows of
     # 50,000 (3,840,000 in all); × 3, plus 5 × 50,000.
     assert "197 runs, 11,770,000 environment steps" in result.stdout
+    # the cost at the recorded runs' own rate (their median), no speed written into the code
+    assert "steps/s per run (the median of their " in result.stdout and "runs recorded in docs/trials)" in result.stdout
     assert "| best | 1 | 5 | 5 | 250,000 |" in result.stdout
 
 
