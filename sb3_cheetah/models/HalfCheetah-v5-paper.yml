@@ -2,7 +2,7 @@ config:
   batch_size: 32
   buffer_size: 10000
   critic_learning_rate: null
-  env_kwargs: null
+  env_kwargs: {}
   fast: true
   gamma: 0.99
   gradient_steps: 1
@@ -25,6 +25,7 @@ config:
   policy_kwargs:
     final_layer_bound: 0.003
     init: paper
+    layer_norm: none
     net_arch:
     - 400
     - 300
@@ -34,29 +35,36 @@ config:
   tau: 0.005
   train_freq: 1
 provenance:
-  command: 'python -m sb3_cheetah.train --algo ddpg --env HalfCheetah-v5
-    --entry HalfCheetah-v5 -f sweeps/runs/ou/theta_1.0__sigma_0.1__50k/seed_1/trial_1
-    --seed 1 --verbose 0 --eval-freq 5000 --final-eval-episodes 10 -params num_threads:1
-    noise:{sigma: 0.1, theta: 1.0, type: ornstein-uhlenbeck}'
-  final_mean_return: 3600.2960162000004
+  code_version: 6eb78ff
+  command: python -m sb3_cheetah.train --algo ddpg --env HalfCheetah-v5 --entry HalfCheetah-v5-paper
+    -f sweeps/runs/verdicts/best/best/seed_103/trial_3 --seed 103 --verbose 0 --eval-freq
+    5000 --final-eval-episodes 10 -params num_threads:1
+  cpu:
+  - capability: AVX2
+    family_model: 25/1
+    model_name: AMD EPYC
+  final_mean_return: 2500.9957606
   final_returns:
-  - 3407.52358
-  - 3894.611946
-  - 3877.140912
-  - 3493.57803
-  - 3574.197623
-  - 3336.658638
-  - 3749.227738
-  - 3573.082216
-  - 3541.457613
-  - 3555.481866
-  row: theta 1.0, sigma 0.1, 50k
-  seed: 1
+  - 2713.0
+  - 2770.5
+  - 3111.4
+  - 621.5
+  - 1350.6
+  - 2974.4
+  - 2690.5
+  - 2944.2
+  - 3000.3
+  - 2833.5
+  row: best
+  seed: 103
   seeds_of_this_row:
-    0: 2426.8027875000002
-    1: 3600.2960162000004
-    2: 1756.1035820000002
-    3: 2156.2301664
-    4: 670.8014239000001
-  setting: the paper's best configuration (--entry HalfCheetah-v5-paper)
-  table: ou
+    100: 2097.4435710999996
+    101: 3561.0294598
+    102: 3802.4480785
+    103: 2500.9957606
+    104: 713.356239
+  setting: the lower median of the row's 5 seeds
+  study: sb3_cheetah-verdicts-best
+  table: best
+  trained_by_code_versions:
+  - 6eb78ff
