@@ -665,7 +665,8 @@ def ship_median(
         "table": table.name,
         "row": label,
         "study": study.study_name,
-        "setting": f"the lower median of the row's {len(trials)} seeds",
+        # report --ship ships the paper's best configuration only (main checks the row's setting is it)
+        "setting": f"the paper's best configuration ({name}), the lower median of its {len(trials)} seeds",
         "seed": chosen.params["seed"],
         "final_mean_return": chosen.value,
         "final_returns": chosen.user_attrs["returns"],

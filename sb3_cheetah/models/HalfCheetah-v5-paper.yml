@@ -63,7 +63,8 @@ provenance:
     102: 3802.4480785
     103: 2500.9957606
     104: 713.356239
-  setting: the lower median of the row's 5 seeds
+  setting: the paper's best configuration (HalfCheetah-v5-paper), the lower median
+    of its 5 seeds
   study: sb3_cheetah-verdicts-best
   table: best
   trained_by_code_versions:
