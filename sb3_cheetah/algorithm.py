@@ -174,7 +174,7 @@ class PaperDDPG(DDPG):
             flush_denormals()
         if self.replay_buffer_class is None and not isinstance(self.observation_space, spaces.Dict):
             self.replay_buffer_class = FIFOReplayBuffer  # dict observations keep SB3's DictReplayBuffer
-        if getattr(self, "n_steps", 1) > 1:  # (a model saved before SB3 had the option has none)
+        if self.n_steps > 1:  # (SB3's __init__ sets it, also for a loaded model saved before the option)
             fifo = isinstance(self.replay_buffer_class, type) and issubclass(self.replay_buffer_class, FIFOReplayBuffer)
             if not fifo:
                 raise ValueError(f"n_steps={self.n_steps}: needs the FIFO replay buffer (flat observations)")

@@ -277,12 +277,10 @@ def plan(base: str, tables: dict[str, Table], work_list: Work, args: argparse.Na
 def recorded_rate(folder: Path | None, studies: list[str]) -> tuple[float | None, str]:
     """The median steps/s of the runs of ``studies`` recorded in ``folder`` (whole runs: random steps and
     evaluations included), and where it comes from; None where no record has one."""
-    rates = [
-        r["user_attrs"]["steps_per_s"]
-        for name in (studies if folder is not None else [])
-        for r in ledger.read(Path(folder or ".") / f"{name}.jsonl")
-        if "steps_per_s" in r["user_attrs"]
-    ]
+    if folder is None:
+        return None, "no record folder"
+    records = [r for name in studies for r in ledger.read(folder / f"{name}.jsonl")]
+    rates = [r["user_attrs"]["steps_per_s"] for r in records if "steps_per_s" in r["user_attrs"]]
     if not rates:
         return None, "no run of these tables is recorded with its rate"
     return statistics.median(rates), f" (the median of their {len(rates)} runs recorded in {folder})"
