@@ -128,12 +128,7 @@ class PaperDDPG(DDPG):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ) -> None:
-        if optimizer not in OPTIMIZERS:
-            raise ValueError(f"optimizer={optimizer!r}: allowed values are {', '.join(OPTIMIZERS)}")
-        if n_steps < 1:
-            raise ValueError(f"n_steps={n_steps}: must be >= 1")  # SB3 would take 0 as one step
-        if reset_interval < 0:
-            raise ValueError(f"reset_interval={reset_interval}: must be >= 0 (0: no resets)")
+        self.check_keywords(optimizer, batch_size, buffer_size, n_steps, reset_interval)
         policy_kwargs = dict(policy_kwargs or {})
         policy_kwargs.setdefault("optimizer_class", OPTIMIZERS[optimizer])
         super().__init__(
@@ -166,6 +161,22 @@ class PaperDDPG(DDPG):
         self.reset_interval = reset_interval
         if _init_setup_model:
             self._setup_model()
+
+    @staticmethod
+    def check_keywords(optimizer: str, batch_size: int, buffer_size: int, n_steps: int, reset_interval: int) -> None:
+        """The constructor's checks of its own keywords that SB3 does not make, in one place: the YAML schema
+        (:mod:`sb3_cheetah.config`) asks them too, before any environment exists.
+
+        :raises ValueError: ``keyword=value: what is allowed``
+        """
+        if optimizer not in OPTIMIZERS:
+            raise ValueError(f"optimizer={optimizer!r}: allowed values are {', '.join(OPTIMIZERS)}")
+        if batch_size > buffer_size:  # SB3 would sample the same transitions several times in every batch
+            raise ValueError(f"batch_size={batch_size}: must be <= buffer_size ({buffer_size})")
+        if n_steps < 1:
+            raise ValueError(f"n_steps={n_steps}: must be >= 1")  # SB3 would take 0 as one step
+        if reset_interval < 0:
+            raise ValueError(f"reset_interval={reset_interval}: must be >= 0 (0: no resets)")
 
     def _setup_model(self) -> None:
         if self.fast:

@@ -65,9 +65,7 @@ class FIFOReplayBuffer(ReplayBuffer):
         self.timeout_as_terminal, self.n_steps, self.gamma = timeout_as_terminal, n_steps, gamma
         # Check the size before SB3's np.zeros, which only reserves address space and would fail late.
         obs_dim = int(np.prod(get_obs_shape(observation_space)))  # type: ignore[arg-type]
-        act_dim = get_action_dim(action_space)
-        per_slot = 4 * (obs_dim * (1 if optimize_memory_usage else 2) + act_dim + 3)  # + reward, done, timeout
-        needed = per_slot * max(buffer_size // n_envs, 1) * n_envs
+        needed = self.bytes_needed(buffer_size, obs_dim, get_action_dim(action_space), n_envs, optimize_memory_usage)
         free = available_memory_bytes()
         if free is not None and needed > free:
             raise MemoryError(
@@ -90,6 +88,15 @@ class FIFOReplayBuffer(ReplayBuffer):
         self.actions = np.zeros(self.actions.shape, dtype=np.float32)
         for array in self._storage():
             array.fill(0)
+
+    @staticmethod
+    def bytes_needed(
+        buffer_size: int, obs_dim: int, act_dim: int, n_envs: int = 1, optimize_memory_usage: bool = False
+    ) -> int:
+        """The bytes of this buffer's storage (float32 observations, next observations, actions, reward, done and
+        timeout), which its constructor allocates at once."""
+        per_slot = 4 * (obs_dim * (1 if optimize_memory_usage else 2) + act_dim + 3)
+        return per_slot * max(buffer_size // n_envs, 1) * n_envs
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> ReplayBufferSamples:
         """SB3's samples; with ``n_steps`` > 1 SB3's own n-step samples (``NStepReplayBuffer``'s computation on

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import copy
 import inspect
-import itertools
 import json
 import re
 from collections.abc import Callable
@@ -333,9 +332,13 @@ def _check_relations(config: dict[str, Any]) -> None:
         if k not in allowed:
             takes = f"{config['optimizer']} takes {', '.join(allowed)}"
             raise ConfigError(f"policy_kwargs.optimizer_kwargs.{k}={v!r} is invalid: {takes}")
-    batch, size = config["batch_size"], config["buffer_size"]
-    if batch > size:
-        raise ConfigError(f"batch_size={batch} is invalid: must be <= buffer_size ({size})")
+    keywords = ("optimizer", "batch_size", "buffer_size", "n_steps", "reset_interval")
+    try:
+        PaperDDPG.check_keywords(*(config[k] for k in keywords))
+    except ValueError as error:
+        setting, reason = str(error).split(": ", 1)
+        raise ConfigError(f"{setting} is invalid: {reason}") from None
+    # learn()'s total and the constructor's learning_starts: no constructor sees both.
     if config["learning_starts"] > config["n_timesteps"]:
         raise ConfigError(
             f"learning_starts={config['learning_starts']} is invalid: must be <= n_timesteps ({config['n_timesteps']})"
@@ -362,18 +365,13 @@ def check_against_env(config: dict[str, Any], obs_dim: int, n_actions: int, avai
         if isinstance(value, list) and len(value) != n_actions:
             allowed = f"a number or a list of {n_actions} numbers (one per action dimension)"
             raise ConfigError(f"noise.{key}={value!r} is invalid: {allowed}")
-    arch = config["policy_kwargs"]["net_arch"] or [400, 300]
-    pi, qf = (arch["pi"], arch["qf"]) if isinstance(arch, dict) else (arch, arch)
-
-    def weights(sizes: list[int]) -> int:
-        return sum((a + 1) * b for a, b in itertools.pairwise(sizes))
-
-    # Online and target weights, gradients and two optimizer moments: five float32 copies of each network.
-    networks = 5 * 4 * (weights([obs_dim, *pi, n_actions]) + weights([obs_dim + n_actions, *qf, 1]))
-    buffer = 4 * (2 * obs_dim + n_actions + 3) * config["buffer_size"]
+    arch = config["policy_kwargs"]["net_arch"]
+    networks = PaperPolicy.bytes_needed(obs_dim, n_actions, arch)
+    size = config["buffer_size"]
+    buffer = FIFOReplayBuffer.bytes_needed(size, obs_dim, n_actions, config["n_envs"], config["optimize_memory_usage"])
     if available is not None and networks + buffer > available:
         raise ConfigError(
-            f"buffer_size={config['buffer_size']} with policy_kwargs.net_arch={arch} is invalid: needs "
+            f"buffer_size={size} with policy_kwargs.net_arch={arch or [400, 300]} is invalid: needs "
             f"{(networks + buffer) / 2**30:.2f} GiB (buffer {buffer / 2**30:.2f}, networks {networks / 2**30:.2f}) "
             f"but {available / 2**30:.2f} GiB of memory is available"
         )

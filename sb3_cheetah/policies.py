@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Any, Literal, get_args
 
@@ -97,6 +98,18 @@ class PaperPolicy(TD3Policy):
         self.final_layer_bound = final_layer_bound
         self.layer_norm = layer_norm
         super().__init__(*args, **kwargs)
+
+    @staticmethod
+    def bytes_needed(obs_dim: int, n_actions: int, net_arch: list[int] | dict[str, list[int]] | None) -> int:
+        """The bytes of the actor and critic in training: five float32 copies of each network's weights (online,
+        target, gradients and two optimizer moments). ``net_arch`` as SB3 takes it (None: [400, 300])."""
+        arch = net_arch or [400, 300]
+        pi, qf = (arch["pi"], arch["qf"]) if isinstance(arch, dict) else (arch, arch)
+
+        def weights(sizes: list[int]) -> int:
+            return sum((a + 1) * b for a, b in itertools.pairwise(sizes))
+
+        return 5 * 4 * (weights([obs_dim, *pi, n_actions]) + weights([obs_dim + n_actions, *qf, 1]))
 
     def make_actor(self, features_extractor: BaseFeaturesExtractor | None = None) -> Actor:
         actor = super().make_actor(features_extractor)

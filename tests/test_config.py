@@ -140,3 +140,31 @@ def test_each_choice_has_one_registry_that_the_schema_reads() -> None:
     assert typing.get_args(fields["init"].annotation) == policies.INIT_SCHEMES
     assert typing.get_args(fields["layer_norm"].annotation) == policies.LAYER_NORM_CHOICES
     assert typing.get_args(cfg.OUNoiseSpec.model_fields["increments"].annotation) == noise.INCREMENTS
+
+
+def test_a_relation_the_constructor_checks_is_refused_by_the_schema_in_the_same_words() -> None:
+    # One check, two callers: the YAML is refused before any environment, the constructor in Python.
+    entry = {"n_timesteps": 1000, "learning_starts": 100, "batch_size": 64, "buffer_size": 32}
+    with pytest.raises(cfg.ConfigError) as from_yaml:
+        cfg.resolve(entry)
+    with pytest.raises(ValueError) as from_python:
+        PaperDDPG("MlpPolicy", gym.make("Pendulum-v1"), batch_size=64, buffer_size=32, device="cpu")
+    assert str(from_yaml.value) == "batch_size=64 is invalid: must be <= buffer_size (32)"
+    assert str(from_python.value) == "batch_size=64: must be <= buffer_size (32)"
+
+
+def test_the_memory_check_counts_what_the_buffer_allocates() -> None:
+    # The schema's figure for the buffer is the buffer's own: refused with one byte too few, passed with enough.
+    from sb3_cheetah.buffers import FIFOReplayBuffer
+    from sb3_cheetah.policies import PaperPolicy
+
+    config = cfg.resolve({"n_timesteps": 1000, "learning_starts": 100, "buffer_size": 1000})
+    env = gym.make("HalfCheetah-v5")
+    buffer = FIFOReplayBuffer(1000, env.observation_space, env.action_space, device="cpu")
+    stored = sum(a.nbytes for a in (buffer.observations, buffer.next_observations, buffer.actions))
+    stored += sum(a.nbytes for a in (buffer.rewards, buffer.dones, buffer.timeouts))
+    needed = PaperPolicy.bytes_needed(17, 6, None) + FIFOReplayBuffer.bytes_needed(1000, 17, 6)
+    assert FIFOReplayBuffer.bytes_needed(1000, 17, 6) == stored
+    cfg.check_against_env(config, 17, 6, needed)
+    with pytest.raises(cfg.ConfigError, match=r"buffer_size=1000 with policy_kwargs\.net_arch=\[400, 300\]"):
+        cfg.check_against_env(config, 17, 6, needed - 1)
