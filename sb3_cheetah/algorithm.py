@@ -19,12 +19,13 @@ from stable_baselines3.common.utils import FloatSchedule, update_learning_rate
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.td3.policies import CnnPolicy
 
+from sb3_cheetah import threads
 from sb3_cheetah.buffers import FIFOReplayBuffer
 from sb3_cheetah.fast import Actor, BufferSampler, FastUpdate, flush_denormals, layout, supports
 from sb3_cheetah.noise import AdaptiveGaussianNoise, OrnsteinUhlenbeckNoise, SeededNoise
 from sb3_cheetah.policies import OPTIMIZERS, PaperMultiInputPolicy, PaperPolicy
 from sb3_cheetah.rollout import applies, collect_steps
-from sb3_cheetah.threads import RECHOOSE_EVERY, default_threads, usable_cpus
+from sb3_cheetah.threads import default_threads, usable_cpus
 
 SelfPaperDDPG = TypeVar("SelfPaperDDPG", bound="PaperDDPG")
 
@@ -367,7 +368,7 @@ class PaperDDPG(DDPG):
         # Other programs started or ended since the last choice: two threads that wait on each other would cost
         # several-fold, and one thread on an idle CPU a quarter. The C++ update's second thread notices a busy CPU
         # itself (its stalls, within a few updates), so it is simply tried again; torch's threads are chosen anew.
-        if self._auto_threads and self._n_updates % RECHOOSE_EVERY == 0 and self._n_updates > 0:
+        if self._auto_threads and self._n_updates % threads.RECHOOSE_EVERY == 0 and self._n_updates > 0:
             own = self._threads > 1 and self._fast_update.own_threads(self.batch_size)
             self._use_threads(min(2, usable_cpus()) if own else self._default_threads())
         gamma = 1.0 if self.n_steps > 1 else self.gamma  # an n-step batch holds its discounts (fast.sampler)

@@ -13,6 +13,9 @@ drift of the machine hits them alike. Variants:
 * ``fast-1t``: ``PaperDDPG`` with ``num_threads=1``;
 * ``fast-py``: ``PaperDDPG`` with its Python update instead of the C++ one (``SB3_CHEETAH_NATIVE=0``), the same
   floats: what the C++ step gains;
+* ``fast:NAME=VALUE[,NAME=VALUE]`` (also ``fast-1t:…``, ``fast-py:…``): the variant with constants of
+  :mod:`sb3_cheetah.threads` set otherwise (``threads.CONSTANTS``): each constant's value measured against another
+  in one alternating run, ``fast/fast:NAME=VALUE`` (above 1: the package's value pays);
 * ``cleanrl-torch``, ``cleanrl-jax``: CleanRL's ``ddpg_continuous_action.py`` and ``ddpg_continuous_action_jax.py``
   (``--cleanrl`` names a checkout of CleanRL; they run with ``--policy-frequency 1``, i.e. DDPG, and their
   learning-phase rate is read from the cumulative ``SPS:`` lines they print). CleanRL's networks are 256-256,
@@ -51,7 +54,7 @@ from typing import Any
 import numpy as np
 import torch as th
 
-from sb3_cheetah import files, machine, shipping
+from sb3_cheetah import files, machine, shipping, threads
 from sb3_cheetah.errors import fail
 
 
@@ -101,6 +104,10 @@ VARIANT_TEXT = {
     "cleanrl-jax": "CleanRL's ddpg_continuous_action_jax.py (v4, policy frequency 1)",
 }
 VARIANTS = tuple(VARIANT_TEXT)
+CONSTANT_TEXT = {
+    "v:NAME=VALUE": "variant v with the constant NAME of `sb3_cheetah.threads` set to VALUE (the C++ update's waiting "
+    "rule, `CPP_TIMING`, by key); the ratio `v/v:NAME=VALUE` is the package's value against that one, per round"
+}
 PEERS = {"cleanrl-torch": "ddpg_continuous_action.py", "cleanrl-jax": "ddpg_continuous_action_jax.py"}
 BUFFER_SIZE = 10_000
 # CleanRL pins gymnasium 0.29, which has HalfCheetah up to v4 (v5 is the same model and reward, gymnasium 1.x).
@@ -168,11 +175,13 @@ def child_main(spec: dict[str, Any]) -> None:
     if spec.get("variants"):
         same_process_main(spec)
         return
-    th.set_flush_denormal(spec["variant"] == "stock+ftz")  # before any parallel op: worker threads inherit it
+    variant, constants = split_variant(spec["variant"])
+    threads.set_constants(constants)  # before the model is built: its update reads them then
+    th.set_flush_denormal(variant == "stock+ftz")  # before any parallel op: worker threads inherit it
     if spec["threads"] is not None:
         th.set_num_threads(spec["threads"])
-    model = make_model(spec["variant"], spec["setting"], spec["learning_starts"], spec["device"])
-    if spec["threads"] is not None and spec["variant"] == "fast":
+    model = make_model(variant, spec["setting"], spec["learning_starts"], spec["device"])
+    if spec["threads"] is not None and variant == "fast":
         model.num_threads = spec["threads"]
     if spec.get("whole"):
         seconds, evaluated = whole_run(model, spec["whole"])
@@ -181,6 +190,28 @@ def child_main(spec: dict[str, Any]) -> None:
         print(json.dumps({**result, "evaluation_steps": evaluated, "updates": model._n_updates}))
         return
     print(json.dumps({**learning_phase(model, spec), "package": shipping.code_version()}))
+
+
+def split_variant(text: str) -> tuple[str, dict[str, float]]:
+    """``"fast:RECHOOSE_EVERY=1000,stall_window=128"`` as the variant and the thread constants it sets.
+
+    :raises ValueError: ``variants=...: what is allowed`` for an unknown variant, a constant on a variant that is
+        not ``PaperDDPG``'s, or a constant :func:`sb3_cheetah.threads.check_constants` refuses
+    """
+    variant, _, rest = text.partition(":")
+    if variant not in VARIANTS:
+        raise ValueError(f"variants={text!r} is invalid: one of {', '.join(VARIANTS)} (fast ones with :NAME=VALUE)")
+    constants: dict[str, float] = {}
+    for item in filter(None, rest.split(",")):
+        name, equals, value = item.partition("=")
+        if not (variant.startswith("fast") and equals and re.fullmatch(r"[0-9.e+-]+", value)):
+            raise ValueError(f"variants={text!r} is invalid: fast, fast-1t or fast-py with :NAME=NUMBER,...")
+        constants[name] = float(value)
+    try:
+        threads.check_constants(constants)
+    except ValueError as error:
+        raise ValueError(f"variants={text!r} is invalid: {error}") from None
+    return variant, constants
 
 
 def learning_phase(model: Any, spec: dict[str, Any]) -> dict[str, Any]:
@@ -419,16 +450,21 @@ def measure(args: argparse.Namespace, setting: str, variant: str) -> dict[str, A
 
 
 def table(variants: list[str], results: dict[str, Any]) -> list[str]:
-    """Markdown rows: median [min–max] steps/s per variant, then each variant's per-round ratio to stock."""
-    ratios = [f"{v.split('@')[0]}/{v}" if "@" in v else f"{v}/stock" for v in variants if v != "stock"]
+    """Markdown rows: median [min–max] steps/s per variant, then each variant's per-round ratio to stock (to the
+    same variant of this version for ``v@version``, to the package's constants for ``v:NAME=VALUE``)."""
+
+    def against(v: str) -> str:
+        return v.split("@")[0] if "@" in v else v.split(":")[0] if ":" in v else "stock"
+
+    ratios = [f"{against(v)}/{v}" if against(v) != "stock" else f"{v}/stock" for v in variants if v != "stock"]
     header = "| setting | batch | " + " | ".join(variants) + " | " + " | ".join(ratios) + " |"
     rows = [header, "|" + "---|" * (header.count("|") - 1)]
     for setting, data in results["settings"].items():
         rates = {v: [r["steps_per_s"] for r in data["runs"][v]] for v in variants}
         cells = [spread(rates[v]) for v in variants]
         for v in variants:
-            if "@" in v:  # the same variant of two code versions, round by round
-                ratio = [a / b for a, b in zip(rates[v.split("@")[0]], rates[v], strict=True)]
+            if against(v) != "stock" and against(v) in rates:  # two versions, or two values of constants, per round
+                ratio = [a / b for a, b in zip(rates[against(v)], rates[v], strict=True)]
                 cells.append(f"{statistics.median(ratio):.2f}× [{min(ratio):.2f}–{max(ratio):.2f}]")
             elif v != "stock" and "stock" in rates:
                 ratio = [a / b for a, b in zip(rates[v], rates["stock"], strict=True)]
@@ -468,7 +504,7 @@ def setting_text(name: str) -> str:
 def record_text(name: str, record: dict[str, Any]) -> list[str]:
     """One record's section: what it measured, its command and code version, its table."""
     measured = {v for data in record["settings"].values() for v in data["runs"]}
-    variants = [v for v in VARIANTS if v in measured] + sorted(v for v in measured if "@" in v)
+    variants = [v for v in VARIANTS if v in measured] + sorted(v for v in measured if v not in VARIANTS)
     what = f"whole runs of {record['whole']:,} steps" if record.get("whole") else "the learning phase"
     load = record.get("load", 0)
     beside = f"{load} busy processes beside it" if load else "idle"
@@ -508,7 +544,7 @@ def page_text(records: Path, page: Path) -> str:
         page=page,
         records=records,
         settings="\n".join(f"- `{n}`: {setting_text(n)}" for n in used),
-        variants="\n".join(f"- `{v}`: {t}" for v, t in VARIANT_TEXT.items()),
+        variants="\n".join(f"- `{v}`: {t}" for v, t in {**VARIANT_TEXT, **CONSTANT_TEXT}.items()),
     )
     for kind, lines in kinds.items():
         text += f"\n## {kind}\n" + "\n".join(lines) + "\n"
@@ -518,7 +554,13 @@ def page_text(records: Path, page: Path) -> str:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m sb3_cheetah.bench", description=__doc__.split("\n")[0])
     p.add_argument("--settings", nargs="+", default=["paper", "zoo"], choices=list(SETTINGS))
-    p.add_argument("--variants", nargs="+", default=["stock", "stock+ftz", "fast"], choices=VARIANTS)
+    p.add_argument(
+        "--variants",
+        nargs="+",
+        default=["stock", "stock+ftz", "fast"],
+        metavar="VARIANT",
+        help=f"{', '.join(VARIANTS)}; fast ones also as fast:NAME=VALUE,... (constants of sb3_cheetah.threads)",
+    )
     p.add_argument("--rounds", type=int, default=5, help="alternating timed rounds per variant")
     p.add_argument("--steps", type=int, default=2000, help="timed environment steps per round")
     p.add_argument("--learning-starts", type=int, default=1000)
@@ -570,6 +612,11 @@ def check(args: argparse.Namespace) -> str | None:
     for key, low in bounds:
         if getattr(args, key) is not None and getattr(args, key) < low:
             return f"{key}={getattr(args, key)} is invalid: an integer >= {low}"
+    for variant in args.variants:
+        try:
+            split_variant(variant)
+        except ValueError as error:
+            return str(error)
     if args.device not in ("cpu", "cuda"):
         return f"device={args.device!r} is invalid: cpu or cuda"
     if args.device == "cuda" and not th.cuda.is_available():

@@ -39,6 +39,30 @@ CPP_TIMING = {
     "stall_window": 256,  # this many updates: the C++ update goes back to one thread
 }
 """How the C++ update's two threads wait on each other (passed to it at construction, in this order)."""
+CONSTANTS = ("TWO_THREADS_FROM", "OWN_THREADS_BELOW", "RECHOOSE_EVERY", "LOAD_LOOKS", "LOAD_INTERVAL", *CPP_TIMING)
+"""Every constant above by name: ``python -m sb3_cheetah.bench --variants fast fast:NAME=VALUE`` measures a value
+against another (:func:`set_constants`)."""
+
+
+def check_constants(values: dict[str, float]) -> None:
+    """:raises ValueError: ``NAME=value: what is allowed``, where a name is not one of :data:`CONSTANTS` or its
+    value out of range (the C++ update's times and counts >= 0, the others > 0)."""
+    for name, value in values.items():
+        if name not in CONSTANTS:
+            raise ValueError(f"{name}={value}: not a thread constant; one of {', '.join(CONSTANTS)}")
+        if not (value >= 0 if name in CPP_TIMING else value > 0):
+            raise ValueError(f"{name}={value}: must be {'>= 0' if name in CPP_TIMING else '> 0'}")
+
+
+def set_constants(values: dict[str, float]) -> None:
+    """Set constants of :data:`CONSTANTS` by name for the models built afterwards in this process (a benchmark's
+    variant; the library never calls it). :raises ValueError: as :func:`check_constants`"""
+    check_constants(values)
+    for name, value in values.items():
+        if name in CPP_TIMING:
+            CPP_TIMING[name] = int(value)
+        else:
+            globals()[name] = type(globals()[name])(value)
 
 
 def usable_cpus() -> int:
@@ -55,7 +79,7 @@ def own_running() -> int:
     return count
 
 
-def load_of_others(looks: int = LOAD_LOOKS, interval: float = LOAD_INTERVAL) -> float:
+def load_of_others(looks: int | None = None, interval: float | None = None) -> float:
     """Threads of other programs running or runnable now: the kernel's count (``procs_running`` in /proc/stat)
     less this process's own, the least of ``looks`` looks ``interval`` seconds apart. Unlike the load average,
     which follows a minute behind, it sees the load of this moment; a busy program shows in every look, a
@@ -64,9 +88,9 @@ def load_of_others(looks: int = LOAD_LOOKS, interval: float = LOAD_INTERVAL) -> 
     if not Path("/proc/stat").exists():
         return max((os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0) - 1.0, 0.0)
     least = float("inf")
-    for i in range(looks):
+    for i in range(LOAD_LOOKS if looks is None else looks):
         if i:
-            time.sleep(interval)
+            time.sleep(LOAD_INTERVAL if interval is None else interval)
         own_before = own_running()
         lines = Path("/proc/stat").read_text().splitlines()
         running = next(int(line.split()[1]) for line in lines if line.startswith("procs_running"))

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 import torch as th
 
-from sb3_cheetah import bench, machine, shipping
+from sb3_cheetah import bench, machine, shipping, threads
 
 
 @pytest.mark.slow
@@ -89,6 +89,9 @@ def test_busy_processes_run_during_the_block_and_are_gone_after() -> None:
         ("--whole", "-5"),
         ("--device", "tpu"),
         ("--same-process --variants", "cleanrl-jax"),
+        ("--variants", "fast:NO_SUCH=1"),
+        ("--variants", "stock:RECHOOSE_EVERY=10"),
+        ("--variants", "fast:RECHOOSE_EVERY=0"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(flag: str, value: str) -> None:
@@ -156,3 +159,29 @@ def test_against_runs_each_variant_from_the_other_checkout_too_and_the_page_show
     with pytest.raises(SystemExit) as exit_info:
         bench.main(["--page", str(page), "--records", str(tmp_path / "none")])
     assert exit_info.value.code == 2
+
+
+@pytest.mark.slow
+def test_a_constant_variant_builds_its_model_with_that_constant(monkeypatch) -> None:
+    """``fast:NAME=VALUE``: the child sets the constant before the model exists, and its update reads it. Here the
+    C++ update's own threads are turned off at batch 32, so it runs on one torch thread where it would take two."""
+    assert bench.split_variant("fast:OWN_THREADS_BELOW=16,stall_window=128") == (
+        "fast",
+        {"OWN_THREADS_BELOW": 16.0, "stall_window": 128.0},
+    )
+    monkeypatch.setattr(threads, "OWN_THREADS_BELOW", threads.OWN_THREADS_BELOW)  # restored after the test
+    monkeypatch.setitem(threads.CPP_TIMING, "stall_window", threads.CPP_TIMING["stall_window"])
+    threads.set_constants({"OWN_THREADS_BELOW": 16, "stall_window": 128})
+    assert threads.OWN_THREADS_BELOW == 16 and threads.CPP_TIMING["stall_window"] == 128
+    model = bench.make_model("fast", "paper", learning_starts=50)
+    model.learn(60)
+    assert model._fast_update.native_applies() and not model._fast_update.own_threads(32)
+    run = bench.child_run("fast:OWN_THREADS_BELOW=16", "paper", steps=20, learning_starts=50, warmup=5)
+    assert run["threads"] == 1  # batch 32 x 1: torch's second thread does not pay (TWO_THREADS_FROM)
+
+
+def test_a_constant_variants_ratio_is_the_packages_value_over_that_one() -> None:
+    runs = {"fast": [{"steps_per_s": 300.0}, {"steps_per_s": 500.0}], "fast:LOAD_LOOKS=1": [{"steps_per_s": 100.0}] * 2}
+    rows = bench.table(["fast", "fast:LOAD_LOOKS=1"], {"settings": {"paper": {"batch_size": 32, "runs": runs}}})
+    assert rows[0].endswith("| fast/stock | fast/fast:LOAD_LOOKS=1 |")
+    assert rows[-1] == "| paper | 32 | 400 [300–500] | 100 [100–100] | – | 4.00× [3.00–5.00] |"

@@ -16,6 +16,7 @@ from stable_baselines3 import DDPG
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
+from sb3_cheetah import threads
 from sb3_cheetah.algorithm import PaperDDPG
 from sb3_cheetah.buffers import FIFOReplayBuffer
 from sb3_cheetah.fast import Batch, BufferSampler, native
@@ -138,7 +139,7 @@ def test_cpp_update_computes_the_python_update_to_the_bit(
     assert native.module() is not None, "the C++ update did not build"
     cpp, python = (PaperDDPG(env=cheetah, seed=0, device="cpu", policy_kwargs={"layer_norm": layer_norm}) for _ in "ab")
     python._fast_update._native = None  # type: ignore[union-attr]
-    own = two_threads and batch_size < native.OWN_THREADS_BELOW
+    own = two_threads and batch_size < threads.OWN_THREADS_BELOW
     torch_threads = cpp._fast_update.use_threads(2 if two_threads else 1, batch_size)  # type: ignore[union-attr]
     assert cpp._fast_update.two_threads is own  # type: ignore[union-attr]
     assert torch_threads == (2 if two_threads and not own else 1)

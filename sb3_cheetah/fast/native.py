@@ -3,10 +3,10 @@
 The C++ step calls the same ATen ops on the same tensors in the same order as the Python step, so it computes the
 same floats (``tests/test_fast.py`` checks that to the bit); what it saves is the interpreter between the ops
 (its gain: ``fast-1t`` against ``fast-py`` in ``docs/benchmarks.md``). With ``two_threads`` (batches below
-:data:`OWN_THREADS_BELOW`) it runs the update's independent ops on a second thread of its own, each op whole on
-one thread (so again the same floats; its gain: ``fast`` against ``fast-1t``); when the two threads stall on
-each other (other programs busy on the CPU) it goes back to one. From that batch size up it runs on torch's
-intra-op threads, as the Python step does.
+:data:`~sb3_cheetah.threads.OWN_THREADS_BELOW`) it runs the update's independent ops on a second thread of its
+own, each op whole on one thread (so again the same floats; its gain: ``fast`` against ``fast-1t``); when the two
+threads stall on each other (other programs busy on the CPU) it goes back to one. From that batch size up it runs
+on torch's intra-op threads, as the Python step does.
 torch's extension loader compiles it once per machine, torch installation and source (30–90 s, with the C++
 compiler and ninja, announced in one line; the build is kept in :func:`build_directory`, which every install of the
 same source with the same torch shares), on the first training step: loading a model to replay it builds nothing.
@@ -27,7 +27,6 @@ from typing import Any
 
 import torch as th
 
-from sb3_cheetah import threads
 from sb3_cheetah.fast.mlp import MLP
 
 _SOURCE = Path(__file__).with_name("native.cpp")
@@ -97,9 +96,6 @@ def applies(device: th.device) -> bool:
     """Whether the C++ step runs on ``device``: the CPU (it calls oneDNN's fused linear + ReLU from the same batch
     size as the Python step, :data:`~sb3_cheetah.fast.mlp.FUSED_FROM`)."""
     return device.type == "cpu"
-
-
-OWN_THREADS_BELOW = threads.OWN_THREADS_BELOW  # (its value and reason: sb3_cheetah.threads)
 
 
 def net(mlp: MLP) -> Any:

@@ -104,13 +104,13 @@ class FastUpdate:
 
     def own_threads(self, batch_size: int) -> bool:
         """Whether two threads run the C++ step on threads of its own at this batch size (below
-        :data:`~sb3_cheetah.fast.native.OWN_THREADS_BELOW`), rather than on torch's intra-op threads."""
-        return self.native_applies() and batch_size < native.OWN_THREADS_BELOW
+        :data:`~sb3_cheetah.threads.OWN_THREADS_BELOW`), rather than on torch's intra-op threads."""
+        return self.native_applies() and batch_size < threads.OWN_THREADS_BELOW
 
     def use_threads(self, threads: int, batch_size: int) -> int:
         """Run the update on ``threads`` threads; returns torch's intra-op thread count to set for that.
 
-        Below :data:`~sb3_cheetah.fast.native.OWN_THREADS_BELOW` the C++ step runs on at most two threads of its
+        Below :data:`~sb3_cheetah.threads.OWN_THREADS_BELOW` the C++ step runs on at most two threads of its
         own (its independent products side by side), with torch on one, which beats torch's two intra-op threads
         at these sizes; from there, and for the Python step, torch's intra-op threads split each product
         (``docs/benchmarks.md``).
