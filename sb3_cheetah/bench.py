@@ -30,7 +30,9 @@ harness that imports both libraries would: the first variant starts in a fresh i
 the process-wide torch settings the previous one left (``PaperDDPG`` sets one torch thread and flush-denormal).
 
 ``--load N`` starts N busy processes for the whole measurement (a CPU shared with other programs) and stops them
-after. ``--sgemm`` prints how fast the update's matrix products run against this CPU's peak single-thread sgemm.
+after; with ``--load-after S`` they start S seconds into each measurement instead (programs that start while a run
+goes on: after the run chose its threads). ``--sgemm`` prints how fast the update's matrix products run against
+this CPU's peak single-thread sgemm.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import warnings
 from collections.abc import Iterator
@@ -364,12 +367,19 @@ def peer_run(
 
 
 @contextlib.contextmanager
-def busy_processes(n: int) -> Iterator[None]:
-    """``n`` processes that keep one CPU each busy while the block runs (other programs on a shared machine)."""
-    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+def busy_processes(n: int, after: float = 0.0) -> Iterator[None]:
+    """``n`` processes that keep one CPU each busy while the block runs (other programs on a shared machine),
+    starting ``after`` seconds into it (other programs that start while a run goes on)."""
+    procs: list[subprocess.Popen[bytes]] = []
+    start = threading.Timer(
+        after, lambda: procs.extend(subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n))
+    )
+    start.start()
     try:
         yield
     finally:
+        start.cancel()
+        start.join()
         for p in procs:
             p.kill()
             p.wait()
@@ -508,6 +518,8 @@ def record_text(name: str, record: dict[str, Any]) -> list[str]:
     what = f"whole runs of {record['whole']:,} steps" if record.get("whole") else "the learning phase"
     load = record.get("load", 0)
     beside = f"{load} busy processes beside it" if load else "idle"
+    if load and record.get("load_after") is not None:
+        beside += f" from {record['load_after']:g} s into each measurement"
     lines = [
         f"### {what}, {beside} (`{name}`)",
         "",
@@ -567,6 +579,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--warmup", type=int, default=1000, help="learning steps before timing")
     p.add_argument("--threads", type=int, default=None, help="torch threads per run (default: each variant's own)")
     p.add_argument("--load", type=int, default=0, metavar="N", help="busy processes running beside the measurement")
+    p.add_argument(
+        "--load-after",
+        type=float,
+        default=None,
+        metavar="S",
+        help="the --load processes start S seconds into each measurement (other programs starting meanwhile)",
+    )
     p.add_argument("--device", default="cpu", help="cpu or cuda")
     p.add_argument("--cleanrl", default=None, help="a CleanRL checkout, for the cleanrl-* variants")
     p.add_argument("--peer-python", default=sys.executable, help="the Python that runs CleanRL (its own venv)")
@@ -608,6 +627,7 @@ def check(args: argparse.Namespace) -> str | None:
         ("whole", 0),
         ("threads", 1),
         ("load", 0),
+        ("load_after", 0),
     )
     for key, low in bounds:
         if getattr(args, key) is not None and getattr(args, key) < low:
@@ -617,6 +637,8 @@ def check(args: argparse.Namespace) -> str | None:
             split_variant(variant)
         except ValueError as error:
             return str(error)
+    if args.load_after is not None and (not args.load or args.same_process):
+        return f"load_after={args.load_after} is invalid: with --load N (N >= 1), not with --same-process"
     if args.device not in ("cpu", "cuda"):
         return f"device={args.device!r} is invalid: cpu or cuda"
     if args.device == "cuda" and not th.cuda.is_available():
@@ -652,8 +674,10 @@ def main(argv: list[str] | None = None) -> int:
     against = shipping.code_version(Path(args.against).resolve()) if args.against else None
     if against:  # each variant also from the other checkout, alternating with this one's
         args.variants = [*args.variants, *(f"{v}@{against}" for v in args.variants)]
-    with busy_processes(args.load):
-        print(f"Machine: {machine.description()}; {args.load} busy processes beside it", flush=True)
+    arriving = args.load_after is not None
+    with busy_processes(0 if arriving else args.load):
+        later = f" from {args.load_after:g} s into each measurement" if arriving else ""
+        print(f"Machine: {machine.description()}; {args.load} busy processes beside it{later}", flush=True)
         if args.sgemm:
             for setting in args.settings:
                 print(sgemm_report(setting), flush=True)
@@ -665,6 +689,7 @@ def main(argv: list[str] | None = None) -> int:
             "torch": th.__version__,
             "date": time.strftime("%Y-%m-%d"),
             "load": args.load,
+            "load_after": args.load_after,
             "whole": args.whole,
             "against": against,
             "rounds": args.rounds,
@@ -682,7 +707,8 @@ def main(argv: list[str] | None = None) -> int:
                     print(f"{setting} {variant}: {rates}", flush=True)
             for _ in range(0 if args.same_process else args.rounds):
                 for variant in variants:
-                    run = measure(args, setting, variant)
+                    with busy_processes(args.load if arriving else 0, args.load_after or 0.0):
+                        run = measure(args, setting, variant)
                     runs[variant].append(run)
                     windows = ", ".join(f"{r:.0f}" for r in run.get("chunks", [])) if args.drift else ""
                     took = f"({run['seconds']:.0f} s)" if args.whole else ""

@@ -9,6 +9,7 @@ import shutil
 import statistics
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -79,6 +80,21 @@ def test_busy_processes_run_during_the_block_and_are_gone_after() -> None:
     assert not set(children) & set(after)
 
 
+def test_busy_processes_that_arrive_later_start_after_their_delay_and_are_gone_after() -> None:
+    def busy() -> set[str]:
+        return set(subprocess.run(["pgrep", "-f", "while True: pass"], capture_output=True, text=True).stdout.split())
+
+    before = busy()
+    with bench.busy_processes(2, after=1.0):
+        assert busy() == before  # not yet
+        deadline = time.monotonic() + 30
+        while len(busy() - before) < 2 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        arrived = busy() - before
+        assert len(arrived) == 2
+    assert not arrived & busy()
+
+
 @pytest.mark.parametrize(
     ("flag", "value"),
     [
@@ -92,6 +108,7 @@ def test_busy_processes_run_during_the_block_and_are_gone_after() -> None:
         ("--variants", "fast:NO_SUCH=1"),
         ("--variants", "stock:RECHOOSE_EVERY=10"),
         ("--variants", "fast:RECHOOSE_EVERY=0"),
+        ("--load-after", "5"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(flag: str, value: str) -> None:
