@@ -81,3 +81,8 @@ def set_trial_system_attr(trial: Any, key: str, value: Any) -> None:
     """Optuna's storage call for a trial's system attributes (its public ``set_system_attr`` is deprecated):
     what optuna-dashboard does not list with the user attributes."""
     trial.study._storage.set_trial_system_attr(trial._trial_id, key, value)
+
+
+def trial_system_attrs(trial: Any) -> dict[str, Any]:
+    """A running trial's system attributes (Optuna's ``Trial`` shows its user attributes only), from the storage."""
+    return dict(trial.study._storage.get_trial_system_attrs(trial._trial_id))

@@ -9,7 +9,7 @@ and its value is the mean over those seeds of the final deterministic return (10
 default, so that one seed that flips onto its back or one lucky seed does not decide a ranking). While a run
 trains, its periodic evaluations are reported to the trial; Optuna's :class:`~optuna.pruners.MedianPruner` stops
 a trial that is below the median of earlier trials at the same step (from 25,000 steps on), so compute goes to
-promising settings.
+promising settings; the settings of ``--enqueue`` run whole (designed points: an ablation's).
 
 **Confirm.** ``--confirm K`` reruns the K best settings of the search on further tuning seeds (a second study),
 so that the setting chosen rests on more seeds than one lucky pair. ``--best`` prints the setting with the
@@ -45,7 +45,7 @@ from optuna.storages import fail_stale_trials
 from optuna.trial import TrialState
 
 from sb3_cheetah import config as cfg
-from sb3_cheetah import ledger, shipping
+from sb3_cheetah import ledger, private, shipping
 from sb3_cheetah.children import (
     fresh_folder,
     interruptible,
@@ -243,7 +243,7 @@ class Objective:
             entry = self.space.base_entry
             cmd = train_command(entry, params, seed, folder, self.extra, self.n_timesteps, self.eval_freq)
             trial.set_user_attr(f"command_{seed}", shipping.command_line(cmd))
-            on_eval = self.pruning(trial, i) if self.prune else None
+            on_eval = self.pruning(trial, i) if self.prune and not designed(trial) else None
             run, final = train_run(cmd, folder, on_eval=on_eval, study=trial.study)
             values.append(float(final["mean_return"]))
             trial.set_user_attr("returns", values)  # final return per seed, in seed order
@@ -265,6 +265,12 @@ class Objective:
             return trial.should_prune()
 
         return on_eval
+
+
+def designed(trial: optuna.Trial) -> bool:
+    """Whether the trial's setting was given in advance (an ``--enqueue`` point, or the retry of one): such a trial
+    runs every seed whole, never pruned, as an ablation's points must."""
+    return "fixed_params" in private.trial_system_attrs(trial)
 
 
 def open_search(

@@ -50,3 +50,13 @@ def test_the_ablations_first_point_is_the_default_entry_itself() -> None:
     assert cfg.setting_key(cfg.canonical(cfg.resolve(tune.entry_of(points[0], space)))) == cfg.setting_key(default)
     wider = cfg.resolve(tune.entry_of(points[5], space))["policy_kwargs"]["net_arch"]
     assert wider == {"pi": [400, 300], "qf": [512, 512]}
+
+
+def test_an_enqueued_point_and_its_retry_run_whole_and_a_sample_may_be_pruned() -> None:
+    study = tune.open_search(optuna.storages.InMemoryStorage(), "s", 0, [{"update": "32x4"}])
+    enqueued = study.ask()
+    assert tune.designed(enqueued)
+    study.tell(enqueued, state=optuna.trial.TrialState.FAIL)
+    optuna.storages.RetryFailedTrialCallback()(study, study.trials[0])  # what a dead worker's trial gets
+    assert tune.designed(study.ask())
+    assert not tune.designed(study.ask())  # TPE's own sample
