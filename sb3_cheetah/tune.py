@@ -249,6 +249,7 @@ class Objective:
             trial.set_user_attr("returns", values)  # final return per seed, in seed order
             trial.set_user_attr(f"run_{seed}", str(run))
             trial.set_user_attr(f"cpu_{seed}", shipping.cpu_of(run, "HalfCheetah-v5"))
+            trial.set_user_attr(f"code_{seed}", shipping.trained_by(run, "HalfCheetah-v5"))  # "-dirty": not clean
             trial.set_user_attr(f"steps_per_s_{seed}", round(final["steps_per_s"], 1))
             store_curves(trial, f"curves_{seed}", read_curves(run))
         return statistics.fmean(values)

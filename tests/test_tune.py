@@ -11,7 +11,7 @@ import optuna
 import pytest
 
 from sb3_cheetah import config as cfg
-from sb3_cheetah import tune
+from sb3_cheetah import ledger, machine, shipping, tune
 
 
 @pytest.mark.parametrize("name", list(tune.SPACES))
@@ -60,3 +60,16 @@ def test_an_enqueued_point_and_its_retry_run_whole_and_a_sample_may_be_pruned() 
     optuna.storages.RetryFailedTrialCallback()(study, study.trials[0])  # what a dead worker's trial gets
     assert tune.designed(study.ask())
     assert not tune.designed(study.ask())  # TPE's own sample
+
+
+@pytest.mark.slow
+def test_a_trials_record_states_each_runs_cpu_kind_and_code_version(tmp_path: Path) -> None:
+    cmd = [sys.executable, "-m", "sb3_cheetah.tune", "--space", "sample-efficient", "--study", "t", "--trials", "1"]
+    cmd += ["--seeds", "5", "-n", "600", "--eval-freq", "300", "--out", str(tmp_path), "--ledger", str(tmp_path)]
+    done = subprocess.run([*cmd, "-params", "learning_starts:100"], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    (record,) = ledger.read(tmp_path / "t.jsonl")
+    attrs = record["user_attrs"]
+    assert record["state"] == "COMPLETE" and len(attrs["returns"]) == 1
+    assert attrs["cpu_5"] == [machine.cpu_kind()]
+    assert attrs["code_5"] == [shipping.code_version()]
