@@ -17,6 +17,7 @@ anchors:
   - {agent: MR.Q, file: mrq, seeds: 10, adds: "model-based representation, TD3-style actor",
      return_50k: 5422, sd_50k: 884, return_100k: 7872, return_300k: 10835}
   - {agent: SAC, file: sac, seeds: 10, adds: "-", return_50k: 4212, sd_50k: 525, return_100k: 6156, return_300k: 8593}
-# Not in those files, and read off a plot (approximate): OpenAI Spinning Up's DDPG on HalfCheetah-v3 (10 seeds),
-# about 2,300 at 50k, 4,300 at 100k, 7,800 at 300k (spinningup.openai.com, "Benchmarks for Spinning Up
-# Implementations"); not checked against raw results.
+# Not in those files, and read off a plot (approximate, no spread): OpenAI Spinning Up's DDPG on HalfCheetah-v3
+# (spinningup.openai.com, "Benchmarks for Spinning Up Implementations"); not checked against raw results.
+  - {agent: "Spinning Up DDPG (v3, read off its plot)", file: null, seeds: 10, adds: "-", return_50k: 2300,
+     sd_50k: null, return_100k: 4300, return_300k: 7800}

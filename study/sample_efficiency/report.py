@@ -1,0 +1,176 @@
+"""``python -m study.sample_efficiency.report``: ``docs/sample-efficiency.md`` from the records alone.
+
+What it reads: the search on the tuning seeds (``docs/trials/sb3_cheetah-tune-se.jsonl``, written by
+``python -m sb3_cheetah.tune --space sample-efficient``; its first trials are the ablation's designed points of
+``start.yml``), the pre-registered round (``plan.yml``) and the published anchors (``anchors.yml``). Nothing on the
+page is typed by hand: a new trial is a new record, and the page is written again.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from sb3_cheetah import files, ledger, machine
+
+HERE = Path(__file__).parent
+STUDY = "sb3_cheetah-tune-se"
+N_TIMESTEPS = 50_000
+
+# How each parameter of the sample-efficient space (sb3_cheetah.tune.sample_efficient) reads as a change.
+CHANGES = {
+    "update": lambda v: f"{v.replace('x', ' × ')} updates per step",
+    "n_steps": lambda v: f"{v}-step targets",
+    "reset_interval": lambda v: f"resets every {v:,} steps" if v else "no resets",
+    "critic": lambda v: f"critic {v}",
+    "beta1": lambda v: f"Adam β1 {v}",
+    "layer_norm": lambda v: "layer norm in both networks" if v == "both" else f"layer norm: {v}",
+}
+
+
+def change_text(params: dict[str, Any], default: dict[str, Any]) -> str:
+    """What a trial's setting changes from the default's, in words (``the default`` where nothing)."""
+    changed = []
+    for key, value in params.items():
+        if value == default.get(key):
+            continue
+        words = CHANGES.get(key)
+        changed.append(words(value) if words else f"{key.replace('_', ' ')} {value:.3g}")
+    return ", ".join(changed) or "the default (`HalfCheetah-v5`)"
+
+
+def minutes(trial: dict[str, Any]) -> float:
+    """Minutes of one run of the trial's setting: 50,000 steps at its runs' mean rate (evaluations included)."""
+    rates = [trial["user_attrs"][f"steps_per_s_{s}"] for s in trial["user_attrs"]["seeds"]]
+    return N_TIMESTEPS / statistics.fmean(rates) / 60
+
+
+def kinds(trials: list[dict[str, Any]]) -> str:
+    """The CPU kinds that ran these trials, and their code versions."""
+    seen: dict[str, None] = {}
+    versions: dict[str, None] = {}
+    for t in trials:
+        for seed in t["user_attrs"]["seeds"]:
+            for kind in t["user_attrs"].get(f"cpu_{seed}", []):
+                seen.setdefault(machine.kind_text(kind))
+            for version in t["user_attrs"].get(f"code_{seed}", []):
+                versions.setdefault(version)
+    return (
+        f"CPU kind: {'; '.join(seen) or 'not recorded'}; code version(s): "
+        f"{', '.join(f'`{v}`' for v in versions) or 'not recorded'}"
+    )
+
+
+def trial_row(trial: dict[str, Any], default: dict[str, Any]) -> str:
+    attrs = trial["user_attrs"]
+    returns = attrs.get("returns", [])
+    per_seed = " | ".join(f"{r:,.0f}" for r in returns) + " | –" * (len(attrs["seeds"]) - len(returns))
+    if trial["state"] == "COMPLETE":
+        spread = f" ± {statistics.stdev(returns):,.0f}" if len(returns) > 1 else ""
+        summary = f"**{statistics.fmean(returns):,.0f}**{spread} | {min(returns):,.0f} | {minutes(trial):.1f}"
+    else:
+        summary = f"{trial['state'].lower()} | – | –"
+    return f"| {trial['number']} | {change_text(trial['params'], default)} | {per_seed} | {summary} |"
+
+
+def trials_table(trials: list[dict[str, Any]], default: dict[str, Any], seeds: list[int]) -> list[str]:
+    head = "| trial | what changes from the default | " + " | ".join(f"seed {s}" for s in seeds)
+    return [
+        head + " | mean ± sd | worst | min per run |",
+        "|---|---|" + "---|" * len(seeds) + "---|---|---|",
+        *(trial_row(t, default) for t in trials),
+    ]
+
+
+def mean_sd(mean: float, sd: float | None) -> str:
+    return f"{mean:,} ± {sd:,}" if sd is not None else f"≈ {mean:,}"
+
+
+def anchors_table(anchors: list[dict[str, Any]]) -> list[str]:
+    lines = [
+        "| agent | seeds | what it adds | at 50k: mean ± sd | at 100k | at 300k |",
+        "|---|---|---|---|---|---|",
+    ]
+    for a in anchors:
+        lines.append(
+            f"| {a['agent']} | {a['seeds']} | {a['adds']} | {mean_sd(a['return_50k'], a['sd_50k'])} | "
+            f"{a['return_100k']:,} | {a['return_300k']:,} |"
+        )
+    return lines
+
+
+def page(trials: list[dict[str, Any]], plan: dict[str, Any], anchors: dict[str, Any]) -> str:
+    finished = [t for t in trials if t["state"] in ("COMPLETE", "PRUNED")]
+    designed = [t for t in finished if "fixed_params" in t["system_attrs"]]
+    sampled = sorted((t for t in finished if t not in designed), key=lambda t: -(t["value"] or float("-inf")))
+    default = next((t["params"] for t in designed if t["number"] == 0), designed[0]["params"] if designed else {})
+    seeds = finished[0]["user_attrs"]["seeds"] if finished else []
+    rule = plan["rule"]
+    lines = [
+        "# More return per environment step",
+        "",
+        "Written by `python -m study.sample_efficiency.report` from the records: the search on the tuning seeds",
+        f"(`docs/trials/{STUDY}.jsonl`), the round's plan (`study/sample_efficiency/plan.yml`) and the published",
+        "anchors (`study/sample_efficiency/anchors.yml`). The question, the options and the plan:",
+        "[`study/sample_efficiency/README.md`](../study/sample_efficiency/README.md).",
+        "",
+        "## The ablation, on the tuning seeds",
+        "",
+        f"The designed points first (`start.yml`), each run whole on the tuning seeds {', '.join(map(str, seeds))}",
+        "(never reported as a result): the default entry, then one option at a time and their combinations.",
+        "Final return: 10 deterministic episodes after 50,000 steps; ± is the standard deviation over the seeds;",
+        "minutes per run on one torch thread, two runs at a time on the 2-core machine (evaluations included).",
+        kinds(designed) + ".",
+        "",
+        *(trials_table(designed, default, seeds) if designed else ["No designed point has finished yet."]),
+        "",
+        "## The search",
+        "",
+        "TPE's own samples after the designed points, best mean first (pruned: stopped below the median of the",
+        "earlier trials at the same step, from 25,000 steps of a run).",
+        "",
+        *(trials_table(sampled, default, seeds) if sampled else ["No sampled trial has finished yet."]),
+        "",
+        "## The pre-registered round",
+        "",
+        f"Seeds {plan['seeds'][0]}–{plan['seeds'][-1]}, the candidate against the default (`{plan['default']}`) "
+        "on the same seeds; the rule, committed before the round's first run: the candidate's mean final return",
+        f"≥ {rule['mean_at_least']:,}, every seed ≥ {rule['every_seed_at_least']:,}, above the default by Welch's "
+        f"two-sided t-test at p < {rule['welch_two_sided_p_below']}, and at most {rule['minutes_alone_at_most']} "
+        "minutes a run alone on the idle 2-core machine.",
+        "",
+        f"Candidate: {'`' + str(plan['candidate']) + '`' if plan['candidate'] else 'not chosen yet'}.",
+        "",
+        "## Published anchors",
+        "",
+        "Evaluation return on HalfCheetah-v4 at 50,000, 100,000 and 300,000 environment steps, mean and standard",
+        "deviation over seeds, recomputed from the per-seed result files named in `anchors.yml`.",
+        "",
+        *anchors_table(anchors["anchors"]),
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m study.sample_efficiency.report", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument("--ledger", default="docs/trials", help="folder of the committed trial records")
+    parser.add_argument("--page", default="docs/sample-efficiency.md")
+    args = parser.parse_args(argv)
+    path = Path(args.ledger) / f"{STUDY}.jsonl"
+    trials = sorted(ledger.read(path), key=lambda t: t["number"]) if path.is_file() else []
+    plan = yaml.safe_load((HERE / "plan.yml").read_text())
+    anchors = yaml.safe_load((HERE / "anchors.yml").read_text())
+    files.atomic_text(Path(args.page), page(trials, plan, anchors))
+    print(args.page)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

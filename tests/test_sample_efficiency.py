@@ -1,0 +1,45 @@
+"""docs/sample-efficiency.md from the records: the ablation's rows are the records' per-seed values."""
+
+from __future__ import annotations
+
+import statistics
+from pathlib import Path
+
+import optuna
+import yaml
+
+from sb3_cheetah import ledger, tune
+from study.sample_efficiency import report
+
+HERE = Path(report.__file__).parent
+
+
+def test_the_ablation_rows_are_the_recorded_seeds_and_the_search_follows(tmp_path: Path) -> None:
+    points = tune.load_points(str(HERE / "start.yml"), tune.SPACES["sample-efficient"])
+    study = tune.open_search(optuna.storages.InMemoryStorage(), report.STUDY, 0, points[:2])
+    finals = [[4100.0, 4500.0, 3900.0], [5200.0, 4800.0, 5600.0], [3000.0, 3300.0, 2900.0]]
+    for values in finals:  # two designed points, then one of TPE's samples
+        trial = study.ask()
+        tune.sample_efficient(trial)
+        trial.set_user_attr("seeds", [1100, 1101, 1102])
+        trial.set_user_attr("returns", values)
+        for seed in (1100, 1101, 1102):
+            trial.set_user_attr(f"steps_per_s_{seed}", 100.0)  # 50,000 steps in 500 s: 8.3 min
+            trial.set_user_attr(f"cpu_{seed}", [{"model_name": "X", "family_model": "1/2", "capability": "AVX2"}])
+            trial.set_user_attr(f"code_{seed}", ["abc1234"])
+        study.tell(trial, statistics.fmean(values))
+    ledger.save(study, tmp_path)
+    page = tmp_path / "page.md"
+    assert report.main(["--ledger", str(tmp_path), "--page", str(page)]) == 0
+    text = page.read_text()
+    rows = [line for line in text.splitlines() if line.startswith("| 0 |") or line.startswith("| 1 |")]
+    sd = statistics.stdev(finals[1])
+    assert rows == [
+        "| 0 | the default (`HalfCheetah-v5`) | 4,100 | 4,500 | 3,900 | **4,167** ± 306 | 3,900 | 8.3 |",
+        f"| 1 | 3-step targets | 5,200 | 4,800 | 5,600 | **5,200** ± {sd:,.0f} | 4,800 | 8.3 |",
+    ]
+    search = text.split("## The search")[1].split("## The pre-registered round")[0]
+    assert "| 2 | " in search and "3,000 | 3,300 | 2,900" in search
+    assert "X (family/model 1/2, AVX2); code version(s): `abc1234`" in text
+    plan = yaml.safe_load((HERE / "plan.yml").read_text())
+    assert f"Seeds {plan['seeds'][0]}–{plan['seeds'][-1]}" in text
