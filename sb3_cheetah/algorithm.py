@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 import warnings
 from typing import Any, ClassVar, TypeVar
 
@@ -292,7 +293,8 @@ class PaperDDPG(DDPG):
         super().set_parameters(load_path_or_dict, exact_match, device)
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_fast_update", "_sampler", "_fast_actor", "critic_lr_schedule"]
+        excluded = ["_fast_update", "_sampler", "_fast_actor", "critic_lr_schedule", "update_seconds"]
+        return [*super()._excluded_save_params(), *excluded]
 
     @property
     def current_noise_sigma(self) -> float | None:
@@ -340,6 +342,7 @@ class PaperDDPG(DDPG):
         update_learning_rate(self.critic.optimizer, critic_lr)
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        start = time.perf_counter()
         interval = getattr(self, "reset_interval", 0)
         if interval and self.num_timesteps < self._total_timesteps:
             due = self.num_timesteps // interval  # resets there should have been by now
@@ -347,6 +350,8 @@ class PaperDDPG(DDPG):
                 self.reset_networks()
                 self._resets = due
         self._train(gradient_steps, batch_size)
+        # The run's time split (train's final_eval.json): not saved with the model, counted from its (re)load.
+        self.update_seconds = getattr(self, "update_seconds", 0.0) + time.perf_counter() - start
 
     def reset_networks(self) -> None:
         """Actor, critic and targets initialised afresh (:meth:`PaperPolicy.reset_networks`) and the optimizers'

@@ -275,15 +275,19 @@ class AtomicEvalCallback(EvalCallback):
 
     def __init__(self, eval_env: Any, run: Path, **kwargs: Any) -> None:
         self.run, self.staging = run, run / checkpoints.STAGING
+        self.seconds = 0.0  # spent evaluating (the run's time split)
         super().__init__(eval_env, best_model_save_path=str(self.staging), log_path=str(self.staging), **kwargs)
 
     def _on_step(self) -> bool:
+        start = time.perf_counter()
         try:
             going_on = super()._on_step()
         except BaseException:  # a partial file never goes into place, nor stays behind
             for staged in self.staging.glob("*"):
                 staged.unlink(missing_ok=True)
             raise
+        finally:
+            self.seconds += time.perf_counter() - start
         for name in ("evaluations.npz", "best_model.zip"):
             if (self.staging / name).is_file():
                 os.replace(self.staging / name, self.run / name)
@@ -516,6 +520,7 @@ def summarize(model: PaperDDPG, manager: PaperExperimentManager, episodes: int, 
         "num_timesteps": model.num_timesteps,
         "wall_time_s": seconds,
         "steps_per_s": steps / max(seconds, 1e-9),
+        "time_split_s": time_split(model, manager, seconds),
     }
     files.atomic_text(Path(manager.save_path, "final_eval.json"), json.dumps(summary, indent=2))
     for cb in manager.callbacks:
@@ -532,6 +537,14 @@ def summarize(model: PaperDDPG, manager: PaperExperimentManager, episodes: int, 
         f"{where_it_stands(manager, mean)}"
         f"Model: {manager.save_path}/{manager.env_name}.zip\nTensorBoard: tensorboard --logdir {tb}"
     )
+
+
+def time_split(model: PaperDDPG, manager: PaperExperimentManager, seconds: float) -> dict[str, float]:
+    """Where the training's ``seconds`` went: gradient updates, periodic evaluations, and the rest (environment
+    steps, action selection, the buffer, checkpoints and logs)."""
+    updates = getattr(model, "update_seconds", 0.0)
+    evaluations = sum(cb.seconds for cb in manager.callbacks if isinstance(cb, AtomicEvalCallback))
+    return {"updates": updates, "evaluations": evaluations, "rest": seconds - updates - evaluations}
 
 
 def best_periodic(manager: PaperExperimentManager) -> str:

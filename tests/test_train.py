@@ -80,6 +80,9 @@ def test_default_command_writes_zoo_layout_and_tensorboard(tmp_path: Path) -> No
     final = json.loads((run / "final_eval.json").read_text())
     assert acc.Scalars("eval/final_mean_reward")[0].value == pytest.approx(final["mean_return"], rel=1e-5)
     assert final["num_timesteps"] == 2500 and len(final["returns"]) == 2
+    split = final["time_split_s"]  # its parts add up to the training's wall time; each was spent
+    assert sum(split.values()) == pytest.approx(final["wall_time_s"], rel=1e-9)
+    assert split["updates"] > 0 and split["evaluations"] > 0 and split["rest"] > 0
     hparams = plugin_data_pb2.HParamsPluginData.FromString(
         acc.PluginTagToContent("hparams")["_hparams_/session_start_info"]
     ).session_start_info.hparams
