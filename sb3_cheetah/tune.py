@@ -251,6 +251,8 @@ class Objective:
             trial.set_user_attr(f"cpu_{seed}", shipping.cpu_of(run, "HalfCheetah-v5"))
             trial.set_user_attr(f"code_{seed}", shipping.trained_by(run, "HalfCheetah-v5"))  # "-dirty": not clean
             trial.set_user_attr(f"steps_per_s_{seed}", round(final["steps_per_s"], 1))
+            if "time_split_s" in final:  # seconds of updates, evaluations and the rest
+                trial.set_user_attr(f"time_split_{seed}", {k: round(v, 1) for k, v in final["time_split_s"].items()})
             store_curves(trial, f"curves_{seed}", read_curves(run))
         return statistics.fmean(values)
 

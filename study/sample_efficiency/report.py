@@ -49,6 +49,14 @@ def minutes(trial: dict[str, Any]) -> float:
     return N_TIMESTEPS / statistics.fmean(rates) / 60
 
 
+def updates_share(trial: dict[str, Any]) -> str:
+    """The share of the runs' wall time spent in gradient updates (``–`` where the record has no time split)."""
+    splits = [trial["user_attrs"].get(f"time_split_{s}") for s in trial["user_attrs"]["seeds"]]
+    if not splits or any(s is None for s in splits):
+        return "–"
+    return f"{sum(s['updates'] for s in splits) / sum(sum(s.values()) for s in splits):.0%}"
+
+
 def kinds(trials: list[dict[str, Any]]) -> str:
     """The CPU kinds that ran these trials, and their code versions."""
     seen: dict[str, None] = {}
@@ -72,16 +80,17 @@ def trial_row(trial: dict[str, Any], default: dict[str, Any]) -> str:
     if trial["state"] == "COMPLETE":
         spread = f" ± {statistics.stdev(returns):,.0f}" if len(returns) > 1 else ""
         summary = f"**{statistics.fmean(returns):,.0f}**{spread} | {min(returns):,.0f} | {minutes(trial):.1f}"
+        summary += f" | {updates_share(trial)}"
     else:
-        summary = f"{trial['state'].lower()} | – | –"
+        summary = f"{trial['state'].lower()} | – | – | –"
     return f"| {trial['number']} | {change_text(trial['params'], default)} | {per_seed} | {summary} |"
 
 
 def trials_table(trials: list[dict[str, Any]], default: dict[str, Any], seeds: list[int]) -> list[str]:
     head = "| trial | what changes from the default | " + " | ".join(f"seed {s}" for s in seeds)
     return [
-        head + " | mean ± sd | worst | min per run |",
-        "|---|---|" + "---|" * len(seeds) + "---|---|---|",
+        head + " | mean ± sd | worst | min per run | in updates |",
+        "|---|---|" + "---|" * len(seeds) + "---|---|---|---|",
         *(trial_row(t, default) for t in trials),
     ]
 
@@ -123,7 +132,9 @@ def page(trials: list[dict[str, Any]], plan: dict[str, Any], anchors: dict[str, 
         f"The designed points first (`start.yml`), each run whole on the tuning seeds {', '.join(map(str, seeds))}",
         "(never reported as a result): the default entry, then one option at a time and their combinations.",
         "Final return: 10 deterministic episodes after 50,000 steps; ± is the standard deviation over the seeds;",
-        "minutes per run on one torch thread, two runs at a time on the 2-core machine (evaluations included).",
+        "minutes per run on one torch thread, two runs at a time on the 2-core machine (evaluations included),",
+        "and the share of that time spent in gradient updates (the rest: environment steps, action selection,",
+        "evaluations).",
         kinds(designed) + ".",
         "",
         *(trials_table(designed, default, seeds) if designed else ["No designed point has finished yet."]),
