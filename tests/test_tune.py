@@ -3,6 +3,7 @@ the space it was started with."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -12,6 +13,8 @@ import pytest
 
 from sb3_cheetah import config as cfg
 from sb3_cheetah import ledger, machine, shipping, tune
+
+START = Path(__file__).parent.parent / "study" / "sample_efficiency" / "start.yml"  # the ablation's points
 
 
 @pytest.mark.parametrize("name", list(tune.SPACES))
@@ -44,7 +47,7 @@ def test_a_study_refuses_another_space(tmp_path: Path) -> None:
 
 def test_the_ablations_first_point_is_the_default_entry_itself() -> None:
     space = tune.SPACES["sample-efficient"]
-    points = tune.load_points(str(Path(__file__).parent.parent / "study/sample_efficiency/start.yml"), space)
+    points = tune.load_points(str(START), space)
     assert len(points) == 8 and points[1] == {**points[0], "n_steps": 3}
     default = cfg.entry_setting("HalfCheetah-v5")
     assert cfg.setting_key(cfg.canonical(cfg.resolve(tune.entry_of(points[0], space)))) == cfg.setting_key(default)
@@ -73,3 +76,29 @@ def test_a_trials_record_states_each_runs_cpu_kind_and_code_version(tmp_path: Pa
     assert record["state"] == "COMPLETE" and len(attrs["returns"]) == 1
     assert attrs["cpu_5"] == [machine.cpu_kind()]
     assert attrs["code_5"] == [shipping.code_version()]
+
+
+@pytest.mark.slow
+def test_a_point_run_again_goes_on_from_the_runs_its_interrupted_attempt_left(tmp_path: Path, monkeypatch) -> None:
+    """A finished seed is kept, an interrupted one resumed (here: trained, not yet evaluated), nothing trained twice;
+    the attempt is the stopped one of an interrupted search, enqueued again when the same command goes on."""
+    monkeypatch.chdir(tmp_path)
+    space = tune.SPACES["sample-efficient"]
+    storage, (point, *_) = optuna.storages.InMemoryStorage(), tune.load_points(str(START), space)
+    study = tune.open_search(storage, "s", 0, [point])
+    objective = tune.Objective([5, 6], Path("out"), ["learning_starts:100"], 600, 300, True, space)
+    first = study.ask()
+    objective(first)
+    study.tell(first, state=optuna.trial.TrialState.FAIL)  # as an interrupted trial is
+    (attempt,) = study.get_trials(states=[optuna.trial.TrialState.FAIL])
+    six = Path(attempt.user_attrs["run_6"])
+    returns = json.loads((six / "final_eval.json").read_text())["returns"]
+    (six / "final_eval.json").unlink()  # seed 6 stopped after its training, before its final evaluation
+    study = tune.open_search(storage, "s", 0, [point])  # the same command again
+    again = study.ask()
+    assert again.number == 1 and tune.designed(again)
+    value = objective(again)
+    assert value == pytest.approx((attempt.user_attrs["returns"][0] + sum(returns) / len(returns)) / 2)
+    assert not Path("out/trial_1").exists()  # no seed trained again
+    assert json.loads((six / "final_eval.json").read_text())["returns"] == returns  # the same model, evaluated
+    assert len((six / "HalfCheetah-v5" / "starts.txt").read_text().splitlines()) == 2  # its start and the resume
