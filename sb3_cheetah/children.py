@@ -136,6 +136,10 @@ def train_command(
     return cmd
 
 
+CHECKPOINT_WAIT = 120.0
+"""Seconds an interrupted training gets to write its checkpoint (model and buffer) before it is killed."""
+
+
 def train_run(
     cmd: list[str],
     folder: Path,
@@ -154,19 +158,30 @@ def train_run(
     with tempfile.TemporaryFile("w+") as err:
         child = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, text=True, preexec_fn=die_with_parent)
         seen = 0
-        while child.poll() is None:
-            time.sleep(poll)
-            stop_if_signalled()
-            if study is not None:
-                fail_stale_trials(study)
-            if on_eval is None:
-                continue
-            for step, value in periodic_evaluations(folder)[seen:]:
-                seen += 1
-                if on_eval(step, value):
-                    child.kill()
-                    child.wait()
-                    raise optuna.TrialPruned(f"stopped at step {step} (evaluation {value:.0f})")
+        try:
+            while child.poll() is None:
+                time.sleep(poll)
+                stop_if_signalled()
+                if study is not None:
+                    fail_stale_trials(study)
+                if on_eval is None:
+                    continue
+                for step, value in periodic_evaluations(folder)[seen:]:
+                    seen += 1
+                    if on_eval(step, value):
+                        child.kill()
+                        child.wait()
+                        raise optuna.TrialPruned(f"stopped at step {step} (evaluation {value:.0f})")
+        except KeyboardInterrupt:
+            # The training stops as a run started by hand does on Ctrl-C: with a checkpoint of the step it came
+            # at, from which a trial run again goes on (tune's earlier_run). Then this process stops.
+            child.send_signal(signal.SIGINT)
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                child.wait(timeout=CHECKPOINT_WAIT)
+            if child.poll() is None:
+                child.kill()
+                child.wait()
+            raise
         if child.returncode != 0:
             err.seek(0)
             raise RuntimeError(f"training failed ({child.returncode}): {err.read().strip()[-500:]}")
@@ -217,8 +232,9 @@ def periodic_evaluations(folder: Path) -> list[tuple[int, float]]:
 def interruptible(main: Callable[[], int]) -> int:
     """Run a sweep or search command; on Ctrl-C (SIGINT) or SIGTERM, one line instead of a traceback and exit
     status 128 + the signal's number (130, 143). Nothing is lost: each finished run is in the database and the
-    record as it lands, and the interrupted one is marked failed and runs again when the same command goes on (a
-    sampled search trial is sampled anew).
+    record as it lands, the training that was going on stops with a checkpoint of its step (:func:`train_run`),
+    and the interrupted trial is marked failed and runs again when the same command goes on (a sampled search
+    trial is sampled anew; an enqueued point of ``tune`` goes on from its attempt's runs).
 
     Both signals are handled even where the command started with them ignored: a shell starts a background job
     (``sweep ... &`` in a script) with SIGINT ignored, and ``kill -INT`` must still stop it as Ctrl-C does."""

@@ -4,15 +4,18 @@ the space it was started with."""
 from __future__ import annotations
 
 import json
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import optuna
 import pytest
+import yaml
 
+from sb3_cheetah import checkpoints, ledger, machine, shipping, tune
 from sb3_cheetah import config as cfg
-from sb3_cheetah import ledger, machine, shipping, tune
 
 START = Path(__file__).parent.parent / "study" / "sample_efficiency" / "start.yml"  # the ablation's points
 
@@ -102,3 +105,30 @@ def test_a_point_run_again_goes_on_from_the_runs_its_interrupted_attempt_left(tm
     assert not Path("out/trial_1").exists()  # no seed trained again
     assert json.loads((six / "final_eval.json").read_text())["returns"] == returns  # the same model, evaluated
     assert len((six / "HalfCheetah-v5" / "starts.txt").read_text().splitlines()) == 2  # its start and the resume
+
+
+@pytest.mark.slow
+def test_an_interrupted_search_goes_on_from_the_step_its_training_stopped_at(tmp_path: Path) -> None:
+    """Ctrl-C mid-run: the training checkpoints the step it came at; the same command resumes that run (its second
+    start in the same folder) instead of training the seed again."""
+    cmd = [sys.executable, "-m", "sb3_cheetah.tune", "--space", "sample-efficient", "--study", "t", "--trials", "1"]
+    cmd += ["--seeds", "5", "-n", "4000", "--eval-freq", "500", "--out", str(tmp_path), "--ledger", str(tmp_path)]
+    default = tmp_path / "start.yml"  # the ablation's first point alone
+    default.write_text(yaml.safe_dump({"enqueue": yaml.safe_load(START.read_text())["enqueue"][:1]}))
+    cmd += ["--enqueue", str(default), "-params", "learning_starts:100", "num_threads:1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 300
+    search = tmp_path / "tune" / "search"
+    while not list(search.glob("trial_0/seed_5/ddpg/*/evaluations.npz")) and time.monotonic() < deadline:
+        assert proc.poll() is None, "the search ended before it was interrupted"
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=180)
+    assert proc.returncode == 130, err[-2000:]
+    (run,) = search.glob("trial_0/seed_5/ddpg/HalfCheetah-v5_*")
+    assert checkpoints.checkpoint_steps(run) and not (run / "final_eval.json").exists()
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    record = next(r for r in ledger.read(tmp_path / "t.jsonl") if r["state"] == "COMPLETE")
+    assert Path(record["user_attrs"]["run_5"]) == run and (run / "final_eval.json").is_file()
+    assert len((run / "HalfCheetah-v5" / "starts.txt").read_text().splitlines()) == 2
