@@ -9,13 +9,14 @@ page is typed by hand: a new trial is a new record, and the page is written agai
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from sb3_cheetah import files, ledger, machine
+from sb3_cheetah import files, ledger, machine, tune
 
 HERE = Path(__file__).parent
 STUDY = "sb3_cheetah-tune-se"
@@ -114,9 +115,13 @@ def anchors_table(anchors: list[dict[str, Any]]) -> list[str]:
 
 def page(trials: list[dict[str, Any]], plan: dict[str, Any], anchors: dict[str, Any]) -> str:
     finished = [t for t in trials if t["state"] in ("COMPLETE", "PRUNED")]
+    # In start.yml's order (a point interrupted and run again has a later trial number)
+    points = tune.load_points(str(HERE / "start.yml"), tune.SPACES["sample-efficient"])
+    order = {json.dumps(p, sort_keys=True): i for i, p in enumerate(points)}
     designed = [t for t in finished if "fixed_params" in t["system_attrs"]]
+    designed.sort(key=lambda t: order.get(json.dumps(t["params"], sort_keys=True), len(points)))
     sampled = sorted((t for t in finished if t not in designed), key=lambda t: -(t["value"] or float("-inf")))
-    default = next((t["params"] for t in designed if t["number"] == 0), designed[0]["params"] if designed else {})
+    default = points[0]  # the default entry
     seeds = finished[0]["user_attrs"]["seeds"] if finished else []
     rule = plan["rule"]
     lines = [
