@@ -69,66 +69,37 @@ def test_an_enqueued_point_and_its_retry_run_whole_and_a_sample_may_be_pruned() 
 
 
 @pytest.mark.slow
-def test_a_trials_record_states_each_runs_cpu_kind_and_code_version(tmp_path: Path) -> None:
+def test_an_interrupted_search_goes_on_from_the_runs_it_left_and_records_each_run(tmp_path: Path) -> None:
+    """Ctrl-C mid-run of a trial's second seed: the training checkpoints the step it came at. The same command runs
+    the point again: the finished seed is kept, the stopped one resumed (its second start in its folder), nothing
+    trains twice; the record states each run's CPU kind, code version and time split."""
     cmd = [sys.executable, "-m", "sb3_cheetah.tune", "--space", "sample-efficient", "--study", "t", "--trials", "1"]
-    cmd += ["--seeds", "5", "-n", "600", "--eval-freq", "300", "--out", str(tmp_path), "--ledger", str(tmp_path)]
-    done = subprocess.run([*cmd, "-params", "learning_starts:100"], capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr[-2000:]
-    (record,) = ledger.read(tmp_path / "t.jsonl")
-    attrs = record["user_attrs"]
-    assert record["state"] == "COMPLETE" and len(attrs["returns"]) == 1
-    assert attrs["cpu_5"] == [machine.cpu_kind()]
-    assert attrs["code_5"] == [shipping.code_version()]
-
-
-@pytest.mark.slow
-def test_a_point_run_again_goes_on_from_the_runs_its_interrupted_attempt_left(tmp_path: Path, monkeypatch) -> None:
-    """A finished seed is kept, an interrupted one resumed (here: trained, not yet evaluated), nothing trained twice;
-    the attempt is the stopped one of an interrupted search, enqueued again when the same command goes on."""
-    monkeypatch.chdir(tmp_path)
-    space = tune.SPACES["sample-efficient"]
-    storage, (point, *_) = optuna.storages.InMemoryStorage(), tune.load_points(str(START), space)
-    study = tune.open_search(storage, "s", 0, [point])
-    objective = tune.Objective([5, 6], Path("out"), ["learning_starts:100"], 600, 300, True, space)
-    first = study.ask()
-    objective(first)
-    study.tell(first, state=optuna.trial.TrialState.FAIL)  # as an interrupted trial is
-    (attempt,) = study.get_trials(states=[optuna.trial.TrialState.FAIL])
-    six = Path(attempt.user_attrs["run_6"])
-    returns = json.loads((six / "final_eval.json").read_text())["returns"]
-    (six / "final_eval.json").unlink()  # seed 6 stopped after its training, before its final evaluation
-    study = tune.open_search(storage, "s", 0, [point])  # the same command again
-    again = study.ask()
-    assert again.number == 1 and tune.designed(again)
-    value = objective(again)
-    assert value == pytest.approx((attempt.user_attrs["returns"][0] + sum(returns) / len(returns)) / 2)
-    assert not Path("out/trial_1").exists()  # no seed trained again
-    assert json.loads((six / "final_eval.json").read_text())["returns"] == returns  # the same model, evaluated
-    assert len((six / "HalfCheetah-v5" / "starts.txt").read_text().splitlines()) == 2  # its start and the resume
-
-
-@pytest.mark.slow
-def test_an_interrupted_search_goes_on_from_the_step_its_training_stopped_at(tmp_path: Path) -> None:
-    """Ctrl-C mid-run: the training checkpoints the step it came at; the same command resumes that run (its second
-    start in the same folder) instead of training the seed again."""
-    cmd = [sys.executable, "-m", "sb3_cheetah.tune", "--space", "sample-efficient", "--study", "t", "--trials", "1"]
-    cmd += ["--seeds", "5", "-n", "4000", "--eval-freq", "500", "--out", str(tmp_path), "--ledger", str(tmp_path)]
+    cmd += ["--seeds", "5", "6", "-n", "2000", "--eval-freq", "500", "--out", str(tmp_path), "--ledger", str(tmp_path)]
     default = tmp_path / "start.yml"  # the ablation's first point alone
     default.write_text(yaml.safe_dump({"enqueue": yaml.safe_load(START.read_text())["enqueue"][:1]}))
     cmd += ["--enqueue", str(default), "-params", "learning_starts:100", "num_threads:1"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 300
     search = tmp_path / "tune" / "search"
-    while not list(search.glob("trial_0/seed_5/ddpg/*/evaluations.npz")) and time.monotonic() < deadline:
+    while not list(search.glob("trial_0/seed_6/ddpg/*/evaluations.npz")) and time.monotonic() < deadline:
         assert proc.poll() is None, "the search ended before it was interrupted"
         time.sleep(0.5)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=180)
     assert proc.returncode == 130, err[-2000:]
-    (run,) = search.glob("trial_0/seed_5/ddpg/HalfCheetah-v5_*")
-    assert checkpoints.checkpoint_steps(run) and not (run / "final_eval.json").exists()
+    (five,) = search.glob("trial_0/seed_5/ddpg/HalfCheetah-v5_*")
+    (six,) = search.glob("trial_0/seed_6/ddpg/HalfCheetah-v5_*")
+    assert checkpoints.checkpoint_steps(six) and not (six / "final_eval.json").exists()
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
-    record = next(r for r in ledger.read(tmp_path / "t.jsonl") if r["state"] == "COMPLETE")
-    assert Path(record["user_attrs"]["run_5"]) == run and (run / "final_eval.json").is_file()
-    assert len((run / "HalfCheetah-v5" / "starts.txt").read_text().splitlines()) == 2
+    (record,) = [r for r in ledger.read(tmp_path / "t.jsonl") if r["state"] == "COMPLETE"]
+    attrs = record["user_attrs"]
+    assert record["number"] == 1 and not (search / "trial_1").exists()  # the point again, no seed trained again
+    assert [Path(attrs["run_5"]), Path(attrs["run_6"])] == [five, six]
+    starts = [len((run / "HalfCheetah-v5" / "starts.txt").read_text().splitlines()) for run in (five, six)]
+    assert starts == [1, 2]  # seed 5 kept as it was, seed 6 resumed
+    finals = [json.loads((run / "final_eval.json").read_text())["mean_return"] for run in (five, six)]
+    assert attrs["returns"] == finals and record["value"] == pytest.approx(sum(finals) / 2)
+    for seed in (5, 6):
+        assert attrs[f"cpu_{seed}"] == [machine.cpu_kind()] and attrs[f"code_{seed}"] == [shipping.code_version()]
+        assert set(attrs[f"time_split_{seed}"]) == {"updates", "evaluations", "rest"}
