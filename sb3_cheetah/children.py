@@ -17,7 +17,7 @@ import tempfile
 import time
 import warnings
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -26,6 +26,7 @@ import numpy as np
 import optuna
 from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback, fail_stale_trials
 
+from sb3_cheetah import checkpoints, shipping
 from sb3_cheetah import config as cfg
 from sb3_cheetah.config import ConfigError
 from sb3_cheetah.curves import read_scalars
@@ -35,6 +36,7 @@ from sb3_cheetah.private import set_trial_system_attr
 # Heartbeats, stale-trial retries and fail_stale_trials are marked experimental by Optuna; we rely on them on purpose.
 warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
 
+ENV_ID = "HalfCheetah-v5"  # what every training command of the sweeps and searches runs
 CURVE_TAGS = ("rollout/episode_return", "train/actor_loss", "train/critic_loss", "eval/mean_reward")
 
 
@@ -185,7 +187,51 @@ def train_run(
         if child.returncode != 0:
             err.seek(0)
             raise RuntimeError(f"training failed ({child.returncode}): {err.read().strip()[-500:]}")
-    (run,) = folder.glob("ddpg/HalfCheetah-v5_*")
+    (run,) = folder.glob(f"ddpg/{ENV_ID}_*")
+    return run, json.loads((run / "final_eval.json").read_text())
+
+
+def earlier_run(folders: Iterable[Path], cmd: list[str], folder: Path, finished: bool = True) -> Path | None:
+    """The run of the same training that an interrupted attempt left in one of ``folders``, where it can go on:
+    stopped with a checkpoint (a signal's) or after its training, or (``finished``) finished. The same training:
+    its first command is ``cmd`` (whose ``-f`` folder is ``folder``) with that attempt's folder in its place.
+    None: none."""
+    wanted = shipping.command_line(cmd)
+    for other in folders:
+        runs = sorted(other.glob(f"ddpg/{ENV_ID}_*"))
+        first = shipping.first_command(runs[0], ENV_ID) if len(runs) == 1 else None
+        if first is None or first.replace(f" -f {other} ", f" -f {folder} ") != wanted:
+            continue
+        run = runs[0]
+        if (run / "final_eval.json").is_file():
+            if finished:
+                return run
+        elif checkpoints.checkpoint_steps(run) or (run / f"{ENV_ID}.zip").is_file():
+            return run
+    return None
+
+
+def train_or_go_on(
+    cmd: list[str],
+    folder: Path,
+    earlier: Iterable[Path],
+    on_eval: Callable[[int, float], bool] | None = None,
+    study: optuna.Study | None = None,
+    finished: bool = True,
+) -> tuple[Path, dict[str, Any]]:
+    """:func:`train_run` of ``cmd`` in ``folder``, unless an interrupted attempt at the same training left its run
+    in one of the ``earlier`` folders (:func:`earlier_run`): then that run, resumed from where it stopped (``python
+    -m sb3_cheetah.train --resume``), or (``finished``: a search trial's seeds) as it finished, so a trial run
+    again trains nothing twice. A sweep's point runs once per trial: a finished run of it is another trial's
+    (``--rerun-recovered`` trains it again on purpose), so a sweep passes ``finished=False``."""
+    run = earlier_run(earlier, cmd, folder, finished)
+    if run is None:
+        return train_run(cmd, folder, on_eval=on_eval, study=study)
+    if not (run / "final_eval.json").is_file():
+        resume = [sys.executable, "-m", "sb3_cheetah.train", "--resume", str(run)]
+        return train_run(resume, run.parent.parent, on_eval=on_eval, study=study)
+    if on_eval is not None and any(on_eval(step, value) for step, value in periodic_evaluations(run.parent.parent)):
+        raise optuna.TrialPruned("below the median (a run finished before an interrupt)")
     return run, json.loads((run / "final_eval.json").read_text())
 
 

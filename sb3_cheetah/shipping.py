@@ -83,6 +83,12 @@ def trained_by(run: Path, env_id: str) -> list[str]:
     return list(dict.fromkeys(line.split("\t", 1)[0] for line in _starts(run, env_id)))
 
 
+def first_command(run: Path, env_id: str) -> str | None:
+    """The command that started a run (its first start; None for runs recorded before the starts were)."""
+    starts = _starts(run, env_id)
+    return starts[0].split("\t")[1] if starts else None
+
+
 def cpu_of(run: Path, env_id: str) -> list[machine.CpuKind]:
     """The CPU kinds that trained a run, in order (empty for runs recorded before the kind was)."""
     kinds: dict[str, machine.CpuKind] = {}

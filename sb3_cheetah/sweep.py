@@ -35,6 +35,7 @@ from optuna.trial import TrialState
 
 from sb3_cheetah import ledger, shipping
 from sb3_cheetah.children import (
+    ENV_ID,
     fresh_folder,
     interruptible,
     open_storage,
@@ -43,7 +44,7 @@ from sb3_cheetah.children import (
     stop_if_signalled,
     store_curves,
     train_command,
-    train_run,
+    train_or_go_on,
 )
 from sb3_cheetah.config import ConfigError
 from sb3_cheetah.errors import fail
@@ -151,12 +152,14 @@ class Objective:
         )
         row = self.table.row(str(label))
         slug = "".join(c if c.isalnum() or c in "-." else "_" for c in row.label)
-        folder = fresh_folder(self.out / self.table.name / slug / f"seed_{seed}" / f"trial_{trial.number}")
+        point = self.out / self.table.name / slug / f"seed_{seed}"
+        folder = fresh_folder(point / f"trial_{trial.number}")
         cmd = self.command(row, int(seed), folder)
-        trial.set_user_attr("command", shipping.command_line(cmd))
         trial.set_user_attr("host", socket.gethostname())
-        trial.set_user_attr("code", shipping.code_version())
-        run, final = train_run(cmd, folder, study=trial.study)
+        # An interrupted attempt at the point (its earlier trials' folders) goes on where it stopped.
+        run, final = train_or_go_on(cmd, folder, point.glob("trial_*"), study=trial.study, finished=False)
+        trial.set_user_attr("command", shipping.first_command(run, ENV_ID))
+        trial.set_user_attr("code", "+".join(shipping.trained_by(run, ENV_ID)))  # the versions that trained it
         trial.set_user_attr("cpu", shipping.cpu_of(run, run.name.rsplit("_", 1)[0]))  # the kinds that trained it
         trial.set_user_attr("label", f"{self.table.title}: {row.label}")
         trial.set_user_attr("final_return", round(float(final["mean_return"]), 1))

@@ -29,7 +29,6 @@ command with a PostgreSQL ``--storage`` on other machines joins the search; a de
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import socket
 import statistics
@@ -45,18 +44,18 @@ import yaml
 from optuna.storages import fail_stale_trials
 from optuna.trial import TrialState
 
-from sb3_cheetah import checkpoints, ledger, private, shipping
 from sb3_cheetah import config as cfg
+from sb3_cheetah import ledger, private, shipping
 from sb3_cheetah.children import (
+    ENV_ID,
     fresh_folder,
     interruptible,
     open_storage,
-    periodic_evaluations,
     read_curves,
     run_workers,
     store_curves,
     train_command,
-    train_run,
+    train_or_go_on,
 )
 from sb3_cheetah.errors import fail
 from sb3_cheetah.policies import INIT_SCHEMES
@@ -242,25 +241,18 @@ class Objective:
         values: list[float] = []
         for i, seed in enumerate(self.seeds):
             on_eval = self.pruning(trial, i) if self.prune and not designed(trial) else None
-            run = earlier_run(trial, seed)
-            if run is not None and (run / "final_eval.json").is_file():  # finished before the interrupt
-                final = json.loads((run / "final_eval.json").read_text())
-                if on_eval is not None and any(on_eval(*e) for e in periodic_evaluations(run.parent.parent)):
-                    raise optuna.TrialPruned("below the median (a run finished before an interrupt)")
-            elif run is not None:  # interrupted: it goes on from its checkpoint (or trained model)
-                resume = [sys.executable, "-m", "sb3_cheetah.train", "--resume", str(run)]
-                run, final = train_run(resume, run.parent.parent, on_eval=on_eval, study=trial.study)
-            else:
-                folder = fresh_folder(self.out / f"trial_{trial.number}" / f"seed_{seed}")
-                entry = self.space.base_entry
-                cmd = train_command(entry, params, seed, folder, self.extra, self.n_timesteps, self.eval_freq)
-                trial.set_user_attr(f"command_{seed}", shipping.command_line(cmd))
-                run, final = train_run(cmd, folder, on_eval=on_eval, study=trial.study)
+            folder = fresh_folder(self.out / f"trial_{trial.number}" / f"seed_{seed}")
+            entry = self.space.base_entry
+            cmd = train_command(entry, params, seed, folder, self.extra, self.n_timesteps, self.eval_freq)
+            # The same setting's runs of an interrupted attempt (a point run again) go on where they stopped.
+            earlier = self.out.glob(f"trial_*/seed_{seed}*")
+            run, final = train_or_go_on(cmd, folder, earlier, on_eval=on_eval, study=trial.study)
+            trial.set_user_attr(f"command_{seed}", shipping.first_command(run, ENV_ID))
             values.append(float(final["mean_return"]))
             trial.set_user_attr("returns", values)  # final return per seed, in seed order
             trial.set_user_attr(f"run_{seed}", str(run))
-            trial.set_user_attr(f"cpu_{seed}", shipping.cpu_of(run, "HalfCheetah-v5"))
-            trial.set_user_attr(f"code_{seed}", shipping.trained_by(run, "HalfCheetah-v5"))  # "-dirty": not clean
+            trial.set_user_attr(f"cpu_{seed}", shipping.cpu_of(run, ENV_ID))
+            trial.set_user_attr(f"code_{seed}", shipping.trained_by(run, ENV_ID))  # "-dirty": not clean
             trial.set_user_attr(f"steps_per_s_{seed}", round(final["steps_per_s"], 1))
             if "time_split_s" in final:  # seconds of updates, evaluations and the rest
                 trial.set_user_attr(f"time_split_{seed}", {k: round(v, 1) for k, v in final["time_split_s"].items()})
@@ -279,25 +271,6 @@ class Objective:
             return trial.should_prune()
 
         return on_eval
-
-
-def earlier_run(trial: optuna.Trial, seed: int) -> Path | None:
-    """The run of ``seed`` that an interrupted attempt at this trial's setting left, where it can go on: finished,
-    or resumable from a checkpoint (a signal's) or its trained model. A trial that runs a setting again (enqueued
-    anew by :func:`enqueue_once`, or retried after its worker died) inherits the attempt's user attributes, whose
-    command of the seed names the run's folder. None: train the seed afresh."""
-    recorded = trial.user_attrs.get(f"command_{seed}")
-    if recorded is None:
-        return None
-    words = recorded.split()
-    if "-f" not in words[:-1]:
-        return None
-    runs = sorted(Path(words[words.index("-f") + 1]).glob("ddpg/HalfCheetah-v5_*"))
-    if len(runs) != 1:
-        return None
-    run = runs[0]
-    going_on = checkpoints.checkpoint_steps(run) or (run / "HalfCheetah-v5.zip").is_file()
-    return run if (run / "final_eval.json").is_file() or going_on else None
 
 
 def designed(trial: optuna.Trial) -> bool:
@@ -331,20 +304,14 @@ def open_search(
 
 
 def enqueue_once(study: optuna.Study, points: list[dict[str, Any]], space: Space | None = None) -> None:
-    """Enqueue each point unless a trial of the study has run, runs or waits with it. A point whose trials failed
-    (an interrupted attempt) runs again with the newest attempt's user attributes, so it goes on from the runs that
-    attempt left (:func:`earlier_run`)."""
-
-    def point_of(t: optuna.trial.FrozenTrial) -> dict[str, Any]:
-        return (space or DDPG).completed(t.params or t.system_attrs.get("fixed_params", {}))
-
+    """Enqueue each point unless a trial of the study has run, runs or waits with it (a failed one runs again, and
+    goes on from the runs its attempt left: :func:`~sb3_cheetah.children.train_or_go_on`)."""
     live = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING, TrialState.WAITING)
-    have = [point_of(t) for t in study.get_trials(deepcopy=False, states=live)]
-    failed = study.get_trials(deepcopy=False, states=(TrialState.FAIL,))
+    trials = study.get_trials(deepcopy=False, states=live)
+    have = [(space or DDPG).completed(t.params or t.system_attrs.get("fixed_params", {})) for t in trials]
     for point in points:
         if point not in have:
-            attempts = [t for t in failed if point_of(t) == point]
-            study.enqueue_trial(point, user_attrs=attempts[-1].user_attrs if attempts else None)
+            study.enqueue_trial(point)
 
 
 def open_confirm(storage: optuna.storages.BaseStorage, search: optuna.Study, top: int) -> optuna.Study:
