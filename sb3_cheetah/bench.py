@@ -534,6 +534,11 @@ def record_text(name: str, record: dict[str, Any]) -> list[str]:
         "",
         *table(variants, record),
     ]
+    for setting, data in record["settings"].items():  # the C++ update's two threads that gave up on each other
+        stalled = {v: sum(bool(r.get("stalled")) for r in data["runs"][v]) for v in variants}
+        said = ", ".join(f"{v} in {k} of {len(data['runs'][v])}" for v, k in stalled.items() if k)
+        if said:
+            lines += ["", f"Rounds whose C++ update went back to one thread after its two stalled ({setting}): {said}."]
     if record.get("whole"):
         for setting, data in record["settings"].items():
             times = {v: [r["seconds"] / 60 for r in data["runs"][v] if "seconds" in r] for v in variants}

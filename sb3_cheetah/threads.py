@@ -1,14 +1,18 @@
 """How many torch threads a training run uses when ``num_threads`` is not given.
 
-The matrices of a DDPG update on MuJoCo are small: at batch 32 a second torch (intra-op) thread gains a few percent
-on an idle CPU, and OpenMP threads that wait on each other make training several times slower as soon as other
-programs share the CPU. The C++ update's own second thread, which runs the update's independent products side by
-side, pays at batches below 128 (from there the update runs on torch's threads; ``fast`` against ``fast-1t`` in
-``docs/benchmarks.md``). So the default is two threads on an idle CPU where they pay (the C++ update's own, or
-large updates), else one. The C++ update goes back to one thread by itself as soon as its two stall on each other,
-and tries two again every 5,000 updates; torch's threads are chosen again every 5,000 updates from the load of that
-moment (its own threads not counted, so it does not follow its own load). The thread count does not change the
-computed numbers (but for a layer-normalised network on torch's intra-op threads: README).
+The matrices of a DDPG update on MuJoCo are small, and threads that wait on each other make training several times
+slower as soon as other programs share the CPU. The C++ update's own second thread runs the update's independent
+products side by side, each whole on one thread; from batch 256 torch's two threads, which split each product, are
+faster. So the default is two threads on an idle CPU where they pay (the C++ update's own below batch 256, torch's
+for updates of 256 samples or more per environment step), else one. The C++ update goes back to one thread by
+itself as soon as its two stall on each other, and tries two again every 5,000 updates; torch's threads are chosen
+again every 5,000 updates from the load of that moment (its own threads not counted, so it does not follow its own
+load). The thread count does not change the computed numbers (but for a layer-normalised network on torch's
+intra-op threads: ``docs/usage.md``).
+
+Each constant below names the benchmark record (``docs/bench/<name>.json``, on ``docs/benchmarks.md``) that
+measured its value against another in one alternating run (``python -m sb3_cheetah.bench --variants fast
+fast:NAME=VALUE``); the records' own numbers are on that page, not here.
 """
 
 from __future__ import annotations
@@ -18,18 +22,29 @@ import os
 import time
 from pathlib import Path
 
-# The thread choice's constants, all here. Each update path and the choice itself shows its gain in
-# docs/benchmarks.md (fast, fast-1t, fast-py against stock); these values are not yet each measured by a bench
-# variant of their own (docs/design.md).
 TWO_THREADS_FROM = 256
-"""From this many samples per environment step (batch size × gradient steps) torch's second thread pays."""
-OWN_THREADS_BELOW = 128
-"""Below this batch size the C++ update's own two threads (each product whole on one) beat torch's two (each
-product split): the zoo, cleanrl and 1M settings of the benchmarks page."""
+"""From this many samples per environment step (batch size × gradient steps) torch's two threads run an update
+that the C++ update's own threads do not (batches from :data:`OWN_THREADS_BELOW`, the Python or SB3's update).
+``threads-two-from``: at batch 256 two of torch's threads against one (``fast:TWO_THREADS_FROM=100000``) pay. They
+pay already at 128 samples (``threads-own-below``, ``threads-two-from``: ``fast:TWO_THREADS_FROM=128``), but below
+256 the C++ update's own threads take those sizes on the very floats of one thread, while torch's would change a
+layer-normalised network's numbers where the C++ update is missing (no compiler): so 256."""
+OWN_THREADS_BELOW = 256
+"""Below this batch size the C++ update runs on two threads of its own (each product whole on one, torch on one).
+``threads-two-from``: at batch 128 they beat one thread and torch's two (``fast:OWN_THREADS_BELOW=1000`` against
+``fast``, which took one thread at 128 when this was 128); at batch 256 they stall on each other and fall back to
+one, where torch's two are faster. ``threads-own-below``: at batches 32 (× 4) and 64 (× 2) they run as fast as
+torch's two (``fast:OWN_THREADS_BELOW=1,TWO_THREADS_FROM=1``) and faster than one (``fast-1t``), on the floats of
+one thread (torch's two change a layer-normalised network's)."""
 RECHOOSE_EVERY = 5_000
-"""Updates between two choices of the thread count (other programs start and end meanwhile)."""
+"""Updates between two choices of the thread count (other programs start and end meanwhile).
+``threads-load-arrives``: two busy programs start during a run; against never choosing again
+(``fast:RECHOOSE_EVERY=1000000000``)."""
 LOAD_LOOKS, LOAD_INTERVAL = 10, 1e-3
-"""The load of other programs: the least of this many looks at ``procs_running``, this many seconds apart."""
+"""The load of other programs: the least of this many looks at ``procs_running``, this many seconds apart, so that
+a program passing through, or one of this run's own threads between the two reads of a look, is not read as load.
+``threads-two-from``: one look (``fast:LOAD_LOOKS=1``) chose as ten did on the idle machine; what the ten guard
+against is rare and not measured there (10 ms every 5,000 updates)."""
 CPP_TIMING = {
     "yield_after_us": 50,  # a thread spinning on the other yields after this long
     "stall_after_us": 1_000,  # a wait this long is a stall: the other thread was not running (a busy CPU)
@@ -38,7 +53,11 @@ CPP_TIMING = {
     "stalls_to_give_up": 64,  # this many stalls within
     "stall_window": 256,  # this many updates: the C++ update goes back to one thread
 }
-"""How the C++ update's two threads wait on each other (passed to it at construction, in this order)."""
+"""How the C++ update's two threads wait on each other (passed to it at construction, in this order).
+``threads-cpp-idle``: on the idle machine, a stall at 100 µs (``fast:stall_after_us=100``) gave up the second
+thread in every round, 1 ms in none; the yield and sleep times against 0 and 1 ms, 100 µs and 20 ms showed no
+difference beyond the machine's drift between rounds at three rounds. ``threads-load-arrives``: two busy programs
+start during the run; against never giving up (``fast:stalls_to_give_up=100000``)."""
 CONSTANTS = ("TWO_THREADS_FROM", "OWN_THREADS_BELOW", "RECHOOSE_EVERY", "LOAD_LOOKS", "LOAD_INTERVAL", *CPP_TIMING)
 """Every constant above by name: ``python -m sb3_cheetah.bench --variants fast fast:NAME=VALUE`` measures a value
 against another (:func:`set_constants`)."""

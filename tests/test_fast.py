@@ -126,7 +126,7 @@ def test_fast_update_with_layer_norm_equals_sb3s_autograd_update(cheetah, layer_
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("batch_size", [32, 256])
+@pytest.mark.parametrize("batch_size", [32, 128, 256])
 @pytest.mark.parametrize("two_threads", [False, True], ids=["one-thread", "two-threads"])
 @pytest.mark.parametrize("layer_norm", ["none", "critic", "both"])
 def test_cpp_update_computes_the_python_update_to_the_bit(
@@ -134,8 +134,8 @@ def test_cpp_update_computes_the_python_update_to_the_bit(
 ) -> None:
     """The C++ step (compiled here: CI has the compiler), on one thread and on two, against the Python step, 40
     updates from the same weights on the same batches: every parameter, target, Adam moment and logged mean equal
-    to the last bit. Two threads are the C++ step's own at batch 32 and torch's intra-op threads (both steps on
-    them) at batch 256, where the forward passes use oneDNN's linear + ReLU."""
+    to the last bit. Two threads are the C++ step's own at batches 32 and 128 (from 128 the forward passes use
+    oneDNN's linear + ReLU) and torch's intra-op threads (both steps on them) at batch 256."""
     assert native.module() is not None, "the C++ update did not build"
     cpp, python = (PaperDDPG(env=cheetah, seed=0, device="cpu", policy_kwargs={"layer_norm": layer_norm}) for _ in "ab")
     python._fast_update._native = None  # type: ignore[union-attr]
