@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import time
 from pathlib import Path
 
 TWO_THREADS_FROM = 256
@@ -40,25 +39,18 @@ RECHOOSE_EVERY = 5_000
 """Updates between two choices of the thread count (other programs start and end meanwhile).
 ``threads-load-arrives``: two busy programs start during a run; against never choosing again
 (``fast:RECHOOSE_EVERY=1000000000``)."""
-LOAD_LOOKS, LOAD_INTERVAL = 10, 1e-3
-"""The load of other programs: the least of this many looks at ``procs_running``, this many seconds apart, so that
-a program passing through, or one of this run's own threads between the two reads of a look, is not read as load.
-``threads-two-from``: one look (``fast:LOAD_LOOKS=1``) chose as ten did on the idle machine; what the ten guard
-against is rare and not measured there (10 ms every 5,000 updates)."""
 CPP_TIMING = {
-    "yield_after_us": 50,  # a thread spinning on the other yields after this long
     "stall_after_us": 1_000,  # a wait this long is a stall: the other thread was not running (a busy CPU)
-    "sleep_after_us": 2_000,  # the helper thread with no work sleeps after spinning this long (an update comes
-    # every environment step)
     "stalls_to_give_up": 64,  # this many stalls within
     "stall_window": 256,  # this many updates: the C++ update goes back to one thread
 }
 """How the C++ update's two threads wait on each other (passed to it at construction, in this order).
 ``threads-cpp-idle``: on the idle machine, a stall at 100 µs (``fast:stall_after_us=100``) gave up the second
-thread in every round, 1 ms in none; the yield and sleep times against 0 and 1 ms, 100 µs and 20 ms showed no
-difference beyond the machine's drift between rounds at three rounds. ``threads-load-arrives``: two busy programs
-start during the run; against never giving up (``fast:stalls_to_give_up=100000``)."""
-CONSTANTS = ("TWO_THREADS_FROM", "OWN_THREADS_BELOW", "RECHOOSE_EVERY", "LOAD_LOOKS", "LOAD_INTERVAL", *CPP_TIMING)
+thread in every round, 1 ms in none. ``threads-load-arrives``: two busy programs start during the run; against
+never giving up (``fast:stalls_to_give_up=100000``). The two threads yield the CPU as they spin and the helper
+sleeps as soon as it has no work: ``threads-cpp-idle`` and ``threads-cpp-wait`` measured a yield after 50 µs or
+1 ms and a helper spinning 0.1, 2 or 20 ms before it sleeps no faster than these (the times went)."""
+CONSTANTS = ("TWO_THREADS_FROM", "OWN_THREADS_BELOW", "RECHOOSE_EVERY", *CPP_TIMING)
 """Every constant above by name: ``python -m sb3_cheetah.bench --variants fast fast:NAME=VALUE`` measures a value
 against another (:func:`set_constants`)."""
 
@@ -98,23 +90,19 @@ def own_running() -> int:
     return count
 
 
-def load_of_others(looks: int | None = None, interval: float | None = None) -> float:
+def load_of_others() -> float:
     """Threads of other programs running or runnable now: the kernel's count (``procs_running`` in /proc/stat)
-    less this process's own, the least of ``looks`` looks ``interval`` seconds apart. Unlike the load average,
-    which follows a minute behind, it sees the load of this moment; a busy program shows in every look, a
-    passing one (or one of this run's threads falling asleep between the two reads) not in all. Where /proc is
-    missing: the 1-minute load average less one thread (this one)."""
+    less this process's own (counted before and after, the larger: one of them may fall asleep between the
+    reads). Unlike the load average, which follows a minute behind, it sees the load of this moment. One look:
+    ``threads-two-from`` measured ten looks 1 ms apart (against a program passing through) choosing as one did
+    (``fast:LOAD_LOOKS=1`` at the time), so the ten went. Where /proc is missing: the 1-minute load average less
+    one thread (this one)."""
     if not Path("/proc/stat").exists():
         return max((os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0) - 1.0, 0.0)
-    least = float("inf")
-    for i in range(LOAD_LOOKS if looks is None else looks):
-        if i:
-            time.sleep(LOAD_INTERVAL if interval is None else interval)
-        own_before = own_running()
-        lines = Path("/proc/stat").read_text().splitlines()
-        running = next(int(line.split()[1]) for line in lines if line.startswith("procs_running"))
-        least = min(least, max(running - max(own_before, own_running()), 0))
-    return float(least)
+    own_before = own_running()
+    lines = Path("/proc/stat").read_text().splitlines()
+    running = next(int(line.split()[1]) for line in lines if line.startswith("procs_running"))
+    return float(max(running - max(own_before, own_running()), 0))
 
 
 def default_threads(samples_per_step: int, own_threads: bool = False) -> int:

@@ -198,7 +198,10 @@ def test_a_constant_variant_builds_its_model_with_that_constant(monkeypatch) -> 
 
 
 def test_a_constant_variants_ratio_is_the_packages_value_over_that_one() -> None:
-    runs = {"fast": [{"steps_per_s": 300.0}, {"steps_per_s": 500.0}], "fast:LOAD_LOOKS=1": [{"steps_per_s": 100.0}] * 2}
-    rows = bench.table(["fast", "fast:LOAD_LOOKS=1"], {"settings": {"paper": {"batch_size": 32, "runs": runs}}})
-    assert rows[0].endswith("| fast/stock | fast/fast:LOAD_LOOKS=1 |")
+    runs = {
+        "fast": [{"steps_per_s": 300.0}, {"steps_per_s": 500.0}],
+        "fast:RECHOOSE_EVERY=1000": [{"steps_per_s": 100.0}] * 2,
+    }
+    rows = bench.table(["fast", "fast:RECHOOSE_EVERY=1000"], {"settings": {"paper": {"batch_size": 32, "runs": runs}}})
+    assert rows[0].endswith("| fast/stock | fast/fast:RECHOOSE_EVERY=1000 |")
     assert rows[-1] == "| paper | 32 | 400 [300–500] | 100 [100–100] | – | 4.00× [3.00–5.00] |"
