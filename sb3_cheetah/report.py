@@ -215,16 +215,26 @@ def one_kind(rows: list[list[Run]]) -> tuple[str, list[list[float]]]:
     return kind, [[r.value for r in row if r.kind == kind] for row in rows]
 
 
-def claims_table(
-    claims: list[dict[str, Any]],
-    base: str,
-    tables: dict[str, Table],
-    runs: dict[tuple[str, str], list[Run]],
-    rule: Rule,
-) -> str:
-    """One line a claim: its rows' seeds and means on one CPU kind, P(first beats other) with the one-sided exact
-    p-value, the verdict, and for an undecided claim the seeds a row its comparisons would take."""
-    lines = ["| claim | the paper's evidence | ours (one CPU kind) | verdict |", "|---|---|---|---|"]
+@dataclass(frozen=True)
+class Judged:
+    """A claim weighed: the rows it compares (first the claim's own), their values on one CPU kind, the verdict."""
+
+    claim: dict[str, Any]
+    kind: str
+    refs: list[list[str]]  # [table, row label] each
+    cpu: str
+    values: list[list[float]]
+    found: str  # a verdict of sb3_cheetah.verdict, or NOT_RUN
+
+
+NOT_RUN = "not run"
+
+
+def judge(
+    claims: list[dict[str, Any]], base: str, tables: dict[str, Table], runs: RoundRuns, rule: Rule
+) -> list[Judged]:
+    """Each claim's verdict on the round's admissible runs (rows of equal settings pooled, one CPU kind)."""
+    judged = []
     of = evidence(base, tables, runs)
     for claim in claims:
         kind = next(k for k in KINDS if k in claim)
@@ -235,12 +245,29 @@ def claims_table(
         else:
             refs = claim[kind]
         cpu, values = one_kind([of(*r) for r in refs])
+        short = len(values[0]) < 2 or any(len(o) < 2 for o in values[1:])
+        found = NOT_RUN if short else verdict(kind, values[0], values[1:], rule)
+        judged.append(Judged(claim, kind, refs, cpu, values, found))
+    return judged
+
+
+def claims_table(
+    claims: list[dict[str, Any]],
+    base: str,
+    tables: dict[str, Table],
+    runs: dict[tuple[str, str], list[Run]],
+    rule: Rule,
+) -> str:
+    """One line a claim: its rows' seeds and means on one CPU kind, P(first beats other) with the one-sided exact
+    p-value, the verdict, and for an undecided claim the seeds a row its comparisons would take."""
+    lines = ["| claim | the paper's evidence | ours (one CPU kind) | verdict |", "|---|---|---|---|"]
+    for judged in judge(claims, base, tables, runs, rule):
+        claim, refs, cpu, values, found = judged.claim, judged.refs, judged.cpu, judged.values, judged.found
         first, others = values[0], values[1:]
-        if len(first) < 2 or any(len(o) < 2 for o in others):
+        if found == NOT_RUN:
             short = [f"{r[1]} ({len(v)})" for r, v in zip(refs, values, strict=True) if len(v) < 2]
-            found, basis = "not run", f"fewer than two admissible runs: {', '.join(short)}"
+            basis = f"fewer than two admissible runs: {', '.join(short)}"
         else:
-            found = verdict(kind, first, others, rule)
             parts = [f"{refs[0][1]}: {fmt(statistics.fmean(first))} ({len(first)} seeds)"]
             for r, o in zip(refs[1:], others, strict=True):
                 poi = probability_of_improvement(first, o)

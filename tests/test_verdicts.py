@@ -67,3 +67,19 @@ def test_each_verdict_types_false_positive_rate_is_at_most_alpha() -> None:
     # The simulation can fail: without the correction over looks, "A beats B" fires too often under a null.
     uncorrected = v.false_positive_rates(v.Rule(alpha=0.05, looks=1, margin=1000.0), reps=400)
     assert uncorrected[("better", v.SUPPORTED)] > 0.05
+
+
+def test_a_claims_row_runs_as_the_planned_row_of_its_setting() -> None:
+    import yaml
+
+    from sb3_cheetah.experiments import load_tables
+    from study.verdicts.run import PLAN, planned_row
+
+    base, tables = load_tables()
+    planned = yaml.safe_load(PLAN.read_text())["rows"]
+    assert planned_row(["gamma", "0.9"], base, tables, planned) == ("gamma", "0.9")
+    # Table 8's "θ 1, σ 0.1, 100k" is Table 3's 100,000 row; the paper's best configuration runs in its own table
+    assert planned_row(["ou", "theta 1.0, sigma 0.1, 100k"], base, tables, planned) == ("total_steps", "100000")
+    assert planned_row(["buffer_size", "10000"], base, tables, planned) == ("best", "best")
+    with pytest.raises(ValueError, match="no planned row"):
+        planned_row(["gamma", "0.99"], base, tables, {"gamma": ["0.9"]})

@@ -1,7 +1,8 @@
 """Run one look of the verdicts' sequential plan (``plan.yml``): every planned row up to ``--seeds`` seeds.
 
     python study/verdicts/run.py --seeds 5      # the first look: 5 seeds a row (100-104)
-    python study/verdicts/run.py --seeds 10 --table gamma --row 0.9   # a later look, for an undecided row
+    python study/verdicts/run.py --seeds 10 --undecided   # a later look: the rows of every undecided claim
+    python study/verdicts/run.py --seeds 10 --table gamma --row 0.9   # or rows by hand
 
 Each table is one ``python -m sb3_cheetah.sweep --round verdicts`` command with two workers (one torch thread
 each); it resumes at trial level, so the same command goes on after an interrupt. Extra arguments after ``--``
@@ -14,10 +15,45 @@ import argparse
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import yaml
 
+from sb3_cheetah import ledger
+from sb3_cheetah.experiments import EXPERIMENTS_FILE, Table, effective, load_tables, study_name
+from sb3_cheetah.report import DEFAULT_STORAGE, NOT_RUN, judge, read_plan, round_runs
+from sb3_cheetah.verdict import OPEN
+
 PLAN = Path(__file__).with_name("plan.yml")
+
+
+def planned_row(ref: list[str], base: str, tables: dict[str, Table], planned: dict[str, list[str]]) -> tuple[str, str]:
+    """The planned (table, row) that runs a claim's row: itself, or the planned row of the same setting (the best
+    configuration runs in the ``best`` table alone)."""
+    setting = effective(base, tables[ref[0]].row(ref[1]).params)
+    for table, rows in planned.items():
+        for row in rows:
+            if effective(base, tables[table].row(row).params) == setting:
+                return table, row
+    raise ValueError(f"row={ref!r} is invalid: no planned row of plan.yml has its setting")
+
+
+def undecided_rows(plan: dict[str, Any], storage: str, record: Path) -> dict[str, list[str]]:
+    """Table → the planned rows of every claim that the round's runs so far leave undecided (the README's step 2)."""
+    base, tables = load_tables(EXPERIMENTS_FILE)
+    Path(storage.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+    ledger.sync(storage, record, [study_name(t, plan["round"]) for t in tables])  # the record, on any checkout
+    _, rule = read_plan(PLAN)
+    claims = yaml.safe_load(EXPERIMENTS_FILE.read_text()).get("claims", [])
+    rows: dict[str, list[str]] = {}
+    for judged in judge(claims, base, tables, round_runs(storage, tables, plan["round"]), rule):
+        if judged.found in (OPEN, NOT_RUN):
+            for ref in judged.refs:
+                table, row = planned_row(ref, base, tables, plan["rows"])
+                found = rows.setdefault(table, [])
+                if row not in found:
+                    found.append(row)
+    return {table: rows[table] for table in plan["rows"] if table in rows}  # the plan's order
 
 
 def main() -> int:
@@ -25,15 +61,21 @@ def main() -> int:
     parser.add_argument("--seeds", type=int, required=True, help="seeds a row after this look (5, 10, 15 or 20)")
     parser.add_argument("--table", action="append", help="only these tables (default: every planned table)")
     parser.add_argument("--row", action="append", help="only these rows of a single --table")
+    parser.add_argument(
+        "--undecided", action="store_true", help="only the rows of claims the recorded runs leave undecided"
+    )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("rest", nargs="*", help="more sweep arguments (after --)")
     args = parser.parse_args()
     plan = yaml.safe_load(PLAN.read_text())
     if args.seeds % plan["batch"] or not 0 < args.seeds <= plan["cap"]:
         parser.error(f"seeds={args.seeds} is invalid: a multiple of {plan['batch']} up to {plan['cap']}")
-    tables = args.table or list(plan["rows"])
+    if args.undecided and (args.table or args.row):
+        parser.error("undecided=True is invalid with --table or --row: it chooses the rows itself")
+    chosen = undecided_rows(plan, DEFAULT_STORAGE, Path("docs/trials")) if args.undecided else None
+    tables = list(chosen) if chosen is not None else args.table or list(plan["rows"])
     for table in tables:
-        rows = args.row if args.row else plan["rows"][table]
+        rows = chosen[table] if chosen is not None else args.row if args.row else plan["rows"][table]
         cmd = [sys.executable, "-m", "sb3_cheetah.sweep", "--round", plan["round"], "--table", table]
         cmd += ["--first-seed", str(plan["first_seed"]), "--seeds", str(args.seeds), "--best-seeds", str(args.seeds)]
         cmd += ["--workers", str(args.workers), "-params", "num_threads:1", *args.rest]
