@@ -76,6 +76,20 @@ static Tensor forward(const Net& net, Tensor x, Saved* saved, bool fused) {
   return net.tanh ? out.tanh_() : out;
 }
 
+// The gradient at layer i-1's output (before its activation) from the one at layer i's (i > 0): through layer i's
+// weights, the ReLU and layer i-1's LayerNorm, whose gain and shift gradients are written when param_grads.
+static Tensor down(const Net& net, const Saved& saved, const Tensor& dz, int64_t i, bool param_grads) {
+  Tensor d = at::threshold_backward(dz.mm(net.weights_t[i].t()), saved.inputs[i], 0.0);
+  const int64_t h = i - 1;
+  if (!present(net.gains[h])) return d;
+  const bool write = param_grads && present(net.gain_grads[h]) && present(net.shift_grads[h]);
+  auto [d_in, d_gain, d_shift] = at::native_layer_norm_backward(
+      d, saved.normalized[h], {d.size(1)}, saved.means[h], saved.rstds[h], net.gains[h], net.shifts[h],
+      {true, write, write});
+  if (write) net.gain_grads[h].copy_(d_gain), net.shift_grads[h].copy_(d_shift);
+  return d_in;
+}
+
 // mlp.MLP.backward: weight and bias gradients written into the flat gradient when param_grads; the gradient
 // w.r.t. the input rows from row_start on when row_start >= 0 (else the input-side product is skipped).
 static Tensor backward(const Net& net, Tensor dz, const Saved& saved, bool param_grads, int64_t row_start) {
@@ -86,16 +100,7 @@ static Tensor backward(const Net& net, Tensor dz, const Saved& saved, bool param
       at::sum_out(bias_grad, dz, {0});
     }
     if (i == 0) return row_start < 0 ? Tensor() : dz.mm(net.weights_t[0].slice(0, row_start).t());
-    dz = at::threshold_backward(dz.mm(net.weights_t[i].t()), saved.inputs[i], 0.0);
-    const int64_t h = i - 1;
-    if (present(net.gains[h])) {
-      const bool write = param_grads && present(net.gain_grads[h]) && present(net.shift_grads[h]);
-      auto [d_in, d_gain, d_shift] = at::native_layer_norm_backward(
-          dz, saved.normalized[h], {dz.size(1)}, saved.means[h], saved.rstds[h], net.gains[h], net.shifts[h],
-          {true, write, write});
-      if (write) net.gain_grads[h].copy_(d_gain), net.shift_grads[h].copy_(d_shift);
-      dz = d_in;
-    }
+    dz = down(net, saved, dz, i, param_grads);
   }
   return Tensor();
 }
@@ -110,18 +115,8 @@ struct Chain {
 
 static void backward_chain(const Net& net, const Saved& saved, Chain& chain) {
   for (int64_t i = static_cast<int64_t>(net.weights_t.size()) - 1; i > 0; --i) {
-    Tensor dz = at::threshold_backward(chain.dz[i].mm(net.weights_t[i].t()), saved.inputs[i], 0.0);
-    const int64_t h = i - 1;
-    if (present(net.gains[h])) {
-      const bool write = present(net.gain_grads[h]) && present(net.shift_grads[h]);
-      auto [d_in, d_gain, d_shift] = at::native_layer_norm_backward(
-          dz, saved.normalized[h], {dz.size(1)}, saved.means[h], saved.rstds[h], net.gains[h], net.shifts[h],
-          {true, write, write});
-      if (write) net.gain_grads[h].copy_(d_gain), net.shift_grads[h].copy_(d_shift);
-      dz = d_in;
-    }
-    chain.dz[h] = dz;
-    chain.lowest.store(static_cast<int>(h), std::memory_order_release);
+    chain.dz[i - 1] = down(net, saved, chain.dz[i], i, true);
+    chain.lowest.store(static_cast<int>(i - 1), std::memory_order_release);
   }
 }
 
