@@ -15,9 +15,11 @@ enqueue:
     noise_scale: 0.052461683612986525
     layer_norm: critic
   - {<<: *default, n_steps: 3}                      # 1: n-step targets alone
-  - {<<: *default, update: 32x8}                    # 2: twice the updates alone
-  - &both {<<: *default, n_steps: 3, update: 32x8}  # 3: both
-  - {<<: *both, reset_interval: 25000}              # 4: and one reset, at 25,000 steps
-  - {<<: *both, critic: 512-512}                    # 5: and a wider critic
-  - {<<: *both, beta1: 0.5}                         # 6: and Adam's β1 0.5
-  - {<<: *both, layer_norm: both}                   # 7: and the actor layer-normalised too
+  - &twice {<<: *default, update: 32x8}            # 2: twice the updates alone
+  - {<<: *twice, n_steps: 3}                        # 3: both
+  # 4-7 add one option each to twice the updates (written before their runs, after 1's: 3-step targets alone lost
+  # 1,200 of the default's return on the tuning seeds, so they no longer build on them)
+  - {<<: *twice, reset_interval: 25000}             # 4: and one reset, at 25,000 steps
+  - {<<: *twice, critic: 512-512}                   # 5: and a wider critic
+  - {<<: *twice, beta1: 0.5}                        # 6: and Adam's β1 0.5
+  - {<<: *twice, layer_norm: both}                  # 7: and the actor layer-normalised too
