@@ -17,7 +17,7 @@ import json
 import math
 import statistics
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -205,25 +205,42 @@ def evidence(base: str, tables: dict[str, Table], runs: RoundRuns) -> Any:
     return lambda name, label: sorted(pooled.get(setting(name, label), {}).values(), key=lambda r: r.seed)
 
 
-def one_kind(rows: list[list[Run]]) -> tuple[str, list[list[float]]]:
-    """The CPU kind with the most runs over a claim's rows, and each row's values on that kind."""
+def one_kind(rows: list[list[Run]]) -> tuple[str, list[list[Run]]]:
+    """The CPU kind with the most runs over a claim's rows, and each row's runs on that kind."""
     counts: dict[str, int] = {}
     for row in rows:
         for run in row:
             counts[run.kind] = counts.get(run.kind, 0) + 1
     kind = max(counts, key=lambda k: counts[k]) if counts else ""
-    return kind, [[r.value for r in row if r.kind == kind] for row in rows]
+    return kind, [[r for r in row if r.kind == kind] for row in rows]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A sequential plan (``study/verdicts/plan.yml``): its round, its rule, and which seeds each look holds."""
+
+    round: str
+    rule: Rule
+    first_seed: int = 0
+    batch: int = 5  # seeds a row added per look: look k holds seeds first_seed .. first_seed + k·batch − 1
+    one_sided_best_from: int = 1  # the look from which a best claim's equivalence is one-sided (Rule)
+
+    def rule_at(self, look: int) -> Rule:
+        return replace(self.rule, one_sided_best=look >= self.one_sided_best_from)
 
 
 @dataclass(frozen=True)
 class Judged:
-    """A claim weighed: the rows it compares (first the claim's own), their values on one CPU kind, the verdict."""
+    """A claim weighed at the plan's looks: the rows it compares (first the claim's own), their values on one CPU
+    kind at the look that decided it (else the last complete look; all its runs when none is), that look (0:
+    none complete), the verdict."""
 
     claim: dict[str, Any]
     kind: str
     refs: list[list[str]]  # [table, row label] each
     cpu: str
     values: list[list[float]]
+    look: int
     found: str  # a verdict of sb3_cheetah.verdict, or NOT_RUN
 
 
@@ -231,9 +248,11 @@ NOT_RUN = "not run"
 
 
 def judge(
-    claims: list[dict[str, Any]], base: str, tables: dict[str, Table], runs: RoundRuns, rule: Rule
+    claims: list[dict[str, Any]], base: str, tables: dict[str, Table], runs: RoundRuns, plan: Plan
 ) -> list[Judged]:
-    """Each claim's verdict on the round's admissible runs (rows of equal settings pooled, one CPU kind)."""
+    """Each claim's verdict on the round's admissible runs (rows of equal settings pooled, one CPU kind), looked
+    at as the plan looks: at k·batch seeds a row (look k's seeds, in every row), k = 1, 2, ..., stopped at the
+    first look that decides it or the first one not complete (NOT_RUN: not even the first)."""
     judged = []
     of = evidence(base, tables, runs)
     for claim in claims:
@@ -244,10 +263,17 @@ def judge(
             refs = [[name, label], *([name, r] for r in rows)]
         else:
             refs = claim[kind]
-        cpu, values = one_kind([of(*r) for r in refs])
-        short = len(values[0]) < 2 or any(len(o) < 2 for o in values[1:])
-        found = NOT_RUN if short else verdict(kind, values[0], values[1:], rule)
-        judged.append(Judged(claim, kind, refs, cpu, values, found))
+        cpu, ran = one_kind([of(*r) for r in refs])
+        values, seen, found = [[r.value for r in row] for row in ran], 0, NOT_RUN
+        for look in range(1, plan.rule.looks + 1):
+            n = look * plan.batch
+            at = [[r.value for r in row if r.seed < plan.first_seed + n] for row in ran]
+            if any(len(v) < n for v in at):
+                break
+            values, seen, found = at, look, verdict(kind, at[0], at[1:], plan.rule_at(look))
+            if found != OPEN:
+                break
+        judged.append(Judged(claim, kind, refs, cpu, values, seen, found))
     return judged
 
 
@@ -256,17 +282,19 @@ def claims_table(
     base: str,
     tables: dict[str, Table],
     runs: dict[tuple[str, str], list[Run]],
-    rule: Rule,
+    plan: Plan,
 ) -> str:
-    """One line a claim: its rows' seeds and means on one CPU kind, P(first beats other) with the one-sided exact
-    p-value, the verdict, and for an undecided claim the seeds a row its comparisons would take."""
+    """One line a claim: its rows' seeds and means on one CPU kind at the look that decided it (or the last one
+    complete), P(first beats other) with the one-sided exact p-value, the verdict, and for an undecided claim the
+    seeds a row its comparisons would take."""
     lines = ["| claim | the paper's evidence | ours (one CPU kind) | verdict |", "|---|---|---|---|"]
-    for judged in judge(claims, base, tables, runs, rule):
+    rule = plan.rule
+    for judged in judge(claims, base, tables, runs, plan):
         claim, refs, cpu, values, found = judged.claim, judged.refs, judged.cpu, judged.values, judged.found
         first, others = values[0], values[1:]
         if found == NOT_RUN:
-            short = [f"{r[1]} ({len(v)})" for r, v in zip(refs, values, strict=True) if len(v) < 2]
-            basis = f"fewer than two admissible runs: {', '.join(short)}"
+            short = [f"{r[1]} ({len(v)})" for r, v in zip(refs, values, strict=True) if len(v) < plan.batch]
+            basis = f"look 1 not complete ({plan.batch} admissible runs a row): {', '.join(short)}"
         else:
             parts = [f"{refs[0][1]}: {fmt(statistics.fmean(first))} ({len(first)} seeds)"]
             for r, o in zip(refs[1:], others, strict=True):
@@ -275,9 +303,10 @@ def claims_table(
                     f"vs {r[1]}: {fmt(statistics.fmean(o))} ({len(o)}), P(beats) {fmt(poi.value if poi else None, 2)}"
                     f", p {p_greater(first, o):.3g}"
                 )
-            basis = "; ".join(parts) + f"; on {cpu}"
+            basis = "; ".join(parts) + f"; on {cpu}, look {judged.look}"
             if found == OPEN:
-                need = [n for o in others if (n := seeds_needed(first, o, rule)) is not None]
+                best = judged.kind == "best"
+                need = [n for o in others if (n := seeds_needed(first, o, rule, best=best)) is not None]
                 basis += f"; decided at about {max(need)} seeds a row" if need else ""
         lines.append(f"| {claim['claim']} | {claim['evidence']} | {basis} | **{found}** |")
     return "\n".join(lines)
@@ -324,7 +353,9 @@ def rule_text(rule: Rule, rates: dict[tuple[str, str], float], reps: int) -> str
     head = (
         f"Each comparison is a one-sided exact Mann–Whitney U test at level {rule.alpha} / {rule.looks} looks = "
         f"{rule.level:g}; equivalence is two one-sided tests within ±{rule.margin:,.0f}; a claim that a row is best "
-        "is contradicted through Holm's correction over the other rows (`sb3_cheetah/verdict.py`). Only runs whose "
+        "is contradicted through Holm's correction over the other rows, and equivalent (best or tied within the "
+        f"margin) when each other row is beaten or shown not better by {rule.margin:,.0f} or more "
+        "(`sb3_cheetah/verdict.py`). Only runs whose "
         "record states the CPU kind and a clean code version count, on the kind with the most runs of the claim's "
         "rows. Simulated false-positive rate of each verdict type under its least favourable null, over the "
         f"sequential plan's looks at 5, 10, 15 and 20 seeds ({reps} simulated plans; normal and collapsing "
@@ -513,7 +544,7 @@ def write_report(
     notes: str = "",
     base: str | None = None,
     claims: list[dict[str, Any]] | None = None,
-    verdicts: tuple[str, Rule] | None = None,
+    verdicts: Plan | None = None,
     simulations: int = 2000,
 ) -> Path:
     """Write ``reproduction.md`` (+ PNGs, CSV, JSON under ``reproduction/``) into ``out``; returns the .md."""
@@ -564,14 +595,14 @@ def write_report(
         f"{len(complete)} of {sum(len(rows) for rows in results.values())}.{recovery_text(results, best)}\n"
     )
     if claims and verdicts and base:
-        round_name, rule = verdicts
+        round_name, rule = verdicts.round, verdicts.rule
         in_round = round_runs(storage, tables, round_name)
         front.append(
             f"## The paper's claims\n\nFrom the runs of the round `{round_name}` (studies "
             f"`{study_name('<table>', round_name)}`). "
             + rule_text(rule, false_positive_rates(rule, reps=simulations), simulations)
             + "\n\n"
-            + claims_table(claims, base, tables, in_round, rule)
+            + claims_table(claims, base, tables, in_round, verdicts)
             + "\n\n"
             + kind_shift(base, tables, results, in_round)
         )
@@ -707,13 +738,23 @@ def ship_median(
 DEFAULT_STORAGE = "sqlite:///sweeps/sweeps.db"
 
 
-def read_plan(path: Path) -> tuple[str, Rule]:
-    """The round and the rule of a sequential plan file."""
+def read_plan(path: Path) -> Plan:
+    """A sequential plan file: its round, rule and looks."""
     try:
         plan = yaml.safe_load(path.read_text())
-        return str(plan["round"]), Rule(float(plan["alpha"]), int(plan["looks"]), float(plan["margin"]))
+        rule = Rule(float(plan["alpha"]), int(plan["looks"]), float(plan["margin"]))
+        return Plan(
+            str(plan["round"]),
+            rule,
+            int(plan["first_seed"]),
+            int(plan["batch"]),
+            int(plan.get("one_sided_best_from", 1)),
+        )
     except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError, ValueError) as error:
-        fail(f"verdicts={str(path)!r} is invalid: a readable YAML plan with round, alpha, looks and margin ({error})")
+        fail(
+            f"verdicts={str(path)!r} is invalid: a readable YAML plan with round, alpha, looks, margin, first_seed "
+            f"and batch ({error})"
+        )
         raise  # fail exits
 
 
@@ -773,12 +814,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as error:
         fail(str(error))
     if record is not None:
-        studies = [study_name(n) for n in tables] + ([study_name(n, verdicts[0]) for n in tables] if verdicts else [])
+        studies = [study_name(n) for n in tables] + (
+            [study_name(n, verdicts.round) for n in tables] if verdicts else []
+        )
         ledger.sync(args.storage, record, studies)
     print(write_report(args.storage, Path(args.out), tables, names, notes, base, claims, verdicts))
     if args.ship:
         table, row = args.ship
-        print(ship_median(args.storage, tables[table], row, base, Path(args.models), verdicts and verdicts[0]))
+        round_name = verdicts.round if verdicts else None
+        print(ship_median(args.storage, tables[table], row, base, Path(args.models), round_name))
     return 0
 
 

@@ -11,7 +11,8 @@ verdict type's false-positive rate over all looks is at most ``alpha`` (checked 
   better by a margin or more).
 - X is best (``best``): *contradicted* when some other row beats X (Holm's correction over the other rows);
   *supported* when X beats every other row (an intersection–union test: each at the level, no correction);
-  *equivalent* when X beats or is equivalent to every other row, and is equivalent to at least one.
+  *equivalent* (X is best or tied within the margin) when every other row O is beaten by X or shown not better
+  than X by the margin (X + margin beats O: a one-sided test, as ``not_better``'s), and not all are beaten.
 
 Anything else is *not decided* at this number of seeds; :func:`seeds_needed` says how many a row it would take.
 """
@@ -38,6 +39,9 @@ class Rule:
     alpha: float = 0.05  # each verdict type's false-positive rate over all looks
     looks: int = 4  # looks at the data (5, 10, 15, 20 seeds)
     margin: float = 1000.0  # equivalence margin, in return
+    # A best claim's equivalence: each row not beaten is shown not better by the margin (one-sided); False: as
+    # first written, within ±margin by two one-sided tests (the verdicts' amendment 1, study/verdicts/README.md)
+    one_sided_best: bool = True
 
     @property
     def level(self) -> float:
@@ -99,8 +103,12 @@ def verdict(kind: str, first: Values, others: Sequence[Values], rule: Rule) -> s
         wins = [beats(first, o, rule) for o in others]
         if all(wins):
             return SUPPORTED
-        ties = [not w and equivalent(first, o, rule) for o, w in zip(others, wins, strict=True)]
-        return EQUIVALENT if all(w or t for w, t in zip(wins, ties, strict=True)) else OPEN
+        not_better = (
+            (lambda o: p_greater(first, o, rule.margin) <= rule.level)
+            if rule.one_sided_best
+            else (lambda o: equivalent(first, o, rule))
+        )
+        return EQUIVALENT if all(w or not_better(o) for o, w in zip(others, wins, strict=True)) else OPEN
     (second,) = others
     if kind == "better":
         if beats(first, second, rule):
@@ -115,15 +123,19 @@ def verdict(kind: str, first: Values, others: Sequence[Values], rule: Rule) -> s
     raise ValueError(f"kind={kind!r} is invalid: one of {', '.join(KINDS)}")
 
 
-def seeds_needed(a: Values, b: Values, rule: Rule, power: float = 0.8) -> int | None:
+def seeds_needed(a: Values, b: Values, rule: Rule, power: float = 0.8, best: bool = False) -> int | None:
     """Seeds a row for the comparison of A and B to be decided with ``power``, from the observed means and pooled
-    spread: a difference test when the rows differ by more than half the margin, else the equivalence test
-    (normal approximation; Mann–Whitney's efficiency, 3/π of the t test's, included). None: never (the observed
+    spread: a difference test when the rows differ by more than half the margin, else the equivalence test; for
+    a ``best`` claim's A against another row B, the one-sided test that B is not better by the margin (normal
+    approximation; Mann–Whitney's efficiency, 3/π of the t test's, included). None: never (the observed
     difference is the margin itself)."""
     diff = abs(float(np.mean(a)) - float(np.mean(b)))
     sd = math.sqrt((float(np.var(a, ddof=1)) + float(np.var(b, ddof=1))) / 2)
     z = stats.norm.ppf(1 - rule.level) + stats.norm.ppf(power)
-    gap = diff if diff > rule.margin / 2 else rule.margin - diff
+    if best:
+        gap = rule.margin + float(np.mean(a)) - float(np.mean(b))
+    else:
+        gap = diff if diff > rule.margin / 2 else rule.margin - diff
     if gap <= 0:
         return None
     return math.ceil(2 * (z * sd / gap) ** 2 * math.pi / 3)

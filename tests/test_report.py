@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,7 @@ from optuna.trial import create_trial
 
 from sb3_cheetah import shipping
 from sb3_cheetah.experiments import STUDY_PREFIX, Row, Table, study_name
-from sb3_cheetah.report import RowResult, recovery_text, write_report
+from sb3_cheetah.report import Plan, RowResult, recovery_text, write_report
 from sb3_cheetah.stats import iqm, probability_of_improvement
 from sb3_cheetah.verdict import Rule
 
@@ -119,7 +120,7 @@ def test_report_shares_the_best_configuration_and_judges_claims(tmp_path: Path) 
         ["gamma"],
         base="HalfCheetah-v5-paper",
         claims=claims,
-        verdicts=("v", Rule(0.05, 4, 1000.0)),
+        verdicts=Plan("v", Rule(0.05, 4, 1000.0), first_seed=0, batch=5),
         simulations=50,
     ).read_text()
     # The 0.99 row is the paper's best configuration: it shows the best table's five runs.
@@ -240,3 +241,29 @@ def test_rows_of_one_setting_in_two_tables_show_the_same_runs(tmp_path: Path) ->
     assert summary["b"][1]["values"] == [7.0]  # another setting: its own
     md = (tmp_path / "reproduction.md").read_text()
     assert "| x (the same setting as b: y: runs pooled) |" in md
+
+
+def test_a_claim_is_judged_at_the_plans_looks_only() -> None:
+    from sb3_cheetah.experiments import load_tables
+    from sb3_cheetah.report import NOT_RUN, Run, judge
+    from sb3_cheetah.verdict import EQUIVALENT, OPEN
+
+    base, tables = load_tables()
+    claim = [{"claim": "γ 0.99 is best", "evidence": "6.4", "best": ["gamma", "0.99"]}]
+    x = np.linspace(0, 3000, 10)
+
+    def runs(values, seeds=range(10)) -> list[Run]:
+        return [Run(s, float(v), "a kind", "abc1234") for s, v in zip(seeds, values, strict=False)]
+
+    found = {("best", "best"): runs(x), ("gamma", "0.9"): runs(x - 600), ("gamma", "0.3"): runs(x - 1e5)}
+    plan = Plan("v", Rule(0.05, 4, 1000.0), first_seed=0, batch=5, one_sided_best_from=2)
+    (judged,) = judge(claim, base, tables, found, plan)
+    # look 1 (seeds 0-4, as first written) leaves it open; look 2 (seeds 0-9, one-sided) decides it
+    assert (judged.look, judged.found, len(judged.values[0])) == (2, EQUIVALENT, 10)
+    (judged,) = judge(claim, base, tables, found, replace(plan, one_sided_best_from=3))
+    assert (judged.look, judged.found) == (2, OPEN)  # two-sided at look 2: 600 below is not within ±1,000 yet
+    # a row short of look 2's seeds: judged at look 1 only; short of look 1's: not run
+    short = {**found, ("gamma", "0.9"): runs(x - 600, range(9))}
+    assert [(j.look, j.found) for j in judge(claim, base, tables, short, plan)] == [(1, OPEN)]
+    shorter = {**found, ("gamma", "0.9"): runs(x - 600, range(4))}
+    assert [(j.look, j.found) for j in judge(claim, base, tables, shorter, plan)] == [(0, NOT_RUN)]

@@ -46,6 +46,15 @@ def test_decisions() -> None:
     assert v.verdict("best", high, [low, list(np.linspace(3000, 5500, 5))], RULE) == v.OPEN
 
 
+def test_best_within_the_margin_asks_no_tie_of_a_row_below() -> None:
+    # 600 below X, neither beaten nor equivalent (TOST) at 10 seeds, but surely not better than X by the margin
+    x = np.linspace(0, 3000, 10)
+    below = x - 600
+    assert not v.beats(x, below, RULE) and not v.equivalent(x, below, RULE)
+    assert v.verdict("best", x, [below], RULE) == v.EQUIVALENT
+    assert v.verdict("best", x, [below, x + 100], RULE) == v.OPEN  # a row 100 above: not shown within the margin
+
+
 def test_holm() -> None:
     assert v.holm([0.01, 0.04, 0.03], 0.05) == [True, False, False]  # 0.01 <= 0.05/3, then 0.03 > 0.05/2
     assert v.holm([0.01, 0.02, 0.04], 0.05) == [True, True, True]
@@ -56,6 +65,8 @@ def test_seeds_needed_from_power() -> None:
     a, b = np.array([-1.0, 1.0] * 5) * 1000 * np.sqrt(9 / 10) + 1000, np.array([-1.0, 1.0] * 5) * 1000 * np.sqrt(0.9)
     z = stats.norm.ppf(1 - 0.0125) + stats.norm.ppf(0.8)
     assert v.seeds_needed(a, b, RULE) == int(np.ceil(2 * z**2 * np.pi / 3))
+    # a best claim's row against one as good: the test that it is not better by the margin (1,000 = one sd)
+    assert v.seeds_needed(b, b, RULE, best=True) == int(np.ceil(2 * z**2 * np.pi / 3))
 
 
 @pytest.mark.slow

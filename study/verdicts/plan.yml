@@ -8,6 +8,7 @@ alpha: 0.05          # each verdict type's false-positive rate over all four loo
 looks: 4             # each look tests at alpha / looks = 0.0125 (Bonferroni over looks)
 margin: 1000         # equivalence margin in return: one seed-to-seed sd of the best configuration
                      # (1,047 over the paper entry's 70 holdout seeds, docs/trials/holdout.jsonl), rounded down
+one_sided_best_from: 2   # amendment 1 (README.md): from look 2 a best claim's equivalence is one-sided
 # The rows each claim compares (claims: hyperparams/experiments.yml), in the order the first batch runs them:
 # the claims that few seeds can decide first. The best configuration runs once, in the best table.
 rows:

@@ -43,10 +43,9 @@ def undecided_rows(plan: dict[str, Any], storage: str, record: Path) -> dict[str
     base, tables = load_tables(EXPERIMENTS_FILE)
     Path(storage.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
     ledger.sync(storage, record, [study_name(t, plan["round"]) for t in tables])  # the record, on any checkout
-    _, rule = read_plan(PLAN)
     claims = yaml.safe_load(EXPERIMENTS_FILE.read_text()).get("claims", [])
     rows: dict[str, list[str]] = {}
-    for judged in judge(claims, base, tables, round_runs(storage, tables, plan["round"]), rule):
+    for judged in judge(claims, base, tables, round_runs(storage, tables, plan["round"]), read_plan(PLAN)):
         if judged.found in (OPEN, NOT_RUN):
             for ref in judged.refs:
                 table, row = planned_row(ref, base, tables, plan["rows"])
