@@ -82,7 +82,7 @@ def run_holdout(
 ) -> int:
     """Train ``ENTRIES[label]`` (or, given a search trial's ``params``, its setting) on each seed, skipping
     finished ones; the number of seeds that failed."""
-    entry, changes = (BASE_ENTRY, overrides(params)) if params is not None else (ENTRIES[label], {})
+    entry, changes = (BASE_ENTRY, overrides(params)) if params is not None else (ENTRIES.get(label, label), {})
 
     def job(seed: int) -> tuple[list[str], Path] | None:
         folder = seed_folder(out, label, seed)
@@ -119,11 +119,12 @@ def run_record(folder: Path, label: str, seeds: list[int], version: str) -> Reco
     }
 
 
-def record_runs(out: Path, label: str, seeds: list[int], record: Path) -> int:
-    """Add the finished runs of ``seeds`` to the record (a run already there keeps its record); how many."""
+def record_runs(out: Path, label: str, seeds: list[int], record: Path, name: str = RECORD) -> int:
+    """Add the finished runs of ``seeds`` to the record ``name`` in the folder ``record`` (a run already there
+    keeps its record); how many."""
     version = shipping.code_version()
     new = [r for s in seeds if (r := run_record(seed_folder(out, label, s), label, seeds, version)) is not None]
-    ledger.merge(record / RECORD, new, run_key, lambda r: (r["round"], r["label"], r["seed"]))
+    ledger.merge(record / name, new, run_key, lambda r: (r["round"], r["label"], r["seed"]))
     return len(new)
 
 
@@ -720,9 +721,11 @@ def build_parser() -> argparse.ArgumentParser:
     what = run.add_mutually_exclusive_group(required=True)
     what.add_argument("--label", choices=list(ENTRIES), help="an entry: tuned (HalfCheetah-v5) or paper")
     what.add_argument("--trial", type=int, help="the setting of this search trial")
+    what.add_argument("--entry", help="any entry of ddpg.yml, labelled by its name (e.g. a pre-registered round's)")
     run.add_argument("--seeds", type=int, nargs="+", required=True)
     run.add_argument("--workers", type=int, default=1)
     run.add_argument("-params", "--hyperparams", nargs="+", default=[])
+    run.add_argument("--record", default=RECORD, help=f"the record's file in --ledger (default: {RECORD})")
     report = sub.add_parser("report", help="write docs/tuning.md and sb3_cheetah/hyperparams/holdout.yml")
     report.add_argument("--docs", default="docs")
     report.add_argument("--ship", choices=list(ENTRIES), nargs="*", default=[], help="ship these labels' median run")
@@ -737,6 +740,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "run" and args.workers < 1:  # before anything is created or synced
         return fail(f"workers={args.workers} is invalid: an integer >= 1")
+    if args.command == "run" and args.entry is not None:
+        try:
+            cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), args.entry, cfg.DEFAULT_FILE, "entry")
+        except cfg.ConfigError as error:
+            return fail(str(error))
+    if args.command == "run" and (Path(args.record).name != args.record or not args.record.endswith(".jsonl")):
+        return fail(f"record={args.record!r} is invalid: a file name ending in .jsonl (in --ledger)")
     out = Path(args.out)
     record = Path(args.ledger)
     out.mkdir(parents=True, exist_ok=True)
@@ -750,9 +760,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             if not done or done[0].state not in (TrialState.COMPLETE, TrialState.PRUNED):
                 return fail(f"trial={args.trial} is invalid: a complete or pruned trial of {SEARCH_STUDY}")
             params = done[0].params
-        label = args.label or f"trial-{args.trial}"
+        label = args.label or args.entry or f"trial-{args.trial}"
         failed = run_holdout(label, args.seeds, args.workers, out, args.hyperparams, params)
-        print(f"{record_runs(out, label, args.seeds, record)} runs in {record / RECORD}")
+        print(f"{record_runs(out, label, args.seeds, record, args.record)} runs in {record / args.record}")
         return 1 if failed else 0
     for label in args.ship:  # before anything is written
         try:

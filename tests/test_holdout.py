@@ -61,6 +61,26 @@ def test_run_trains_each_seed_once(tmp_path: Path) -> None:
     assert exit_info.value.code == 2 and not docs.exists()
 
 
+@pytest.mark.slow
+def test_any_entry_runs_into_a_record_of_its_own_and_bad_input_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    record = tmp_path / "record"
+    common = ["--out", str(tmp_path), "--ledger", str(record), "--seeds", "4"]
+    for bad, message in (
+        (["--entry", "HalfCheetah-v9"], "entry='HalfCheetah-v9' is invalid"),
+        (["--entry", "HalfCheetah-v5-paper", "--record", "../x.jsonl"], "record='../x.jsonl' is invalid"),
+    ):
+        with pytest.raises(SystemExit) as exit_info:
+            holdout.main(["run", *bad, *common])
+        assert exit_info.value.code == 2 and message in capsys.readouterr().err
+    assert not record.exists()  # nothing written
+    assert holdout.run_holdout("HalfCheetah-v5-paper", [4], 1, tmp_path, TINY) == 0  # an entry's name as its label
+    assert holdout.record_runs(tmp_path, "HalfCheetah-v5-paper", [4], record, "round.jsonl") == 1
+    (run,) = ledger.read(record / "round.jsonl")
+    assert run["label"] == "HalfCheetah-v5-paper" and "--entry HalfCheetah-v5-paper" in run["command"]
+
+
 def test_the_default_entry_is_found_among_the_search_trials() -> None:
     study = optuna.create_study(direction="maximize")
     points = [*STARTING_POINTS, TUNED_POINT]
