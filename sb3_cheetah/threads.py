@@ -40,16 +40,21 @@ RECHOOSE_EVERY = 5_000
 ``threads-load-arrives``: two busy programs start during a run; against never choosing again
 (``fast:RECHOOSE_EVERY=1000000000``)."""
 CPP_TIMING = {
+    "yield_after_us": 50,  # a thread spinning on the other yields after this long
     "stall_after_us": 1_000,  # a wait this long is a stall: the other thread was not running (a busy CPU)
+    "sleep_after_us": 2_000,  # the helper thread with no work sleeps after spinning this long (an update comes
+    # every environment step)
     "stalls_to_give_up": 64,  # this many stalls within
     "stall_window": 256,  # this many updates: the C++ update goes back to one thread
 }
 """How the C++ update's two threads wait on each other (passed to it at construction, in this order).
-``threads-cpp-idle``: on the idle machine, a stall at 100 µs (``fast:stall_after_us=100``) gave up the second
-thread in every round, 1 ms in none. ``threads-load-arrives``: two busy programs start during the run; against
-never giving up (``fast:stalls_to_give_up=100000``). The two threads yield the CPU as they spin and the helper
-sleeps as soon as it has no work: ``threads-cpp-idle`` and ``threads-cpp-wait`` measured a yield after 50 µs or
-1 ms and a helper spinning 0.1, 2 or 20 ms before it sleeps no faster than these (the times went)."""
+``threads-cpp-wait-paper``: at the paper's one update of batch 32 per environment step (the helper waits for
+work between every two updates) a yield at once (``fast:yield_after_us=0``) and a helper that sleeps at once
+(``fast:sleep_after_us=0``) are slower than these. ``threads-cpp-wait``, ``threads-cpp-idle``: at the default's
+four updates a step they measured no different, nor did a yield after 1 ms or a helper spinning 0.1 or 20 ms;
+a stall at 100 µs (``fast:stall_after_us=100``) gave up the second thread in every round, 1 ms in none.
+``threads-load-arrives``: two busy programs start during the run; against never giving up
+(``fast:stalls_to_give_up=100000``)."""
 CONSTANTS = ("TWO_THREADS_FROM", "OWN_THREADS_BELOW", "RECHOOSE_EVERY", *CPP_TIMING)
 """Every constant above by name: ``python -m sb3_cheetah.bench --variants fast fast:NAME=VALUE`` measures a value
 against another (:func:`set_constants`)."""

@@ -140,12 +140,13 @@ static int64_t cut(int64_t n) { return (n / 2) / 1024 * 1024; }
 
 // How the two threads wait on each other (sb3_cheetah/threads.py names each value and passes them in).
 struct Timing {
-  std::chrono::microseconds stall_after;  // a wait this long is a stall
-  int stalls_to_give_up, stall_window;   // this many stalls within this many updates: back to one thread
+  std::chrono::microseconds yield_after, stall_after, sleep_after;  // spinning: yield; a wait this long is a stall;
+                                                                    // the helper idle this long sleeps
+  int stalls_to_give_up, stall_window;  // this many stalls within this many updates: back to one thread
 };
 
-// The second thread of the two-thread step: it sleeps until an update is posted; inside an update the two threads
-// hand over through counters they spin on.
+// The second thread of the two-thread step: it waits for work spinning a little (an update comes every
+// environment step), then sleeping; inside an update the two threads hand over through counters they spin on.
 class Helper {
  public:
   using Clock = std::chrono::steady_clock;
@@ -175,9 +176,8 @@ class Helper {
     }
   }
 
-  // Spin until `counter` reaches `value`, yielding the CPU every 64 spins (to the other thread, should it wait for
-  // one); a wait over `stall_after` counts as a stall: the other thread was not running, the sign of a CPU shared
-  // with other programs.
+  // Spin until `counter` reaches `value` (yielding after `yield_after`); a wait over `stall_after` counts as a
+  // stall: the other thread was not running, the sign of a CPU shared with other programs.
   void wait(const std::atomic<int>& counter, int value) {
     wait_until([&] { return counter.load(std::memory_order_acquire) >= value; });
   }
@@ -188,8 +188,8 @@ class Helper {
     const auto start = Clock::now();
     for (unsigned spins = 1; !ready(); ++spins) {
       CPU_RELAX();
-      if (spins % 64 == 0) std::this_thread::yield();
-    }
+      if (spins % 64 == 0 && Clock::now() - start > timing_.yield_after) std::this_thread::yield();  // 64: a
+    }                                                                        // clock read is dearer than a pause
     if (Clock::now() - start > timing_.stall_after) stalls.fetch_add(1);
   }
 
@@ -205,6 +205,8 @@ class Helper {
     at::init_num_threads();  // torch's thread count, one, as on the main thread
     uint64_t seen = 0;
     for (;;) {
+      const auto start = Clock::now();
+      while (posted_.load() == seen && Clock::now() - start < timing_.sleep_after) CPU_RELAX();
       if (posted_.load() == seen) {
         std::unique_lock<std::mutex> lock(mutex_);
         sleeping_.store(true);
@@ -246,12 +248,13 @@ struct Update {
   int stalls_in_window = 0, steps_in_window = 0;
   bool contended = false;  // two threads stalled on each other: one thread until Python resets it
 
-  // timing: stall_after (µs), stalls_to_give_up, stall_window (see Timing)
+  // timing: yield_after, stall_after, sleep_after (µs), stalls_to_give_up, stall_window (see Timing)
   Update(Net mu, Net mu_target, Net q, Net q_target, Tensor online, Tensor target, int64_t action_row,
          int64_t fused_from, std::vector<int64_t> t)
       : mu(std::move(mu)), mu_target(std::move(mu_target)), q(std::move(q)), q_target(std::move(q_target)),
         online(std::move(online)), target(std::move(target)), action_row(action_row), fused_from(fused_from),
-        timing{std::chrono::microseconds(t.at(0)), static_cast<int>(t.at(1)), static_cast<int>(t.at(2))} {}
+        timing{std::chrono::microseconds(t.at(0)), std::chrono::microseconds(t.at(1)),
+               std::chrono::microseconds(t.at(2)), static_cast<int>(t.at(3)), static_cast<int>(t.at(4))} {}
 
   // update.FastUpdate.step; batch = [s, a, r, s', 1 - d]; stats = [Q(s, μ(s)) sum, TD error² sum, Q(s, a) sum,
   // the actor loss's gradient -1/batch].
