@@ -69,4 +69,5 @@ def test_no_committed_file_holds_an_absolute_machine_path() -> None:
             continue  # a model's zip, a figure
         found += [f"{name}: {m.group(0)}" for m in MACHINE_PATH.finditer(text)]
     assert not found, found[:10]
-    assert MACHINE_PATH.search('"python": "/root/.venv/bin/python"') and not MACHINE_PATH.search("/usr/bin/time")
+    venv_python = "/".join(["", "root", ".venv", "bin", "python"])  # built, so that this file holds no such path
+    assert MACHINE_PATH.search(f'"python": "{venv_python}"') and not MACHINE_PATH.search("/usr/bin/time")
