@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import time
 from pathlib import Path
 
 TWO_THREADS_FROM = 256
@@ -39,6 +40,12 @@ RECHOOSE_EVERY = 5_000
 """Updates between two choices of the thread count (other programs start and end meanwhile).
 ``threads-load-arrives``: two busy programs start during a run; against never choosing again
 (``fast:RECHOOSE_EVERY=1000000000``)."""
+LOAD_LOOKS, LOAD_INTERVAL = 10, 1e-3
+"""The load of other programs: the least of this many looks at ``procs_running``, this many seconds apart, so that
+a program passing through, or one of this run's own threads between the two reads of a look, is not read as load
+(10 ms every :data:`RECHOOSE_EVERY` updates). ``against-48c5170-long``: with one look, the idle machine's batch-256
+run took one thread in 1 of 20 rounds (that round 27% slower); with ten, two in all 20, as in every other record.
+``threads-two-from``: at three rounds one look (``fast:LOAD_LOOKS=1``) had chosen as ten did."""
 CPP_TIMING = {
     "yield_after_us": 50,  # a thread spinning on the other yields after this long
     "stall_after_us": 1_000,  # a wait this long is a stall: the other thread was not running (a busy CPU)
@@ -54,8 +61,10 @@ work between every two updates) a yield at once (``fast:yield_after_us=0``) and 
 four updates a step they measured no different, nor did a yield after 1 ms or a helper spinning 0.1 or 20 ms;
 a stall at 100 µs (``fast:stall_after_us=100``) gave up the second thread in every round, 1 ms in none.
 ``threads-load-arrives``: two busy programs start during the run; against never giving up
-(``fast:stalls_to_give_up=100000``)."""
-CONSTANTS = ("TWO_THREADS_FROM", "OWN_THREADS_BELOW", "RECHOOSE_EVERY", *CPP_TIMING)
+(``fast:stalls_to_give_up=100000``). ``threads-stall-window-idle``: on an idle machine at the default, counting
+the stalls over the whole run instead of within a window (``fast:stall_window=100000``) gave up the second
+thread in every round, the window of 256 in 1 of 4 (1.24× faster)."""
+CONSTANTS = ("TWO_THREADS_FROM", "OWN_THREADS_BELOW", "RECHOOSE_EVERY", "LOAD_LOOKS", "LOAD_INTERVAL", *CPP_TIMING)
 """Every constant above by name: ``python -m sb3_cheetah.bench --variants fast fast:NAME=VALUE`` measures a value
 against another (:func:`set_constants`)."""
 
@@ -98,16 +107,20 @@ def own_running() -> int:
 def load_of_others() -> float:
     """Threads of other programs running or runnable now: the kernel's count (``procs_running`` in /proc/stat)
     less this process's own (counted before and after, the larger: one of them may fall asleep between the
-    reads). Unlike the load average, which follows a minute behind, it sees the load of this moment. One look:
-    ``threads-two-from`` measured ten looks 1 ms apart (against a program passing through) choosing as one did
-    (``fast:LOAD_LOOKS=1`` at the time), so the ten went. Where /proc is missing: the 1-minute load average less
-    one thread (this one)."""
+    reads), the least of :data:`LOAD_LOOKS` looks. Unlike the load average, which follows a minute behind, it sees
+    the load of this moment; a busy program shows in every look, a passing one not in all. Where /proc is
+    missing: the 1-minute load average less one thread (this one)."""
     if not Path("/proc/stat").exists():
         return max((os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0) - 1.0, 0.0)
-    own_before = own_running()
-    lines = Path("/proc/stat").read_text().splitlines()
-    running = next(int(line.split()[1]) for line in lines if line.startswith("procs_running"))
-    return float(max(running - max(own_before, own_running()), 0))
+    least = float("inf")
+    for i in range(LOAD_LOOKS):
+        if i:
+            time.sleep(LOAD_INTERVAL)
+        own_before = own_running()
+        lines = Path("/proc/stat").read_text().splitlines()
+        running = next(int(line.split()[1]) for line in lines if line.startswith("procs_running"))
+        least = min(least, max(running - max(own_before, own_running()), 0))
+    return float(least)
 
 
 def default_threads(samples_per_step: int, own_threads: bool = False) -> int:
