@@ -36,8 +36,8 @@ def test_the_ablation_rows_are_the_recorded_seeds_and_the_search_follows(tmp_pat
     rows = [line for line in text.splitlines() if line.startswith("| 0 |") or line.startswith("| 1 |")]
     sd = statistics.stdev(finals[1])
     assert rows == [
-        "| 0 | the default (`HalfCheetah-v5`) | 4,100 | 4,500 | 3,900 | **4,167** ± 306 | 3,900 | 8.3 | 60% |",
-        f"| 1 | 3-step targets | 5,200 | 4,800 | 5,600 | **5,200** ± {sd:,.0f} | 4,800 | 8.3 | 60% |",
+        "| 0 | the default (`HalfCheetah-v5`) | 4,100 | 4,500 | 3,900 | **4,167** ± 306 | 3,900 | 8.3 | 60% | 1/2 |",
+        f"| 1 | 3-step targets | 5,200 | 4,800 | 5,600 | **5,200** ± {sd:,.0f} | 4,800 | 8.3 | 60% | 1/2 |",
     ]
     search = text.split("## The search")[1].split("## The pre-registered round")[0]
     assert "| 2 | " in search and "3,000 | 3,300 | 2,900" in search

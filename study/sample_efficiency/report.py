@@ -74,6 +74,14 @@ def kinds(trials: list[dict[str, Any]]) -> str:
     )
 
 
+def family_models(trial: dict[str, Any]) -> str:
+    """The family/model of the CPU kinds that ran the trial's seeds (``–`` where not recorded)."""
+    seen = {
+        k["family_model"]: None for s in trial["user_attrs"]["seeds"] for k in trial["user_attrs"].get(f"cpu_{s}", [])
+    }
+    return ", ".join(seen) or "–"
+
+
 def trial_row(trial: dict[str, Any], default: dict[str, Any]) -> str:
     attrs = trial["user_attrs"]
     returns = attrs.get("returns", [])
@@ -84,14 +92,15 @@ def trial_row(trial: dict[str, Any], default: dict[str, Any]) -> str:
         summary += f" | {updates_share(trial)}"
     else:
         summary = f"{trial['state'].lower()} | – | – | –"
-    return f"| {trial['number']} | {change_text(trial['params'], default)} | {per_seed} | {summary} |"
+    changes = change_text(trial["params"], default)
+    return f"| {trial['number']} | {changes} | {per_seed} | {summary} | {family_models(trial)} |"
 
 
 def trials_table(trials: list[dict[str, Any]], default: dict[str, Any], seeds: list[int]) -> list[str]:
     head = "| trial | what changes from the default | " + " | ".join(f"seed {s}" for s in seeds)
     return [
-        head + " | mean ± sd | worst | min per run | in updates |",
-        "|---|---|" + "---|" * len(seeds) + "---|---|---|---|",
+        head + " | mean ± sd | worst | min per run | in updates | CPU |",
+        "|---|---|" + "---|" * len(seeds) + "---|---|---|---|---|",
         *(trial_row(t, default) for t in trials),
     ]
 
@@ -139,7 +148,7 @@ def page(trials: list[dict[str, Any]], plan: dict[str, Any], anchors: dict[str, 
         "Final return: 10 deterministic episodes after 50,000 steps; ± is the standard deviation over the seeds;",
         "minutes per run on one torch thread, two runs at a time on the 2-core machine (evaluations included),",
         "and the share of that time spent in gradient updates (the rest: environment steps, action selection,",
-        "evaluations).",
+        "evaluations); CPU: the family/model of the CPU kind that ran it (minutes compare within one kind).",
         kinds(designed) + ".",
         "",
         *(trials_table(designed, default, seeds) if designed else ["No designed point has finished yet."]),
