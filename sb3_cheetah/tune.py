@@ -449,7 +449,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         ledger.sync(storage, record, [args.study, confirm_name(args.study)])
     seed = sampler_seed(args.sampler_seed, args.worker)
     search = open_search(storage, args.study, seed, points if args.worker is None else [])
-    spaces = {t.user_attrs.get("space", "ddpg") for t in search.get_trials(deepcopy=False) if t.params}
+    # A trial another worker has just begun has its parameters but not yet its space: not counted
+    began = [
+        t for t in search.get_trials(deepcopy=False) if t.params and (t.state.is_finished() or "space" in t.user_attrs)
+    ]
+    spaces = {t.user_attrs.get("space", "ddpg") for t in began}
     if spaces - {args.space}:
         return fail(f"space={args.space!r} is invalid: {args.study}'s trials searched {', '.join(sorted(spaces))}")
     study = open_confirm(storage, search, args.confirm) if args.confirm else search

@@ -48,6 +48,22 @@ def test_a_study_refuses_another_space(tmp_path: Path) -> None:
     assert done.returncode == 2 and done.stderr.strip().splitlines()[-1].endswith("s's trials searched ddpg")
 
 
+def test_a_worker_starting_beside_a_trial_just_begun_goes_on_in_its_space(tmp_path: Path) -> None:
+    storage = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    space = tune.SPACES["sample-efficient"]
+    study = optuna.create_study(study_name="s", storage=storage, direction="maximize")
+    trial = study.ask()
+    space.sample(trial)
+    trial.set_user_attr("space", "sample-efficient")
+    study.tell(trial, 1.0)
+    space.sample(study.ask())  # another worker's trial, its parameters sampled and its space not yet set
+    cmd = [sys.executable, "-m", "sb3_cheetah.tune", "--study", "s", "--storage", storage, "--trials", "1"]
+    done = subprocess.run(
+        [*cmd, "--space", "sample-efficient", "--ledger", str(tmp_path)], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+
+
 def test_the_ablations_first_point_is_the_default_entry_itself() -> None:
     space = tune.SPACES["sample-efficient"]
     points = tune.load_points(str(START), space)
