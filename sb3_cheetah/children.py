@@ -31,7 +31,7 @@ from sb3_cheetah import config as cfg
 from sb3_cheetah.config import ConfigError
 from sb3_cheetah.curves import read_scalars
 from sb3_cheetah.experiments import override
-from sb3_cheetah.private import set_trial_system_attr
+from sb3_cheetah.private import quiet_interrupted_trials, set_trial_system_attr
 
 # Heartbeats, stale-trial retries and fail_stale_trials are marked experimental by Optuna; we rely on them on purpose.
 warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
@@ -75,6 +75,7 @@ def open_storage(args: argparse.Namespace) -> tuple[Path, str, RDBStorage]:
     for item in args.hyperparams:
         cfg.parse_override(item)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    quiet_interrupted_trials()  # a Ctrl-C ends with one line a trial, not a traceback each
     out = Path(args.out)
     given = storage_for(args.storage, args.heartbeat, args.grace) if args.storage else None  # before any folder
     out.mkdir(parents=True, exist_ok=True)

@@ -3,15 +3,16 @@
 torch's (the fast update's kernels) are checked once at import: present in this torch (``torch>=2.3``, the
 project's floor) and callable as the fast path calls them; where one is missing or its signature changed, the
 public equivalent is used instead, so a newer torch is slower rather than broken. Beside them: the GNU OpenMP
-runtime that torch's wheels ship (to reach torch's worker threads) and Optuna's storage call for a trial's system
-attributes. The C++ update (``fast/native.cpp``) calls the same ATen ops as the Python update, through ATen's C++
-API for extensions. Subclass state of SB3's own classes (``_last_obs``, ``_vec_normalize_env``) is the subclasses'
-own, not listed here.
+runtime that torch's wheels ship (to reach torch's worker threads), Optuna's storage call for a trial's system
+attributes and the logger of its failed-trial warning. The C++ update (``fast/native.cpp``) calls the same ATen
+ops as the Python update, through ATen's C++ API for extensions. Subclass state of SB3's own classes
+(``_last_obs``, ``_vec_normalize_env``) is the subclasses' own, not listed here.
 """
 
 from __future__ import annotations
 
 import ctypes
+import logging
 import os
 from typing import Any
 
@@ -86,3 +87,22 @@ def set_trial_system_attr(trial: Any, key: str, value: Any) -> None:
 def trial_system_attrs(trial: Any) -> dict[str, Any]:
     """A running trial's system attributes (Optuna's ``Trial`` shows its user attributes only), from the storage."""
     return dict(trial.study._storage.get_trial_system_attrs(trial._trial_id))
+
+
+OPTUNA_TRIAL_LOGGER = "optuna.study._optimize"
+"""The logger of Optuna's "Trial N failed" warning (its private module's name)."""
+
+
+class _NoInterruptTraceback(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.exc_info and isinstance(record.exc_info[1], KeyboardInterrupt):
+            record.exc_info = None  # Ctrl-C is not a fault: the warning's one line, without the traceback
+        return True
+
+
+def quiet_interrupted_trials() -> None:
+    """Optuna logs a trial that a Ctrl-C ended with the whole traceback of the interrupt; keep its one line (other
+    failures keep theirs). Falls back to Optuna's own output where the logger's name changed."""
+    logger = logging.getLogger(OPTUNA_TRIAL_LOGGER)
+    if not any(isinstance(f, _NoInterruptTraceback) for f in logger.filters):
+        logger.addFilter(_NoInterruptTraceback())

@@ -31,3 +31,26 @@ def test_other_mujoco_warnings_are_still_shown(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr
     assert "MujocoWarning: MuJoCo: Nan, Inf or huge value in QPOS" in result.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_trial_ended_by_ctrl_c_is_one_line_and_a_fault_keeps_its_traceback(capfd) -> None:
+    import optuna
+    import pytest
+
+    from sb3_cheetah.private import quiet_interrupted_trials
+
+    def interrupted(trial: optuna.Trial) -> float:
+        raise KeyboardInterrupt
+
+    def faulty(trial: optuna.Trial) -> float:
+        raise ValueError("a fault")
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    quiet_interrupted_trials()
+    study = optuna.create_study()
+    with pytest.raises(KeyboardInterrupt):
+        study.optimize(interrupted, n_trials=1)
+    said = capfd.readouterr().err
+    assert "Trial 0 failed" in said and "Traceback" not in said
+    study.optimize(faulty, n_trials=1, catch=(ValueError,))
+    assert "Traceback" in capfd.readouterr().err
