@@ -40,6 +40,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import os
 import re
 import resource
@@ -57,7 +58,7 @@ from typing import Any
 import numpy as np
 import torch as th
 
-from sb3_cheetah import files, machine, shipping, threads
+from sb3_cheetah import files, machine, shipping, stats, threads
 from sb3_cheetah.errors import fail
 
 
@@ -511,6 +512,20 @@ def setting_text(name: str) -> str:
     return f"{updates}, {net} networks, {s['noise']} noise{layer}"
 
 
+def versions_text(variants: list[str], record: dict[str, Any]) -> str:
+    """The two versions' ratio ``v/v@…`` as the geometric mean over the rounds with its 95% Student-t interval
+    (on the log ratio): how far apart the versions can be at this machine's drift."""
+    said = []
+    for setting, data in record["settings"].items():
+        for v in (v for v in variants if "@" in v and v.split("@")[0] in data["runs"]):
+            pairs = zip(data["runs"][v.split("@")[0]], data["runs"][v], strict=True)
+            logs = [math.log(a["steps_per_s"] / b["steps_per_s"]) for a, b in pairs]
+            mean, half = statistics.fmean(logs), stats.t_interval(logs)
+            interval = f" [{math.exp(mean - half):.3f}–{math.exp(mean + half):.3f}]" if len(logs) > 1 else ""
+            said.append(f"{setting} {math.exp(mean):.3f}×{interval} ({len(logs)} rounds)")
+    return f"Geometric mean of the per-round ratio, with its 95% interval: {'; '.join(said)}."
+
+
 def record_text(name: str, record: dict[str, Any]) -> list[str]:
     """One record's section: what it measured, its command and code version, its table."""
     measured = {v for data in record["settings"].values() for v in data["runs"]}
@@ -534,6 +549,8 @@ def record_text(name: str, record: dict[str, Any]) -> list[str]:
         "",
         *table(variants, record),
     ]
+    if record.get("against"):
+        lines += ["", versions_text(variants, record)]
     for setting, data in record["settings"].items():  # the C++ update's two threads that gave up on each other
         stalled = {v: sum(bool(r.get("stalled")) for r in data["runs"][v]) for v in variants}
         said = ", ".join(f"{v} in {k} of {len(data['runs'][v])}" for v, k in stalled.items() if k)

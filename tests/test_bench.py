@@ -205,3 +205,13 @@ def test_a_constant_variants_ratio_is_the_packages_value_over_that_one() -> None
     rows = bench.table(["fast", "fast:RECHOOSE_EVERY=1000"], {"settings": {"paper": {"batch_size": 32, "runs": runs}}})
     assert rows[0].endswith("| fast/stock | fast/fast:RECHOOSE_EVERY=1000 |")
     assert rows[-1] == "| paper | 32 | 400 [300–500] | 100 [100–100] | – | 4.00× [3.00–5.00] |"
+
+
+def test_two_versions_ratio_is_the_geometric_mean_over_rounds_with_its_interval() -> None:
+    runs = {"fast": [{"steps_per_s": 220.0}, {"steps_per_s": 110.0}, {"steps_per_s": 330.0}]}
+    runs["fast@abc"] = [{"steps_per_s": r["steps_per_s"] / 1.1} for r in runs["fast"]]  # 1.1x in every round
+    record = {"against": "abc", "settings": {"paper": {"batch_size": 32, "runs": runs}}}
+    assert bench.versions_text(["fast", "fast@abc"], record).endswith("paper 1.100× [1.100–1.100] (3 rounds).")
+    factors = (2.0, 0.5, 1.0)
+    runs["fast@abc"] = [{"steps_per_s": r["steps_per_s"] * f} for r, f in zip(runs["fast"], factors, strict=True)]
+    assert "paper 1.000× [" in bench.versions_text(["fast", "fast@abc"], record)  # 1/2, 2 and 1: their geometric mean
