@@ -24,6 +24,8 @@ are recorded in ``--ledger`` (``docs/trials`` under the current folder), and a s
 
 Storage, workers, heartbeats and resuming work as in :mod:`sb3_cheetah.sweep` (SQLite by default, the same
 command with a PostgreSQL ``--storage`` on other machines joins the search; a dead worker's trial is retried).
+A designed point run again takes each seed that a failed attempt at it finished from the record
+(:func:`recorded_seed`), so a fresh machine with the record alone trains only the seeds that did not finish.
 """
 
 from __future__ import annotations
@@ -56,6 +58,7 @@ from sb3_cheetah.children import (
     store_curves,
     train_command,
     train_or_go_on,
+    trial_curves,
 )
 from sb3_cheetah.errors import fail
 from sb3_cheetah.policies import INIT_SCHEMES
@@ -244,6 +247,10 @@ class Objective:
             folder = fresh_folder(self.out / f"trial_{trial.number}" / f"seed_{seed}")
             entry = self.space.base_entry
             cmd = train_command(entry, params, seed, folder, self.extra, self.n_timesteps, self.eval_freq)
+            if on_eval is None and (done := recorded_seed(trial, seed, cmd, folder)) is not None:
+                values.append(take_seed(trial, done, seed))  # finished before an interrupt, on any machine
+                trial.set_user_attr("returns", values)
+                continue
             # The same setting's runs of an interrupted attempt (a point run again) go on where they stopped.
             earlier = self.out.glob(f"trial_*/seed_{seed}*")
             run, final = train_or_go_on(cmd, folder, earlier, on_eval=on_eval, study=trial.study)
@@ -271,6 +278,40 @@ class Objective:
             return trial.should_prune()
 
         return on_eval
+
+
+SEED_ATTRS = ("command", "run", "cpu", "code", "steps_per_s", "time_split")
+"""A seed's user attributes in a trial's record (``<name>_<seed>``), beside its place in ``returns``."""
+
+
+def recorded_seed(trial: optuna.Trial, seed: int, cmd: list[str], folder: Path) -> optuna.trial.FrozenTrial | None:
+    """A failed earlier attempt at the trial's setting whose record holds ``seed``'s finished run of the same
+    training (its first command is ``cmd`` with that attempt's folder in ``folder``'s place). A fresh machine has
+    lost that attempt's folders but not its record (``docs/trials``), so a point run again trains such a seed no
+    second time. None: none."""
+    wanted = shipping.command_line(cmd)
+    for other in trial.study.get_trials(deepcopy=False, states=(TrialState.FAIL,)):
+        seeds, returns = other.user_attrs.get("seeds", []), other.user_attrs.get("returns", [])
+        if other.number == trial.number or other.params != trial.params or seed not in seeds:
+            continue
+        first, run = other.user_attrs.get(f"command_{seed}"), other.user_attrs.get(f"run_{seed}")
+        if seeds.index(seed) >= len(returns) or first is None or run is None:
+            continue  # the seed did not finish in that attempt
+        if first.replace(f" -f {Path(run).parent.parent} ", f" -f {folder} ") == wanted:
+            return other
+    return None
+
+
+def take_seed(trial: optuna.Trial, earlier: optuna.trial.FrozenTrial, seed: int) -> float:
+    """Copy ``seed``'s record from the ``earlier`` attempt into ``trial`` (and which attempt it came from); its final
+    return."""
+    attrs = earlier.user_attrs
+    for name in SEED_ATTRS:
+        if f"{name}_{seed}" in attrs:
+            trial.set_user_attr(f"{name}_{seed}", attrs[f"{name}_{seed}"])
+    trial.set_user_attr(f"from_trial_{seed}", earlier.number)
+    store_curves(trial, f"curves_{seed}", trial_curves(earlier, f"curves_{seed}"))
+    return float(attrs["returns"][attrs["seeds"].index(seed)])
 
 
 def designed(trial: optuna.Trial) -> bool:

@@ -84,6 +84,46 @@ def test_an_enqueued_point_and_its_retry_run_whole_and_a_sample_may_be_pruned() 
     assert not tune.designed(study.ask())  # TPE's own sample
 
 
+def test_a_point_run_again_on_a_fresh_machine_takes_the_seeds_its_record_finished(tmp_path: Path, monkeypatch) -> None:
+    """The earlier attempt finished seed 5 and was interrupted in seed 6 on a machine that is gone with its folders:
+    its record alone lets the retry take seed 5 as it finished and train seed 6 only (of the same training)."""
+    space = tune.SPACES["sample-efficient"]
+    point = tune.load_points(str(START), space)[0]
+    study = optuna.create_study(direction="maximize")
+    study.enqueue_trial(point)
+    earlier = study.ask()
+    params = space.sample(earlier)
+    folder = tmp_path / "gone" / "trial_0" / "seed_5"
+    cmd = tune.train_command(space.base_entry, params, 5, folder, ["num_threads:1"], 2000, 500)
+    attrs = {"seeds": [5, 6], "returns": [1234.5], "command_5": shipping.command_line(cmd), "code_5": ["abc1234"]}
+    attrs |= {"run_5": str(folder / "ddpg" / "HalfCheetah-v5_1"), "cpu_5": [machine.cpu_kind()], "steps_per_s_5": 300.0}
+    for key, value in attrs.items():
+        earlier.set_user_attr(key, value)
+    tune.store_curves(earlier, "curves_5", {"eval/mean_reward": [[500.0, 1.0]]})
+    study.tell(earlier, state=optuna.trial.TrialState.FAIL)
+    trained: list[str] = []
+
+    def train(cmd: list[str], *args: object, **kwargs: object) -> None:
+        trained.append(cmd[cmd.index("--seed") + 1])
+        raise RuntimeError("trained")  # what is asserted: which seeds would train
+
+    monkeypatch.setattr(tune, "train_or_go_on", train)
+    for steps, expected in ((2000, ["6"]), (3000, ["5"])):  # the same training; another (a longer run)
+        trained.clear()
+        study.enqueue_trial(point)
+        study.optimize(
+            tune.Objective([5, 6], tmp_path / "new", ["num_threads:1"], steps, 500, True, space),
+            1,
+            catch=(RuntimeError,),
+        )
+        assert trained == expected
+    retry = study.trials[1].user_attrs
+    assert retry["returns"] == [1234.5] and retry["from_trial_5"] == 0
+    assert {k: retry[k] for k in attrs if k.endswith("_5")} == {k: v for k, v in attrs.items() if k.endswith("_5")}
+    assert study.trials[1].system_attrs["curves_5"] == {"eval/mean_reward": [[500.0, 1.0]]}
+    assert "from_trial_5" not in study.trials[2].user_attrs
+
+
 @pytest.mark.slow
 def test_an_interrupted_search_goes_on_from_the_runs_it_left_and_records_each_run(tmp_path: Path) -> None:
     """Ctrl-C mid-run of a trial's second seed: the training checkpoints the step it came at. The same command runs
