@@ -17,11 +17,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import optuna
 import yaml
 
-from sb3_cheetah import ledger
+from sb3_cheetah import ledger, machine
 from sb3_cheetah.experiments import EXPERIMENTS_FILE, Table, effective, load_tables, study_name
-from sb3_cheetah.report import DEFAULT_STORAGE, NOT_RUN, judge, read_plan, round_runs
+from sb3_cheetah.report import DEFAULT_STORAGE, NOT_RUN, RoundRuns, judge, read_plan, round_runs
 from sb3_cheetah.verdict import OPEN
 
 PLAN = Path(__file__).with_name("plan.yml")
@@ -38,14 +39,37 @@ def planned_row(ref: list[str], base: str, tables: dict[str, Table], planned: di
     raise ValueError(f"row={ref!r} is invalid: no planned row of plan.yml has its setting")
 
 
-def undecided_rows(plan: dict[str, Any], storage: str, record: Path) -> dict[str, list[str]]:
+def recorded_runs(plan: dict[str, Any], storage: str, record: Path) -> RoundRuns:
+    """The round's runs so far, from the record (synced into ``storage``, on any checkout)."""
+    _, tables = load_tables(EXPERIMENTS_FILE)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)  # not a line per study it opens
+    Path(storage.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+    ledger.sync(storage, record, [study_name(t, plan["round"]) for t in tables])
+    return round_runs(storage, tables, plan["round"])
+
+
+def other_kind(runs: RoundRuns) -> str | None:
+    """Why this machine's runs would not count, or None: the round's runs so far are of another CPU kind (each
+    comparison counts the kind with the most runs of its rows)."""
+    counts: dict[str, int] = {}
+    for found in runs.values():
+        for run in found:
+            counts[run.kind] = counts.get(run.kind, 0) + 1
+    kind = max(counts, key=lambda k: counts[k]) if counts else ""
+    if counts.get(machine.kind_text(), 0) >= counts.get(kind, 0):
+        return None  # no runs yet, or this kind has as many as any
+    return (
+        f"cpu={machine.kind_text()!r} is invalid: the round's runs so far are on {kind} ({counts[kind]} of "
+        f"{sum(counts.values())}), and a comparison counts one kind; run this look on that kind, or pass --any-kind"
+    )
+
+
+def undecided_rows(plan: dict[str, Any], runs: RoundRuns) -> dict[str, list[str]]:
     """Table → the planned rows of every claim that the round's runs so far leave undecided (the README's step 2)."""
     base, tables = load_tables(EXPERIMENTS_FILE)
-    Path(storage.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
-    ledger.sync(storage, record, [study_name(t, plan["round"]) for t in tables])  # the record, on any checkout
     claims = yaml.safe_load(EXPERIMENTS_FILE.read_text()).get("claims", [])
     rows: dict[str, list[str]] = {}
-    for judged in judge(claims, base, tables, round_runs(storage, tables, plan["round"]), read_plan(PLAN)):
+    for judged in judge(claims, base, tables, runs, read_plan(PLAN)):
         if judged.found in (OPEN, NOT_RUN):
             for ref in judged.refs:
                 table, row = planned_row(ref, base, tables, plan["rows"])
@@ -63,6 +87,9 @@ def main() -> int:
     parser.add_argument(
         "--undecided", action="store_true", help="only the rows of claims the recorded runs leave undecided"
     )
+    parser.add_argument(
+        "--any-kind", action="store_true", help="run even where the round's runs so far are of another CPU kind"
+    )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("rest", nargs="*", help="more sweep arguments (after --)")
     args = parser.parse_args()
@@ -71,7 +98,11 @@ def main() -> int:
         parser.error(f"seeds={args.seeds} is invalid: a multiple of {plan['batch']} up to {plan['cap']}")
     if args.undecided and (args.table or args.row):
         parser.error("undecided=True is invalid with --table or --row: it chooses the rows itself")
-    chosen = undecided_rows(plan, DEFAULT_STORAGE, Path("docs/trials")) if args.undecided else None
+    runs = recorded_runs(plan, DEFAULT_STORAGE, Path("docs/trials"))
+    if not args.any_kind and (why := other_kind(runs)) and "--plan" not in args.rest:
+        print(f"error: {why}", file=sys.stderr)
+        return 2
+    chosen = undecided_rows(plan, runs) if args.undecided else None
     tables = list(chosen) if chosen is not None else args.table or list(plan["rows"])
     for table in tables:
         rows = chosen[table] if chosen is not None else args.row if args.row else plan["rows"][table]
