@@ -44,8 +44,8 @@ LOAD_LOOKS, LOAD_INTERVAL = 10, 1e-3
 """The load of other programs: the least of this many looks at ``procs_running``, this many seconds apart, so that
 a program passing through, or one of this run's own threads between the two reads of a look, is not read as load
 (10 ms every :data:`RECHOOSE_EVERY` updates). ``against-48c5170-long``: with one look, the idle machine's batch-256
-run took one thread in 1 of 20 rounds (that round 27% slower); with ten, two in all 20, as in every other record.
-``threads-two-from``: at three rounds one look (``fast:LOAD_LOOKS=1``) had chosen as ten did."""
+run took one thread in a round, and that round was the slowest; with ten, no record has a round that did.
+``threads-two-from``: over fewer rounds one look (``fast:LOAD_LOOKS=1``) had chosen as ten did."""
 CPP_TIMING = {
     "yield_after_us": 50,  # a thread spinning on the other yields after this long
     "stall_after_us": 1_000,  # a wait this long is a stall: the other thread was not running (a busy CPU)
@@ -63,7 +63,7 @@ a stall at 100 µs (``fast:stall_after_us=100``) gave up the second thread in ev
 ``threads-load-arrives``: two busy programs start during the run; against never giving up
 (``fast:stalls_to_give_up=100000``). ``threads-stall-window-idle``: on an idle machine at the default, counting
 the stalls over the whole run instead of within a window (``fast:stall_window=100000``) gave up the second
-thread in every round, the window of 256 in 1 of 4 (1.24× faster)."""
+thread in every round and was slower; the window of 256 kept it in most."""
 CONSTANTS = ("TWO_THREADS_FROM", "OWN_THREADS_BELOW", "RECHOOSE_EVERY", "LOAD_LOOKS", "LOAD_INTERVAL", *CPP_TIMING)
 """Every constant above by name: ``python -m sb3_cheetah.bench --variants fast fast:NAME=VALUE`` measures a value
 against another (:func:`set_constants`)."""
