@@ -128,7 +128,10 @@ def restore(
     records = [r for r in read(folder / f"{name}.jsonl") if include is None or include(r)]
     if not records:
         return 0
-    study = optuna.create_study(study_name=name, storage=storage, direction="maximize", load_if_exists=True)
+    try:  # not create_study(load_if_exists=True): it logs a line for every study that exists
+        study = optuna.create_study(study_name=name, storage=storage, direction="maximize")
+    except optuna.exceptions.DuplicatedStudyError:
+        study = optuna.load_study(study_name=name, storage=storage)
     have = {_key(to_record(t)) for t in study.get_trials(deepcopy=False, states=FINISHED)}
     missing = [r for r in records if _key(r) not in have]
     for record in sorted(missing, key=lambda r: r["number"]):

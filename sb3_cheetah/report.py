@@ -787,6 +787,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--models", default="models", help="the folder --ship writes the model and its provenance to")
     args = parser.parse_args(argv)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)  # as sweep's: not a line for each study it reads
     try:
         base, tables = load_tables(Path(args.experiments))
     except ConfigError as error:
