@@ -511,8 +511,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             break
         if not args.confirm and counted(study) >= args.trials:
             break
-        study.optimize(objective, n_trials=1, catch=(RuntimeError,))
-        ledger.save(study, record)
+        try:
+            study.optimize(objective, n_trials=1, catch=(RuntimeError,))
+        finally:  # an interrupted trial too: the seeds it finished reach the record, for a fresh machine
+            ledger.save(study, record)
     done = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
     print(f"{study.study_name}: {done} trials complete ({url})")
     return 0

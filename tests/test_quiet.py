@@ -33,7 +33,10 @@ def test_other_mujoco_warnings_are_still_shown(tmp_path: Path) -> None:
     assert list(tmp_path.iterdir()) == []
 
 
-def test_a_trial_ended_by_ctrl_c_is_one_line_and_a_fault_keeps_its_traceback(capfd) -> None:
+def test_a_trial_ended_by_ctrl_c_is_one_line_and_a_fault_keeps_its_traceback() -> None:
+    import io
+    import logging
+
     import optuna
     import pytest
 
@@ -45,12 +48,18 @@ def test_a_trial_ended_by_ctrl_c_is_one_line_and_a_fault_keeps_its_traceback(cap
     def faulty(trial: optuna.Trial) -> float:
         raise ValueError("a fault")
 
+    # What Optuna's own handler prints, read from a handler of ours beside it (its stream is bound at its creation)
+    said = io.StringIO()
+    handler = logging.StreamHandler(said)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    quiet_interrupted_trials()
-    study = optuna.create_study()
-    with pytest.raises(KeyboardInterrupt):
-        study.optimize(interrupted, n_trials=1)
-    said = capfd.readouterr().err
-    assert "Trial 0 failed" in said and "Traceback" not in said
-    study.optimize(faulty, n_trials=1, catch=(ValueError,))
-    assert "Traceback" in capfd.readouterr().err
+    logging.getLogger("optuna").addHandler(handler)
+    try:
+        quiet_interrupted_trials()
+        study = optuna.create_study()
+        with pytest.raises(KeyboardInterrupt):
+            study.optimize(interrupted, n_trials=1)
+        assert "Trial 0 failed" in said.getvalue() and "Traceback" not in said.getvalue()
+        study.optimize(faulty, n_trials=1, catch=(ValueError,))
+        assert "Traceback" in said.getvalue()
+    finally:
+        logging.getLogger("optuna").removeHandler(handler)

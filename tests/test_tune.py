@@ -146,6 +146,8 @@ def test_an_interrupted_search_goes_on_from_the_runs_it_left_and_records_each_ru
     (five,) = search.glob("trial_0/seed_5/ddpg/HalfCheetah-v5_*")
     (six,) = search.glob("trial_0/seed_6/ddpg/HalfCheetah-v5_*")
     assert checkpoints.checkpoint_steps(six) and not (six / "final_eval.json").exists()
+    (failed,) = ledger.read(tmp_path / "t.jsonl")  # the interrupted trial, with the seed it finished
+    assert failed["state"] == "FAIL" and len(failed["user_attrs"]["returns"]) == 1
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
     (record,) = [r for r in ledger.read(tmp_path / "t.jsonl") if r["state"] == "COMPLETE"]
