@@ -147,15 +147,18 @@ def test_the_cpp_update_takes_its_second_thread_on_an_idle_cpu_and_torch_one(mon
 
 
 def test_load_of_others_sees_busy_programs_now_and_not_this_processs_threads() -> None:
-    # The least of a few looks before and the most during: other tests may run beside this one (pytest -n 2).
-    before = min(threads.load_of_others() for _ in range(5))
-    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
-    try:
-        time.sleep(1.0)  # both started and spinning
-        during = max(threads.load_of_others() for _ in range(5))
-    finally:
-        for p in busy:
-            p.kill()
-            p.wait()
-    assert during >= before + 1.5  # the two busy programs, seen at once (the load average takes a minute)
+    # Other tests run beside this one (pytest -n 2) and their load comes and goes: two busy programs start and
+    # end three times, and at least one of the three looks must show both (the load average takes a minute).
+    seen = []
+    for _ in range(3):
+        before = threads.load_of_others()
+        busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+        try:
+            time.sleep(0.5)  # both started and spinning
+            seen.append(threads.load_of_others() - before)
+        finally:
+            for p in busy:
+                p.kill()
+                p.wait()
+    assert max(seen) >= 1.5, seen
     assert threads.own_running() >= 1  # the thread reading it, excluded from the count above
