@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import subprocess
 import sys
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +22,7 @@ import optuna
 import yaml
 
 from sb3_cheetah import ledger, machine
+from sb3_cheetah.errors import fail
 from sb3_cheetah.experiments import EXPERIMENTS_FILE, Table, effective, load_tables, study_name
 from sb3_cheetah.report import DEFAULT_STORAGE, NOT_RUN, RoundRuns, judge, read_plan, round_runs
 from sb3_cheetah.verdict import OPEN
@@ -51,12 +53,9 @@ def recorded_runs(plan: dict[str, Any], storage: str, record: Path) -> RoundRuns
 def other_kind(runs: RoundRuns) -> str | None:
     """Why this machine's runs would not count, or None: the round's runs so far are of another CPU kind (each
     comparison counts the kind with the most runs of its rows)."""
-    counts: dict[str, int] = {}
-    for found in runs.values():
-        for run in found:
-            counts[run.kind] = counts.get(run.kind, 0) + 1
-    kind = max(counts, key=lambda k: counts[k]) if counts else ""
-    if counts.get(machine.kind_text(), 0) >= counts.get(kind, 0):
+    counts = Counter(run.kind for found in runs.values() for run in found)
+    kind = counts.most_common(1)[0][0] if counts else ""
+    if counts[machine.kind_text()] >= counts[kind]:
         return None  # no runs yet, or this kind has as many as any
     return (
         f"cpu={machine.kind_text()!r} is invalid: the round's runs so far are on {kind} ({counts[kind]} of "
@@ -100,8 +99,7 @@ def main() -> int:
         parser.error("undecided=True is invalid with --table or --row: it chooses the rows itself")
     runs = recorded_runs(plan, DEFAULT_STORAGE, Path("docs/trials"))
     if not args.any_kind and (why := other_kind(runs)) and "--plan" not in args.rest:
-        print(f"error: {why}", file=sys.stderr)
-        return 2
+        fail(why)
     chosen = undecided_rows(plan, runs) if args.undecided else None
     tables = list(chosen) if chosen is not None else args.table or list(plan["rows"])
     for table in tables:
