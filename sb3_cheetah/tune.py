@@ -455,7 +455,10 @@ def best_setting(
 ) -> tuple[dict[str, Any], list[float], int]:
     """The best setting of search ``name`` on the tuning seeds: the highest mean final return over all its tuning
     seeds (search and confirm); with ``number``, that complete search trial's setting and returns."""
-    search = optuna.load_study(study_name=name, storage=storage)
+    try:
+        search = optuna.load_study(study_name=name, storage=storage)
+    except KeyError:
+        raise cfg.ConfigError(f"study={name!r} is invalid: no such search in its record or database") from None
     per_trial = {
         t.number: (t.params, list(t.user_attrs["returns"]))
         for t in search.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
@@ -519,8 +522,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         out, url, storage = open_storage(args)
     except cfg.ConfigError as error:
         return fail(str(error))
+    record = Path(args.ledger)
     if args.best:
-        try:
+        try:  # from what is recorded: a fresh machine has the record, not the database
+            ledger.sync(storage, record, [args.study, confirm_name(args.study)])
             params, returns, number = best_setting(storage, args.study, args.trial)
         except cfg.ConfigError as error:
             return fail(str(error))
@@ -528,7 +533,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(yaml.safe_dump(entry_of(params, space), sort_keys=False, default_flow_style=None), end="")
         return 0
 
-    record = Path(args.ledger)
     if args.worker is None:  # what is recorded is done: a fresh machine goes on from the committed record
         ledger.sync(storage, record, [args.study, confirm_name(args.study)])
     seed = sampler_seed(args.sampler_seed, args.worker)

@@ -6,10 +6,12 @@ of fresh seeds that decide the default, and writes what they found.
 
 ``run``: train a setting on seeds never used in tuning, several at a time: an entry of ``ddpg.yml`` (``--label
 tuned``: ``HalfCheetah-v5``; ``--label paper``: ``HalfCheetah-v5-paper``) or a search trial's setting (``--trial
-N``). One run folder per seed under ``<out>/holdout/<label>/seed_<s>``; a finished seed is kept, an unfinished one
-is rerun. Every finished run goes into the committed record ``docs/trials/holdout.jsonl`` (its resolved setting,
-the seeds of its round, final returns, periodic evaluations, wall time, code version), so that the report is
-regenerated on any checkout.
+N``). One run folder per seed under ``<out>/holdout/<label>/seed_<s>``; a finished seed is kept, an interrupted
+one goes on from its last checkpoint (``python -m sb3_cheetah.train --resume``: the same floats as a run never
+stopped), one without a checkpoint starts again. Every finished run goes into the committed record
+``docs/trials/holdout.jsonl`` (its resolved setting, the seeds of its round, final returns, periodic evaluations,
+wall time, code version), so that the report is regenerated on any checkout; also when the command is stopped
+(Ctrl-C, SIGTERM: the runs that finished are recorded, the ones training stop with a checkpoint).
 
 ``report``: the search study (every trial, the importance of each setting by Optuna's PED-ANOVA evaluator) and the
 holdout record (per round of seeds: each setting's per-seed final returns, mean ± 95% t-interval, learning
@@ -26,6 +28,7 @@ import json
 import math
 import shutil
 import statistics
+import sys
 from collections.abc import Callable, Sequence
 from datetime import date
 from pathlib import Path
@@ -39,7 +42,7 @@ from scipy import stats
 
 from sb3_cheetah import config as cfg
 from sb3_cheetah import files, ledger, shipping
-from sb3_cheetah.children import train_command, train_each
+from sb3_cheetah.children import earlier_run, interruptible, train_command, train_each
 from sb3_cheetah.curves import aggregate
 from sb3_cheetah.errors import fail
 from sb3_cheetah.figures import plot_importance
@@ -88,8 +91,11 @@ def run_holdout(
         folder = seed_folder(out, label, seed)
         if run_folder(folder) is not None:
             return None
-        shutil.rmtree(folder, ignore_errors=True)  # an interrupted run starts again from scratch
-        return train_command(entry, changes, seed, folder, extra, -1, 5000), folder
+        cmd = train_command(entry, changes, seed, folder, extra, -1, 5000)
+        if (run := earlier_run([folder], cmd, folder, finished=False)) is not None:  # stopped with a checkpoint
+            return [sys.executable, "-m", "sb3_cheetah.train", "--resume", str(run)], folder
+        shutil.rmtree(folder, ignore_errors=True)  # stopped before its first checkpoint: from the start
+        return cmd, folder
 
     return train_each(seeds, workers, job, label)
 
@@ -100,8 +106,10 @@ def run_record(folder: Path, label: str, seeds: list[int], version: str) -> Reco
     if run is None:
         return None
     final = json.loads((run / "final_eval.json").read_text())
-    with np.load(run / "evaluations.npz") as data:
-        curve = [data["timesteps"].tolist(), data["results"].mean(axis=1).tolist()]
+    curve: list[list[float]] = [[], []]  # a run shorter than its evaluation interval has no periodic evaluation
+    if (run / "evaluations.npz").is_file():
+        with np.load(run / "evaluations.npz") as data:
+            curve = [data["timesteps"].tolist(), data["results"].mean(axis=1).tolist()]
     return {
         "label": label,
         "round": sorted(seeds),
@@ -766,8 +774,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return fail(f"trial={args.trial} is invalid: a complete or pruned trial of {SEARCH_STUDY}")
             params = done[0].params
         label = args.label or args.entry or f"trial-{args.trial}"
-        failed = run_holdout(label, args.seeds, args.workers, out, args.hyperparams, params)
-        print(f"{record_runs(out, label, args.seeds, record, args.record)} runs in {record / args.record}")
+        try:
+            failed = run_holdout(label, args.seeds, args.workers, out, args.hyperparams, params)
+        finally:  # a stopped round keeps the runs it finished
+            print(f"{record_runs(out, label, args.seeds, record, args.record)} runs in {record / args.record}")
         return 1 if failed else 0
     for label in args.ship:  # before anything is written
         try:
@@ -782,4 +792,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(interruptible(main))

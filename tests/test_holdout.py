@@ -4,14 +4,18 @@ to its trial, and the report written from the record."""
 from __future__ import annotations
 
 import json
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import optuna
 import pytest
 import yaml
 
+from sb3_cheetah import checkpoints, ledger, tune
 from sb3_cheetah import config as cfg
-from sb3_cheetah import ledger, tune
 from study import holdout
 
 POINTS = holdout.TUNING  # study/tuning.yml: the search's study, its enqueued points and the defaults' trials
@@ -79,6 +83,41 @@ def test_any_entry_runs_into_a_record_of_its_own_and_bad_input_is_refused(
     assert holdout.record_runs(tmp_path, "HalfCheetah-v5-paper", [4], record, "round.jsonl") == 1
     (run,) = ledger.read(record / "round.jsonl")
     assert run["label"] == "HalfCheetah-v5-paper" and "--entry HalfCheetah-v5-paper" in run["command"]
+
+
+@pytest.mark.slow
+def test_a_round_stopped_mid_run_records_what_finished_and_goes_on_from_the_checkpoint(tmp_path: Path) -> None:
+    """Ctrl-C while seed 5 trains and seed 4 has finished (one worker): exit 130, seed 4 in the record at once, seed
+    5's run stopped with a checkpoint. The same command resumes seed 5 in its folder (its second start) and
+    records it beside seed 4, in the round of both seeds; seed 4 is not trained again."""
+    record = tmp_path / "record"
+    cmd = [sys.executable, "-m", "study.holdout", "run", "--entry", "HalfCheetah-v5-paper", "--seeds", "4", "5"]
+    cmd += ["--out", str(tmp_path), "--ledger", str(record), "-params", "n_timesteps:3000", "learning_starts:100"]
+    cmd += ["num_threads:1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=holdout.REPO)
+    five = holdout.seed_folder(tmp_path, "HalfCheetah-v5-paper", 5)
+    deadline = time.monotonic() + 300
+
+    def episodes() -> int:  # of seed 5's run so far (its monitor's lines after two of header)
+        return sum(len(m.read_text().splitlines()) - 2 for m in five.glob("ddpg/*/0.monitor.csv"))
+
+    while episodes() < 1 and time.monotonic() < deadline:
+        assert proc.poll() is None, "the round ended before it was interrupted"
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=180)
+    assert proc.returncode == 130, err[-2000:]
+    assert [(r["seed"], r["round"]) for r in ledger.read(record / holdout.RECORD)] == [(4, [4, 5])]
+    (run,) = five.glob("ddpg/HalfCheetah-v5_*")
+    assert checkpoints.checkpoint_steps(run) and not (run / "final_eval.json").exists()
+    four = next(holdout.seed_folder(tmp_path, "HalfCheetah-v5-paper", 4).glob("ddpg/*/final_eval.json"))
+    stamp = four.stat().st_mtime
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=holdout.REPO)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert [(r["seed"], r["round"]) for r in ledger.read(record / holdout.RECORD)] == [(4, [4, 5]), (5, [4, 5])]
+    assert len((run / "HalfCheetah-v5" / "starts.txt").read_text().splitlines()) == 2  # resumed, not started again
+    assert (run / "final_eval.json").is_file() and four.stat().st_mtime == stamp
+    assert all(r["curve"] == [[], []] for r in ledger.read(record / holdout.RECORD))  # 3,000 steps: none at 5,000
 
 
 def test_the_default_entry_is_found_among_the_search_trials() -> None:
