@@ -67,6 +67,36 @@ HalfCheetah-v5:
   noise: {type: adaptive-gaussian, sigma_max: 0.052461683612986525, sigma_min: 0.0, decay_period: 50000, mean: 0.0}
   policy_kwargs: {net_arch: [400, 300], init: paper, final_layer_bound: 3.0e-3, layer_norm: critic}
 
+# DDPG with CrossQ's update (Bhatt et al. 2024): no target networks, the critic batch-renormalised (Q(s, a) and
+# Q(s', mu(s')) from one pass, so both share its statistics), Adam's beta1 0.5, rates 1e-3 constant, two updates a
+# step on batches of 128. The crossq search's trial 11 (python -m sb3_cheetah.tune --space crossq --study
+# sb3_cheetah-tune-crossq --best --trial 11; tuning seeds 1100-1102), chosen by the rule of
+# study/sample_efficiency/README.md before its round; the default's buffer, random steps, gamma, init and noise.
+# tau stays as the default's: without target networks no soft update reads it.
+HalfCheetah-v5-crossq:
+  n_timesteps: 50000
+  policy: MlpPolicy
+  learning_starts: 5000
+  buffer_size: 50000
+  replay_buffer_kwargs: {timeout_as_terminal: false}
+  batch_size: 128
+  gamma: 0.99
+  tau: 0.0015596463611928116
+  train_freq: 1
+  gradient_steps: 2
+  optimizer: adam
+  learning_rate: 0.001
+  target_networks: false
+  policy_delay: 1
+  noise: {type: adaptive-gaussian, sigma_max: 0.052461683612986525, sigma_min: 0.0, decay_period: 50000, mean: 0.0}
+  policy_kwargs:
+    net_arch: {pi: [400, 300], qf: [400, 300]}
+    init: paper
+    final_layer_bound: 3.0e-3
+    layer_norm: none
+    batch_norm: true
+    optimizer_kwargs: {betas: [0.5, 0.999]}
+
 # The 1M-step setting (docs/scale.md): CleanRL's DDPG for MuJoCo (256-256 networks with PyTorch's default init,
 # Adam 3e-4 for both networks, Gaussian noise 0.1, 25,000 random steps, a buffer that keeps every step), with the
 # actor updated at every gradient step as in DDPG (CleanRL's script delays it by default: TD3's trick), on batches

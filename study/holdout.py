@@ -119,6 +119,7 @@ def run_record(folder: Path, label: str, seeds: list[int], version: str) -> Reco
         "mean_return": final["mean_return"],
         "returns": final["returns"],
         "wall_time_s": final["wall_time_s"],
+        **({"time_split_s": final["time_split_s"]} if "time_split_s" in final else {}),  # updates, evaluations, rest
         "curve": curve,
         # what trained it (its starts), not what records it: the checkout may have moved on since the run began
         "code_version": "+".join(shipping.trained_by(run, "HalfCheetah-v5")) or version,

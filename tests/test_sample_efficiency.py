@@ -90,6 +90,9 @@ def test_a_run_alone_is_refused_on_a_busy_machine_and_recorded_on_an_idle_one(tm
     assert f"| {record['wall_s'] / 60:.1f} |" in row and f"| {record['final_return']:,.0f} |" in row
 
 
+KIND = {"model_name": "AMD EPYC", "family_model": "25/1", "capability": "AVX2"}
+
+
 def test_the_round_is_the_records_table_and_the_rule_on_it(tmp_path: Path) -> None:
     from sb3_cheetah import config as cfg
 
@@ -104,11 +107,14 @@ def test_the_round_is_the_records_table_and_the_rule_on_it(tmp_path: Path) -> No
         setting = cfg.entry_setting(entry)
         return [
             {"label": entry, "round": seeds, "seed": s, "setting": setting, "mean_return": v, "returns": [v],
-             "wall_time_s": 600.0, "curve": [[25000.0, 50000.0], [v / 2, v]]}
+             "wall_time_s": 600.0, "curve": [[25000.0, 50000.0], [v / 2, v]], "code_version": "abc1234",
+             "cpu": [KIND]}
             for s, v in zip(seeds, values, strict=True)
         ]  # fmt: skip
 
     records = runs("HalfCheetah-v5-paper", mine) + runs("HalfCheetah-v5", theirs)
+    for r in records[:10]:
+        r["time_split_s"] = {"updates": 540.0, "evaluations": 30.0, "rest": 30.0}
     alone = [{"what": "entry HalfCheetah-v5-paper", "wall_s": 14.5 * 60}]
     figure = tmp_path / "sample-efficiency" / "round.png"
     text = "\n".join(report.round_lines(plan, records, alone, figure))
@@ -120,6 +126,12 @@ def test_the_round_is_the_records_table_and_the_rule_on_it(tmp_path: Path) -> No
         f"The rule: mean {statistics.fmean(mine):,.0f} ≥ 5,500: met; worst seed 3,900 ≥ 4,000: not met; against "
         f"`HalfCheetah-v5` on 10 shared seeds {gain:+,.0f} on the mean, higher on 9, Welch's two-sided p = "
         f"{welch:.2g}: met; 14.5 min alone ≤ 15: met."
+    ) in text
+    kind = "AMD EPYC (family/model 25/1, AVX2)"
+    assert (
+        "Wall time (one thread, beside one other run): `HalfCheetah-v5`: 10.0 min a run (no time split recorded; "
+        f"10 runs on {kind}; code abc1234); `HalfCheetah-v5-paper`: 10.0 min a run (90% of it in updates, 5% in "
+        f"evaluations; 10 runs on {kind}; code abc1234)."
     ) in text
     # before the round: the plan's candidate and nothing else
     assert report.round_lines(plan, [], [], figure)[-1] == "The round has not run yet."

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -160,6 +161,28 @@ def alone_table(runs: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def round_split(runs: dict[str, list[dict[str, Any]]], name: Callable[[dict[str, Any]], str]) -> str:
+    """Per setting of a round: its runs' mean wall time, the share of it in updates and in evaluations (runs
+    recorded with a time split), the CPU kinds and code versions that ran them."""
+    parts = []
+    for rs in runs.values():
+        splits = [r["time_split_s"] for r in rs if "time_split_s" in r]
+        total = sum(sum(s.values()) for s in splits)
+        share = (
+            f"{sum(s['updates'] for s in splits) / total:.0%} of it in updates, "
+            f"{sum(s['evaluations'] for s in splits) / total:.0%} in evaluations"
+            if splits
+            else "no time split recorded"
+        )
+        kinds = {machine.kind_text(k): None for r in rs for k in r.get("cpu") or []}
+        versions = {r["code_version"]: None for r in rs}
+        parts.append(
+            f"{name(rs[0]['setting'])}: {statistics.fmean(r['wall_time_s'] for r in rs) / 60:.1f} min a run ({share}"
+            f"; {len(rs)} runs on {'; '.join(kinds) or 'an unrecorded kind'}; code {', '.join(versions)})"
+        )
+    return "Wall time (one thread, beside one other run): " + "; ".join(parts) + "."
+
+
 def round_lines(
     plan: dict[str, Any], records: list[dict[str, Any]], alone: list[dict[str, Any]], figure: Path
 ) -> list[str]:
@@ -210,6 +233,8 @@ def round_lines(
     return [
         *lines,
         holdout.round_table(runs, name),
+        "",
+        round_split(runs, name),
         "",
         f"The rule{state}: " + "; ".join(verdicts) + ".",
         "",
