@@ -765,7 +765,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     record = Path(args.ledger)
     out.mkdir(parents=True, exist_ok=True)
     storage = args.storage or f"sqlite:///{out / 'sweeps.db'}"
-    ledger.sync(storage, record, [SEARCH_STUDY, CONFIRM_STUDY])  # the search as recorded, on any checkout
+    if args.command == "report" or args.trial is not None:  # an entry's runs read no search (and two such
+        ledger.sync(storage, record, [SEARCH_STUDY, CONFIRM_STUDY])  # commands may start at once): as recorded
     if args.command == "run":
         params = None
         if args.trial is not None:

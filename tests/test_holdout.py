@@ -118,6 +118,7 @@ def test_a_round_stopped_mid_run_records_what_finished_and_goes_on_from_the_chec
     assert len((run / "HalfCheetah-v5" / "starts.txt").read_text().splitlines()) == 2  # resumed, not started again
     assert (run / "final_eval.json").is_file() and four.stat().st_mtime == stamp
     assert all(r["curve"] == [[], []] for r in ledger.read(record / holdout.RECORD))  # 3,000 steps: none at 5,000
+    assert not (tmp_path / "sweeps.db").exists()  # an entry's round opens no search: two can start at once
 
 
 def test_the_default_entry_is_found_among_the_search_trials() -> None:
