@@ -4,7 +4,7 @@ A file maps env ids (or any entry name, e.g. ``HalfCheetah-v5-paper``) to an ent
 ``hyperparams/ddpg.yml`` does. An entry's keys are the keyword names of :class:`~sb3_cheetah.PaperDDPG`
 (``buffer_size``, ``learning_rate``, ``critic_learning_rate``, ``optimizer``, ``replay_buffer_kwargs``,
 ``policy_kwargs`` with ``net_arch``, ``init``, ``final_layer_bound``, ``layer_norm``, ``batch_norm``,
-``optimizer_kwargs``),
+``pre_tanh_penalty``, ``optimizer_kwargs``),
 plus the zoo's ``n_timesteps``, ``n_envs``, ``env_kwargs`` and ``noise_type``/``noise_std``. ``noise`` is a
 mapping whose ``type`` picks a class from :data:`~sb3_cheetah.noise.NOISE_CLASSES` and whose other keys are that
 class's keyword arguments. A setting an entry leaves out gets the constructor's default: the schema reads its
@@ -141,6 +141,7 @@ class PolicyKwargs(BaseModel):
     final_layer_bound: Positive = default(PaperPolicy.__init__, "final_layer_bound")
     layer_norm: LayerNormChoice = default(PaperPolicy.__init__, "layer_norm")
     batch_norm: bool = default(PaperPolicy.__init__, "batch_norm")
+    pre_tanh_penalty: NonNegative = default(PaperPolicy.__init__, "pre_tanh_penalty")
     # Adam's betas as YAML writes them: a list of two numbers (YAML has no tuples).
     optimizer_kwargs: dict[str, bool | Number | Annotated[tuple[Number, Number], Field(strict=False)]] | None = None
 
@@ -340,7 +341,8 @@ def _check_relations(config: dict[str, Any]) -> None:
     policy = config["policy_kwargs"]
     try:
         PaperDDPG.check_keywords(*(config[k] for k in keywords))
-        PaperPolicy.check_keywords(*(policy[k] for k in ("init", "final_layer_bound", "layer_norm", "batch_norm")))
+        names = ("init", "final_layer_bound", "layer_norm", "batch_norm", "pre_tanh_penalty")
+        PaperPolicy.check_keywords(*(policy[k] for k in names))
     except ValueError as error:
         setting, reason = str(error).split(": ", 1)
         raise ConfigError(f"{setting} is invalid: {reason}") from None
@@ -480,6 +482,7 @@ LATER_SETTINGS: dict[tuple[str, ...], Any] = {
     ("policy_kwargs", "batch_norm"): False,
     ("target_networks",): True,
     ("policy_delay",): 1,
+    ("policy_kwargs", "pre_tanh_penalty"): 0.0,
 }
 """Settings that joined the schema after runs were recorded, with the value those runs trained with (the
 constructor's default, then and now): a recorded configuration without one is the same setting as one that states

@@ -83,6 +83,52 @@ def with_batch_renorm(mlp: nn.Module) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+class _PenaltyGrad(th.autograd.Function):
+    """Identity forward; backward adds the gradient of λ·mean(u²) over the batch's entries, 2λu / numel(u)."""
+
+    @staticmethod
+    def forward(ctx: Any, u: th.Tensor, penalty: float) -> th.Tensor:
+        ctx.save_for_backward(u)
+        ctx.penalty = penalty
+        return u.view_as(u)
+
+    @staticmethod
+    def backward(ctx: Any, grad: th.Tensor) -> tuple[th.Tensor, None]:
+        (u,) = ctx.saved_tensors
+        return grad + u * (2.0 * ctx.penalty / u.numel()), None
+
+
+class PreTanhPenalty(nn.Module):
+    """Between the actor's last linear layer and its tanh: the identity, whose backward adds the gradient of
+    λ·mean(u²) on the pre-tanh output u (the mean over the batch and the action's dimensions). The actor's loss
+    so becomes, in every update that back-propagates through it (SB3's and the fast one),
+
+        L(μ) = −mean_s Q(s, tanh u(s)) + λ · mean(u(s)²)
+
+    A saturated tanh (|u| ≫ 1, all actions at their bounds) passes no gradient from Q (tanh' = 1 − tanh² ≈ 0),
+    and a deterministic actor there stays put for the rest of a run; the penalty's gradient 2λu does not vanish,
+    and Adam's normalised steps bring u back to where Q's gradient flows. SAC's first version regularised its
+    pre-tanh mean in the same way (λ = 1e-3; Haarnoja et al. 2018). No parameter, nothing in the state dict; the
+    logged ``actor_loss`` is −Q's part alone.
+    """
+
+    def __init__(self, penalty: float) -> None:
+        super().__init__()
+        self.penalty = penalty
+
+    def forward(self, u: th.Tensor) -> th.Tensor:
+        return _PenaltyGrad.apply(u, self.penalty) if u.requires_grad else u  # type: ignore[no-any-return]
+
+    def extra_repr(self) -> str:
+        return f"penalty={self.penalty}"
+
+
+def with_pre_tanh_penalty(mlp: nn.Module, penalty: float) -> nn.Sequential:
+    """``mlp`` (ending in Linear, Tanh) with a :class:`PreTanhPenalty` before its tanh; the same modules kept."""
+    modules = list(mlp)  # type: ignore[call-overload]
+    return nn.Sequential(*modules[:-1], PreTanhPenalty(penalty), modules[-1])
+
+
 class PaperPolicy(TD3Policy):
     """TD3/DDPG policy with the paper's networks and initialisation.
 
@@ -97,6 +143,8 @@ class PaperPolicy(TD3Policy):
         normalisation after each hidden layer (:func:`with_layer_norm`), their targets too
     :param batch_norm: the critic (and its target) batch-renormalised before each linear layer, as CrossQ's
         (:func:`with_batch_renorm`); not with a layer-normalised critic
+    :param pre_tanh_penalty: λ ≥ 0 of a penalty λ·mean(u²) on the actor's pre-tanh output in its loss
+        (:class:`PreTanhPenalty`); 0: none (the module is not there at all)
     :param args: passed to :class:`~stable_baselines3.td3.policies.TD3Policy`
     :param kwargs: passed to :class:`~stable_baselines3.td3.policies.TD3Policy`
     """
@@ -108,17 +156,21 @@ class PaperPolicy(TD3Policy):
         final_layer_bound: float = 3e-3,
         layer_norm: LayerNormChoice = "none",
         batch_norm: bool = False,
+        pre_tanh_penalty: float = 0.0,
         **kwargs: Any,
     ) -> None:
-        self.check_keywords(init, final_layer_bound, layer_norm, batch_norm)
+        self.check_keywords(init, final_layer_bound, layer_norm, batch_norm, pre_tanh_penalty)
         self.init = init
         self.final_layer_bound = final_layer_bound
         self.layer_norm = layer_norm
         self.batch_norm = batch_norm
+        self.pre_tanh_penalty = pre_tanh_penalty
         super().__init__(*args, **kwargs)
 
     @staticmethod
-    def check_keywords(init: str, final_layer_bound: float, layer_norm: str, batch_norm: bool) -> None:
+    def check_keywords(
+        init: str, final_layer_bound: float, layer_norm: str, batch_norm: bool, pre_tanh_penalty: float = 0.0
+    ) -> None:
         """The constructor's checks of its own keywords, in one place: the YAML schema asks them too.
 
         :raises ValueError: ``keyword=value: what is allowed``
@@ -132,6 +184,8 @@ class PaperPolicy(TD3Policy):
         if batch_norm and layer_norm != "none":
             # (the actor's layer norm alone would do, but "both" normalises the critic too: one or the other)
             raise ValueError(f"batch_norm={batch_norm}: not with layer_norm={layer_norm!r} (one critic normalisation)")
+        if not pre_tanh_penalty >= 0:
+            raise ValueError(f"pre_tanh_penalty={pre_tanh_penalty}: must be >= 0")
 
     @staticmethod
     def bytes_needed(obs_dim: int, n_actions: int, net_arch: list[int] | dict[str, list[int]] | None) -> int:
@@ -149,6 +203,8 @@ class PaperPolicy(TD3Policy):
         actor = super().make_actor(features_extractor)
         if self.layer_norm == "both":
             actor.mu = with_layer_norm(actor.mu)
+        if self.pre_tanh_penalty:
+            actor.mu = with_pre_tanh_penalty(actor.mu, self.pre_tanh_penalty)
         return actor
 
     def make_critic(self, features_extractor: BaseFeaturesExtractor | None = None) -> ContinuousCritic:
@@ -201,6 +257,8 @@ class PaperPolicy(TD3Policy):
         data.update(init=self.init, final_layer_bound=self.final_layer_bound, layer_norm=self.layer_norm)
         if self.batch_norm:  # (a model saved without it loads in a version that does not know the keyword)
             data.update(batch_norm=True)
+        if self.pre_tanh_penalty:
+            data.update(pre_tanh_penalty=self.pre_tanh_penalty)
         return data
 
 

@@ -207,6 +207,8 @@ def crossq(trial: optuna.Trial) -> dict[str, Any]:
     linear = trial.suggest_categorical("lr_schedule", list(SCHEDULES)) == "linear"
     beta1 = trial.suggest_categorical("beta1", [0.5, 0.9])  # CrossQ's 0.5 first
     critic = SE_CRITICS[str(trial.suggest_categorical("critic", list(SE_CRITICS)))]
+    # λ of the actor's pre-tanh penalty (PaperPolicy; SAC's first version: 1e-3): a later choice
+    penalty = float(trial.suggest_categorical("pre_tanh_penalty", [0.0, 1e-3, 1e-2]))
     return {
         "batch_size": batch,
         "gradient_steps": steps,
@@ -218,6 +220,7 @@ def crossq(trial: optuna.Trial) -> dict[str, Any]:
         "policy_kwargs": {
             "layer_norm": "none",
             "batch_norm": True,
+            **({"pre_tanh_penalty": penalty} if penalty else {}),  # 0: the command as before the choice joined
             "net_arch": {"pi": [400, 300], "qf": critic},
             **({} if beta1 == 0.9 else {"optimizer_kwargs": {"betas": [beta1, 0.999]}}),
         },
@@ -226,8 +229,8 @@ def crossq(trial: optuna.Trial) -> dict[str, Any]:
 
 def crossq_completed(params: dict[str, Any]) -> dict[str, Any]:
     """A ``crossq`` trial's parameters with the choices that joined the space after it ran, as it ran (an actor
-    update with each critic update)."""
-    return {"policy_delay": 1, **params}
+    update with each critic update, no pre-tanh penalty)."""
+    return {"policy_delay": 1, "pre_tanh_penalty": 0.0, **params}
 
 
 @dataclass(frozen=True)
@@ -392,9 +395,10 @@ def enqueue_once(study: optuna.Study, points: list[dict[str, Any]], space: Space
     goes on from the runs its attempt left: :func:`~sb3_cheetah.children.train_or_go_on`)."""
     live = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING, TrialState.WAITING)
     trials = study.get_trials(deepcopy=False, states=live)
-    have = [(space or DDPG).completed(t.params or t.system_attrs.get("fixed_params", {})) for t in trials]
-    for point in points:
-        if point not in have:
+    complete = (space or DDPG).completed
+    have = [complete(t.params or t.system_attrs.get("fixed_params", {})) for t in trials]
+    for point in map(complete, points):  # as its trial runs: a choice the file leaves out is the value of before
+        if point not in have:  # it joined the space (TPE would sample it)
             study.enqueue_trial(point)
 
 

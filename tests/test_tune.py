@@ -166,7 +166,13 @@ def test_an_interrupted_search_goes_on_from_the_runs_it_left_and_records_each_ru
 def test_the_crossq_searchs_first_point_is_crossqs_update_on_the_default_entry() -> None:
     space = tune.SPACES["crossq"]
     points = tune.load_points(str(START.with_name("crossq.yml")), space)
-    assert len(points) == 5 and points[1] == {**points[0], "lr_schedule": "linear"}
+    assert len(points) == 7 and points[1] == {**points[0], "lr_schedule": "linear"}
+    assert points[5] == {**points[2], "pre_tanh_penalty": 1e-3} and points[6] == {**points[4], "pre_tanh_penalty": 1e-3}
+    penalised = cfg.resolve(tune.entry_of(points[5], space))["policy_kwargs"]
+    assert (
+        penalised["pre_tanh_penalty"] == 1e-3
+        and "pre_tanh_penalty" not in tune.overrides(points[2], space)["policy_kwargs"]
+    )
     assert points[3] == {**points[0], "policy_delay": 3}
     resolved = cfg.resolve(tune.entry_of(points[0], space))
     assert resolved["policy_delay"] == 1 and cfg.resolve(tune.entry_of(points[3], space))["policy_delay"] == 3
@@ -186,21 +192,25 @@ def test_the_crossq_searchs_first_point_is_crossqs_update_on_the_default_entry()
 
 
 def test_a_point_that_ran_before_a_choice_joined_its_space_is_not_enqueued_again() -> None:
-    """The crossq search's first point ran before ``policy_delay`` was a choice; its designed point now states it
-    (1, as it ran): the search enqueues the points it has not run, not that one."""
+    """The crossq search's first point ran before ``policy_delay`` and ``pre_tanh_penalty`` were choices; its
+    designed point states the first (1, as it ran) and leaves the second out (0, as it ran): the search enqueues
+    the points it has not run, not that one, each with every choice stated."""
     space = tune.SPACES["crossq"]
     points = tune.load_points(str(START.with_name("crossq.yml")), space)
     study = optuna.create_study(direction="maximize")
     study.enqueue_trial(points[0])
     asked = study.ask()
     space.sample(asked)
-    as_it_ran = {k: v for k, v in asked.params.items() if k != "policy_delay"}
-    distributions = {k: v for k, v in asked.distributions.items() if k != "policy_delay"}
+    later = ("policy_delay", "pre_tanh_penalty")  # choices that joined the space after the point ran
+    as_it_ran = {k: v for k, v in asked.params.items() if k not in later}
+    distributions = {k: v for k, v in asked.distributions.items() if k not in later}
     study.tell(asked, state=optuna.trial.TrialState.FAIL)
     study.add_trial(optuna.trial.create_trial(params=as_it_ran, distributions=distributions, value=5000.0))
     tune.enqueue_once(study, points, space)
     waiting = study.get_trials(states=(optuna.trial.TrialState.WAITING,))
-    assert [t.system_attrs["fixed_params"] for t in waiting] == points[1:]
+    assert [t.system_attrs["fixed_params"] for t in waiting] == [space.completed(p) for p in points[1:]]
+    penalties = [t.system_attrs["fixed_params"]["pre_tanh_penalty"] for t in waiting]
+    assert penalties == [0.0, 0.0, 0.0, 0.0, 1e-3, 1e-3]  # stated for every point, none left to TPE
 
 
 def test_the_crossq_entry_is_its_search_trial_read_from_the_record_on_a_fresh_machine(tmp_path: Path) -> None:

@@ -9,6 +9,7 @@ from sb3_contrib.common.torch_layers import BatchRenorm
 from torch import nn
 
 from sb3_cheetah.fast import renorm
+from sb3_cheetah.policies import PreTanhPenalty
 from sb3_cheetah.private import LINEAR_RELU, layer_norm_backward, relu_backward
 
 # oneDNN's fused linear + bias + ReLU beat MKL's addmm + relu_ from batch 128 up and lost below
@@ -19,11 +20,14 @@ FUSED_FROM = ONEDNN_MIN_BATCH if LINEAR_RELU is not None else 2**62
 
 
 def _structure(module: nn.Module) -> tuple[list[BatchRenorm | None], list[nn.LayerNorm | None]] | None:
-    """For ([BatchRenorm] Linear [LayerNorm] ReLU)* [BatchRenorm] Linear [Tanh]: each linear layer's batch
-    renormalisation (of its input) or None, and each hidden layer's LayerNorm or None; None for other shapes."""
+    """For ([BatchRenorm] Linear [LayerNorm] ReLU)* [BatchRenorm] Linear [[PreTanhPenalty] Tanh]: each linear
+    layer's batch renormalisation (of its input) or None, and each hidden layer's LayerNorm or None; None for other
+    shapes."""
     layers = list(module)  # type: ignore[call-overload]
     if layers and isinstance(layers[-1], nn.Tanh):
         layers = layers[:-1]
+        if layers and isinstance(layers[-1], PreTanhPenalty):
+            layers = layers[:-1]
     pre: list[BatchRenorm | None] = []
     norms: list[nn.LayerNorm | None] = []
     i = 0
@@ -85,6 +89,8 @@ class Saved(NamedTuple):
     """For each hidden layer with a LayerNorm: its input (the linear output), mean and 1/std; else None."""
     renormalized: list[renorm.Stats | None]
     """For each linear layer whose input is batch-renormalised: what :func:`renorm.backward` needs; else None."""
+    pre_tanh: list[th.Tensor]
+    """With a pre-tanh penalty: the last linear layer's output (before the tanh); else empty."""
 
 
 class MLP:
@@ -110,6 +116,8 @@ class MLP:
         self.renorms, norms = found
         self.norms: list[Norm | None] = [None if m is None else Norm.of(m) for m in norms]
         self.tanh = isinstance(list(module)[-1], nn.Tanh)  # type: ignore[call-overload]
+        before = list(module)[-2] if self.tanh and len(module) > 1 else None  # type: ignore[arg-type, call-overload]
+        self.penalty = before.penalty if isinstance(before, PreTanhPenalty) else 0.0  # λ of PreTanhPenalty
 
     def _renorm(self, i: int, x: th.Tensor, saved: Saved, training: bool) -> th.Tensor:
         layer = self.renorms[i]
@@ -123,7 +131,7 @@ class MLP:
     def forward(self, x: th.Tensor, training: bool = True) -> tuple[th.Tensor, Saved]:
         """Output and what the backward pass needs; ``training``: batch renormalisations use (and move) the batch's
         statistics, else their running ones (as the module's training mode does)."""
-        saved = Saved([], [], [])
+        saved = Saved([], [], [], [])
         x = self._renorm(0, x, saved, training)
         saved.inputs.append(x)
         fused = x.device.type == "cpu" and x.shape[0] >= FUSED_FROM
@@ -139,18 +147,24 @@ class MLP:
             x = self._renorm(i + 1, x, saved, training)
             saved.inputs.append(x)
         out = th.addmm(self.biases[-1], x, self.weights_t[-1])
+        if self.penalty:
+            saved.pre_tanh.append(out.clone())
         return (out.tanh_() if self.tanh else out), saved
 
     def backward(
         self, d_out: th.Tensor, saved: Saved, param_grads: bool = True, input_rows: slice | None = None
     ) -> th.Tensor | None:
-        """Back-propagate ``d_out`` (gradient w.r.t. the last linear layer's output, before any tanh).
+        """Back-propagate ``d_out`` (gradient w.r.t. the last linear layer's output, before any tanh), to which a
+        pre-tanh penalty adds its own, 2λu / numel(u) (:class:`~sb3_cheetah.policies.PreTanhPenalty`'s backward).
 
         With ``param_grads`` the weight and bias gradients (and LayerNorm gains and shifts) are written (not added)
         into the flat gradient. With ``input_rows`` (features of the network's input, i.e. rows of W^T), returns the
         gradient w.r.t. those inputs (else None: the last, input-side product is skipped).
         """
         dz, inputs = d_out, saved.inputs
+        if saved.pre_tanh:
+            u = saved.pre_tanh[0]
+            dz = d_out + u * (2.0 * self.penalty / u.numel())  # as PreTanhPenalty's backward computes it
         for i in range(len(self.weights_t) - 1, -1, -1):
             if param_grads:
                 th.mm(inputs[i].t(), dz, out=self.weight_grads_t[i])

@@ -105,8 +105,8 @@ class FastUpdate:
         """Whether the C++ step runs the updates (from the second: the first creates Adam's state through
         ``optimizer.step()``)."""
         steps = (self.critic_step, self.actor_step)
-        if not self.target_networks:  # the C++ step is eqs. (4, 5, 11) with targets and no batch renormalisation
-            return False
+        if not self.target_networks or self.mu.penalty:  # the C++ step: eqs. (4, 5, 11) with targets, no
+            return False  # batch renormalisation, no pre-tanh penalty
         return native.applies(self.device) and all(s.direct for s in steps) and self._extension() is not None
 
     def own_threads(self, batch_size: int) -> bool:

@@ -26,3 +26,11 @@ enqueue:
   - {<<: *crossq, lr_schedule: linear, actor_lr: 0.00015963785939882458, critic_lr: 0.002833790310523676}  # 4
   # Two updates of the whole batch a step (first point 3) left out before its runs: about twice point 0's update
   # time, beyond the 15-minute budget, as the wide critic.
+  # Added while the round of plan.yml ran, before any run of them: the actor's pre-tanh penalty (PaperPolicy's
+  # pre_tanh_penalty, SAC's first version's 1e-3), against the saturated actor that lost tuning seed 1101 to
+  # points 1 and 4 (-596 and 1,717: every action at its bound, tanh passing the actor no gradient). The last
+  # session's closing note named it as the remedy to try should a saturation remain; it was not tried before the
+  # round because no constant-rate point had saturated. (The round's first seed saturated too, seen before these
+  # lines were written: the penalty was designed from the tuning seeds, and any round of it has seeds of its own.)
+  - {<<: *crossq, update: 128x2, pre_tanh_penalty: 0.001}  # 5: the round's candidate (point 2) with the penalty
+  - {<<: *crossq, lr_schedule: linear, actor_lr: 0.00015963785939882458, critic_lr: 0.002833790310523676, pre_tanh_penalty: 0.001}  # 6: point 4 with it
