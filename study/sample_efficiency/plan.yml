@@ -3,10 +3,9 @@ seeds: [9000, 9001, 9002, 9003, 9004, 9005, 9006, 9007, 9008, 9009]
 default: HalfCheetah-v5
 beside: [HalfCheetah-v5-paper]   # also run on the round's seeds and shown beside (not part of the rule)
 # The setting chosen on the tuning seeds, written and committed here before the round's first run: the crossq
-# search's trial 11 (two updates a step on batches of 128; tuning seeds 6,147 / 5,157 / 6,049, mean 5,785), the
-# highest mean of both searches' trials finished on the three seeds (next: trial 3, CrossQ's numbers, 5,764; the
-# first search's best, trial 1, 3,652); its run alone took 10.3 min (seed 1100, AMD EPYC 25/1;
-# docs/sample-efficiency.md).
+# search's trial 11 (two updates a step on batches of 128), the highest mean of both searches' trials finished on
+# the three seeds, next to trial 3 (CrossQ's numbers), and within the budget alone (docs/sample-efficiency.md has
+# both tables).
 candidate: HalfCheetah-v5-crossq
 # How (README.md): of both searches' trials finished on the three tuning seeds, the highest mean final return whose
 # run takes at most 15 minutes alone on the idle machine (a run on a tuning seed, /usr/bin/time).
