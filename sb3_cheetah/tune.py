@@ -397,8 +397,9 @@ def enqueue_once(study: optuna.Study, points: list[dict[str, Any]], space: Space
     trials = study.get_trials(deepcopy=False, states=live)
     complete = (space or DDPG).completed
     have = [complete(t.params or t.system_attrs.get("fixed_params", {})) for t in trials]
-    for point in map(complete, points):  # as its trial runs: a choice the file leaves out is the value of before
-        if point not in have:  # it joined the space (TPE would sample it)
+    for written in points:  # as its trial runs: a choice the file leaves out takes its value from before it joined
+        point = written | {k: v for k, v in complete(written).items() if k not in written}  # (TPE would sample it)
+        if point not in have:
             study.enqueue_trial(point)
 
 

@@ -81,15 +81,23 @@ key = cfg.setting_key
 
 
 def run_holdout(
-    label: str, seeds: list[int], workers: int, out: Path, extra: list[str], params: dict[str, Any] | None = None
+    label: str,
+    seeds: list[int],
+    workers: int,
+    out: Path,
+    extra: list[str],
+    params: dict[str, Any] | None = None,
+    recorded: Path | None = None,
 ) -> int:
     """Train ``ENTRIES[label]`` (or, given a search trial's ``params``, its setting) on each seed, skipping
-    finished ones; the number of seeds that failed."""
+    finished ones and those the record file ``recorded`` holds (the same label, round and setting: a fresh machine
+    has the record, not the run folders); the number of seeds that failed."""
     entry, changes = (BASE_ENTRY, overrides(params)) if params is not None else (ENTRIES.get(label, label), {})
+    done = set() if recorded is None else recorded_seeds(recorded, label, seeds, entry, {**parsed(extra), **changes})
 
     def job(seed: int) -> tuple[list[str], Path] | None:
         folder = seed_folder(out, label, seed)
-        if run_folder(folder) is not None:
+        if seed in done or run_folder(folder) is not None:
             return None
         cmd = train_command(entry, changes, seed, folder, extra, -1, 5000)
         if (run := earlier_run([folder], cmd, folder, finished=False)) is not None:  # stopped with a checkpoint
@@ -98,6 +106,23 @@ def run_holdout(
         return cmd, folder
 
     return train_each(seeds, workers, job, label)
+
+
+def parsed(items: list[str]) -> dict[str, Any]:
+    """``-params`` items as the overrides they are."""
+    return dict(cfg.parse_override(item) for item in items)
+
+
+def recorded_seeds(path: Path, label: str, seeds: list[int], entry: str, changes: dict[str, Any]) -> set[int]:
+    """The seeds of the round ``seeds`` whose run of ``entry`` changed by ``changes`` is in the record file
+    ``path`` under ``label``."""
+    base = cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), entry, cfg.DEFAULT_FILE, "entry")
+    wanted = key(cfg.canonical(cfg.resolve(base, changes)))
+    return {
+        r["seed"]
+        for r in ledger.read(path)
+        if r["label"] == label and r["round"] == sorted(seeds) and key(r["setting"]) == wanted
+    }
 
 
 def run_record(folder: Path, label: str, seeds: list[int], version: str) -> Record | None:
@@ -777,7 +802,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             params = done[0].params
         label = args.label or args.entry or f"trial-{args.trial}"
         try:
-            failed = run_holdout(label, args.seeds, args.workers, out, args.hyperparams, params)
+            failed = run_holdout(label, args.seeds, args.workers, out, args.hyperparams, params, record / args.record)
         finally:  # a stopped round keeps the runs it finished
             print(f"{record_runs(out, label, args.seeds, record, args.record)} runs in {record / args.record}")
         return 1 if failed else 0

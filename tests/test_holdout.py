@@ -4,6 +4,7 @@ to its trial, and the report written from the record."""
 from __future__ import annotations
 
 import json
+import shutil
 import signal
 import subprocess
 import sys
@@ -119,6 +120,11 @@ def test_a_round_stopped_mid_run_records_what_finished_and_goes_on_from_the_chec
     assert (run / "final_eval.json").is_file() and four.stat().st_mtime == stamp
     assert all(r["curve"] == [[], []] for r in ledger.read(record / holdout.RECORD))  # 3,000 steps: none at 5,000
     assert not (tmp_path / "sweeps.db").exists()  # an entry's round opens no search: two can start at once
+    text = (record / holdout.RECORD).read_text()
+    shutil.rmtree(tmp_path / "holdout")  # a fresh machine: the record, no run folders
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=holdout.REPO)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert not list((tmp_path / "holdout").glob("*/seed_*/ddpg")) and (record / holdout.RECORD).read_text() == text
 
 
 def test_the_default_entry_is_found_among_the_search_trials() -> None:
