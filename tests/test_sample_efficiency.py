@@ -17,9 +17,9 @@ HERE = Path(report.__file__).parent
 
 def test_the_ablation_rows_are_the_recorded_seeds_and_the_search_follows(tmp_path: Path) -> None:
     points = tune.load_points(str(HERE / "start.yml"), tune.SPACES["sample-efficient"])
-    study = tune.open_search(optuna.storages.InMemoryStorage(), report.STUDY, 0, points[:2])
-    finals = [[4100.0, 4500.0, 3900.0], [5200.0, 4800.0, 5600.0], [3000.0, 3300.0, 2900.0]]
-    for values in finals:  # two designed points, then one of TPE's samples
+    study = tune.open_search(optuna.storages.InMemoryStorage(), report.STUDY, 0, points[:3])
+    finals = [[4100.0, 4500.0, 3900.0], [5200.0, 4800.0, 5600.0], [4700.0], [3000.0, 3300.0, 2900.0]]
+    for values in finals:  # three designed points (the third stopped after one seed), then one of TPE's samples
         trial = study.ask()
         tune.sample_efficient(trial)
         trial.set_user_attr("seeds", [1100, 1101, 1102])
@@ -29,19 +29,23 @@ def test_the_ablation_rows_are_the_recorded_seeds_and_the_search_follows(tmp_pat
             trial.set_user_attr(f"cpu_{seed}", [{"model_name": "X", "family_model": "1/2", "capability": "AVX2"}])
             trial.set_user_attr(f"code_{seed}", ["abc1234"])
             trial.set_user_attr(f"time_split_{seed}", {"updates": 300.0, "evaluations": 50.0, "rest": 150.0})
-        study.tell(trial, statistics.fmean(values))
+        if len(values) < 3:
+            study.tell(trial, state=optuna.trial.TrialState.FAIL)
+        else:
+            study.tell(trial, statistics.fmean(values))
     ledger.save(study, tmp_path)
     page = tmp_path / "page.md"
     assert report.main(["--ledger", str(tmp_path), "--page", str(page)]) == 0
     text = page.read_text()
-    rows = [line for line in text.splitlines() if line.startswith("| 0 |") or line.startswith("| 1 |")]
+    rows = [line for line in text.splitlines() if line[:5] in ("| 0 |", "| 1 |", "| 2 |")]
     sd = statistics.stdev(finals[1])
     assert rows == [
         "| 0 | the default (`HalfCheetah-v5`) | 4,100 | 4,500 | 3,900 | **4,167** ± 306 | 3,900 | 8.3 | 60% | 1/2 |",
         f"| 1 | 3-step targets | 5,200 | 4,800 | 5,600 | **5,200** ± {sd:,.0f} | 4,800 | 8.3 | 60% | 1/2 |",
-    ]
+        "| 2 | 32 × 8 updates per step | 4,700 | – | – | (4,700 on 1 of 3 seeds) | – | – | – | 1/2 |",
+    ]  # an unfinished point: the seeds it finished, no summary
     search = text.split("## The search")[1].split("## The pre-registered round")[0]
-    assert "| 2 | " in search and "3,000 | 3,300 | 2,900" in search
+    assert "| 3 | " in search and "3,000 | 3,300 | 2,900" in search and "| 2 | " not in search
     assert "X (family/model 1/2, AVX2); code version(s): `abc1234`" in text
     plan = yaml.safe_load((HERE / "plan.yml").read_text())
     assert f"Seeds {plan['seeds'][0]}–{plan['seeds'][-1]}" in text

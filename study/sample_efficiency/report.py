@@ -107,6 +107,8 @@ def trial_row(trial: dict[str, Any], first: dict[str, Any], first_text: str) -> 
         spread = f" ± {statistics.stdev(returns):,.0f}" if len(returns) > 1 else ""
         summary = f"**{statistics.fmean(returns):,.0f}**{spread} | {min(returns):,.0f} | {minutes(trial):.1f}"
         summary += f" | {updates_share(trial)}"
+    elif returns:  # a designed point no attempt finished yet: the seeds its furthest attempt finished
+        summary = f"({statistics.fmean(returns):,.0f} on {len(returns)} of {len(attrs['seeds'])} seeds) | – | – | –"
     else:
         summary = f"{trial['state'].lower()} | – | – | –"
     changes = change_text(trial["params"], first, first_text)
@@ -138,6 +140,15 @@ def split(study: str, trials: list[dict[str, Any]]) -> tuple[list[dict[str, Any]
     order = {json.dumps(p, sort_keys=True): i for i, p in enumerate(points)}
     designed = [t for t in finished if "fixed_params" in t["system_attrs"]]
     complete = tune.SPACES[space].completed  # a trial from before a choice joined the space, as it ran
+    done = {json.dumps(complete(t["params"]), sort_keys=True) for t in designed}
+    unfinished: dict[str, dict[str, Any]] = {}  # a point no attempt finished: the attempt with the most seeds
+    for t in trials:
+        point, returns = json.dumps(complete(t["params"]), sort_keys=True), t["user_attrs"].get("returns", [])
+        designed_attempt = t["state"] == "FAIL" and "fixed_params" in t["system_attrs"]
+        best = unfinished.get(point, {"user_attrs": {"returns": []}})["user_attrs"]["returns"]
+        if designed_attempt and point in order and point not in done and len(returns) > len(best):
+            unfinished[point] = t
+    designed += unfinished.values()
     designed.sort(key=lambda t: order.get(json.dumps(complete(t["params"]), sort_keys=True), len(points)))
     sampled = sorted((t for t in finished if t not in designed), key=lambda t: -(t["value"] or float("-inf")))
     return designed, sampled, points[0]
