@@ -8,7 +8,9 @@ of fresh seeds that decide the default, and writes what they found.
 tuned``: ``HalfCheetah-v5``; ``--label paper``: ``HalfCheetah-v5-paper``) or a search trial's setting (``--trial
 N``). One run folder per seed under ``<out>/holdout/<label>/seed_<s>``; a finished seed is kept, an interrupted
 one goes on from its last checkpoint (``python -m sb3_cheetah.train --resume``: the same floats as a run never
-stopped), one without a checkpoint starts again. Every finished run goes into the committed record
+stopped), one without a checkpoint starts again. Two commands of the same round on one machine share its seeds:
+each claims a seed before training it (``seed_<s>.claim`` beside its folder) and leaves the seeds another live
+command has claimed. Every finished run goes into the committed record
 ``docs/trials/holdout.jsonl`` (its resolved setting, the seeds of its round, final returns, periodic evaluations,
 wall time, code version), so that the report is regenerated on any checkout; also when the command is stopped
 (Ctrl-C, SIGTERM: the runs that finished are recorded, the ones training stop with a checkpoint).
@@ -26,6 +28,7 @@ import argparse
 import itertools
 import json
 import math
+import os
 import shutil
 import statistics
 import sys
@@ -99,6 +102,9 @@ def run_holdout(
         folder = seed_folder(out, label, seed)
         if seed in done or run_folder(folder) is not None:
             return None
+        if not claim(folder):
+            print(f"{label} seed {seed}: trained by another command (process {claimant(folder)})")
+            return None
         cmd = train_command(entry, changes, seed, folder, extra, -1, 5000)
         if (run := earlier_run([folder], cmd, folder, finished=False)) is not None:  # stopped with a checkpoint
             return [sys.executable, "-m", "sb3_cheetah.train", "--resume", str(run)], folder
@@ -106,6 +112,43 @@ def run_holdout(
         return cmd, folder
 
     return train_each(seeds, workers, job, label)
+
+
+def claim_file(folder: Path) -> Path:
+    return folder.with_name(f"{folder.name}.claim")
+
+
+def claimant(folder: Path) -> int | None:
+    """The process that claimed a seed's folder, while it lives (None: no claim, or its process has ended)."""
+    try:
+        pid = int(claim_file(folder).read_text())
+        os.kill(pid, 0)
+    except (OSError, ValueError):
+        return None
+    return pid
+
+
+def claim(folder: Path) -> bool:
+    """Claim a seed's folder for this process (a file beside it, made atomically, naming this process), so that two
+    commands of the same round on one machine share its seeds (both cores on one setting) instead of training a
+    seed twice; False where another live process holds it. A claim whose process has ended is taken over."""
+    path = claim_file(folder)
+    mine = path.with_name(f"{path.name}.{os.getpid()}")
+    mine.parent.mkdir(parents=True, exist_ok=True)
+    mine.write_text(str(os.getpid()))
+    try:
+        for _ in range(2):
+            try:
+                os.link(mine, path)  # made whole or not at all: no reader sees an empty claim
+                return True
+            except FileExistsError:
+                holder = claimant(folder)
+                if holder is not None:
+                    return holder == os.getpid()
+                path.unlink(missing_ok=True)  # its process has ended
+        return False
+    finally:
+        mine.unlink()
 
 
 def parsed(items: list[str]) -> dict[str, Any]:

@@ -127,6 +127,28 @@ def test_a_round_stopped_mid_run_records_what_finished_and_goes_on_from_the_chec
     assert not list((tmp_path / "holdout").glob("*/seed_*/ddpg")) and (record / holdout.RECORD).read_text() == text
 
 
+@pytest.mark.slow
+def test_two_commands_of_one_round_share_its_seeds(tmp_path: Path) -> None:
+    """Two commands of the same round started at once on one machine (one worker each): each seed trained once, by
+    one of them (a claim beside its folder), both recorded; the other command says so and goes on to the next."""
+    record = tmp_path / "record"
+    cmd = [sys.executable, "-m", "study.holdout", "run", "--entry", "HalfCheetah-v5-paper", "--seeds", "4", "5"]
+    cmd += ["--out", str(tmp_path), "--ledger", str(record), "-params", "n_timesteps:2000", "learning_starts:100"]
+    cmd += ["num_threads:1"]
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=holdout.REPO)]
+    time.sleep(1.0)  # the first has claimed seed 4 (its folder's claim) before the second looks
+    procs.append(subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=holdout.REPO))
+    outs = [p.communicate(timeout=600) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], [err[-2000:] for _, err in outs]
+    said = "".join(out for out, _ in outs)
+    assert [said.count(f"seed {s}: final return") for s in (4, 5)] == [1, 1]
+    assert "trained by another command" in said
+    assert [r["seed"] for r in ledger.read(record / holdout.RECORD)] == [4, 5]
+    for s in (4, 5):
+        (run,) = holdout.seed_folder(tmp_path, "HalfCheetah-v5-paper", s).glob("ddpg/HalfCheetah-v5_*")
+        assert len((run / "HalfCheetah-v5" / "starts.txt").read_text().splitlines()) == 1
+
+
 def test_the_default_entry_is_found_among_the_search_trials() -> None:
     study = optuna.create_study(direction="maximize")
     points = [*STARTING_POINTS, TUNED_POINT]
