@@ -7,8 +7,8 @@ of fresh seeds that decide the default, and writes what they found.
 ``run``: train a setting on seeds never used in tuning, several at a time: an entry of ``ddpg.yml`` (``--label
 tuned``: ``HalfCheetah-v5``; ``--label paper``: ``HalfCheetah-v5-paper``) or a search trial's setting (``--trial
 N``). One run folder per seed under ``<out>/holdout/<label>/seed_<s>``; a finished seed is kept, an interrupted
-one goes on from its last checkpoint (``python -m sb3_cheetah.train --resume``: the same floats as a run never
-stopped), one without a checkpoint starts again. Two commands of the same round on one machine share its seeds:
+one goes on from its last checkpoint (``python -m sb3_cheetah.train --resume``, which starts a new episode there:
+a run of the same setting and seed, not the floats of one never stopped), one without a checkpoint starts again. Two commands of the same round on one machine share its seeds:
 each claims a seed before training it (``seed_<s>.claim`` beside its folder) and leaves the seeds another live
 command has claimed. Every finished run goes into the committed record
 ``docs/trials/holdout.jsonl`` (its resolved setting, the seeds of its round, final returns, periodic evaluations,
