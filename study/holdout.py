@@ -8,12 +8,13 @@ of fresh seeds that decide the default, and writes what they found.
 tuned``: ``HalfCheetah-v5``; ``--label paper``: ``HalfCheetah-v5-paper``) or a search trial's setting (``--trial
 N``). One run folder per seed under ``<out>/holdout/<label>/seed_<s>``; a finished seed is kept, an interrupted
 one goes on from its last checkpoint (``python -m sb3_cheetah.train --resume``, which starts a new episode there:
-a run of the same setting and seed, not the floats of one never stopped), one without a checkpoint starts again. Two commands of the same round on one machine share its seeds:
-each claims a seed before training it (``seed_<s>.claim`` beside its folder) and leaves the seeds another live
-command has claimed. Every finished run goes into the committed record
-``docs/trials/holdout.jsonl`` (its resolved setting, the seeds of its round, final returns, periodic evaluations,
-wall time, code version), so that the report is regenerated on any checkout; also when the command is stopped
-(Ctrl-C, SIGTERM: the runs that finished are recorded, the ones training stop with a checkpoint).
+a run of the same setting and seed, not the floats of one never stopped), one without a checkpoint starts again.
+Two commands of the same round on one machine share its seeds: each claims a seed before training it
+(``seed_<s>.claim`` beside its folder) and leaves the seeds another live command has claimed. Every finished run
+goes into the committed record ``docs/trials/holdout.jsonl`` (its resolved setting, the seeds of its round, final
+returns, periodic evaluations, wall time, code version), so that the report is regenerated on any checkout; also
+when the command is stopped (Ctrl-C, SIGTERM: the runs that finished are recorded, the ones training stop with a
+checkpoint), and a seed the record holds is not trained again.
 
 ``report``: the search study (every trial, the importance of each setting by Optuna's PED-ANOVA evaluator) and the
 holdout record (per round of seeds: each setting's per-seed final returns, mean ± 95% t-interval, learning
