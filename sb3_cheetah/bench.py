@@ -106,6 +106,8 @@ SETTINGS: dict[str, dict[str, Any]] = {
     # its stock variant is PaperDDPG on SB3's update path (SB3's DDPG always has target networks)
     "crossq": setting(256, 1, [400, 300], 1e-3, "gaussian", crossq=True),
     "crossq-delay3": setting(256, 1, [400, 300], 1e-3, "gaussian", crossq=True, policy_delay=3),  # its point 4
+    # HalfCheetah-v5-crossq (the crossq search's trial 11): CrossQ's update, two steps on batches of 128
+    "crossq-128x2": setting(128, 2, [400, 300], 1e-3, "gaussian", crossq=True),
 }
 VARIANT_TEXT = {
     "stock": "stable_baselines3.DDPG as users run it",

@@ -238,7 +238,7 @@ def round_lines(
     else:
         verdicts.append("minutes alone: not timed yet")
     figure.parent.mkdir(parents=True, exist_ok=True)
-    holdout.plot_round(runs, name, figure)
+    holdout.plot_round(runs, lambda setting: name(setting).strip("`"), figure)  # Markdown's backticks off a plot
     complete = len(values) == len(seeds) and compared is not None and compared.seeds == len(seeds)
     state = "" if complete else f" (so far: {len(values)} of {len(seeds)} seeds)"
     return [
