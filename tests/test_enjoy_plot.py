@@ -126,7 +126,7 @@ def test_an_unknown_entry_is_named_with_the_shipped_ones(tmp_path: Path) -> None
     assert result.returncode == 2
     assert result.stderr.strip().splitlines() == [
         "error: entry='HalfCheetah-v5-1m' is invalid: no shipped model of that name (shipped: HalfCheetah-v5, "
-        "HalfCheetah-v5-1M, HalfCheetah-v5-paper)"
+        "HalfCheetah-v5-1M, HalfCheetah-v5-crossq, HalfCheetah-v5-paper)"
     ]
 
 
@@ -146,7 +146,12 @@ def test_plot_data_match_event_files(run: Path, tmp_path: Path) -> None:
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    ("entry", "what"), [([], "the tuned default"), (["--entry", "HalfCheetah-v5-paper"], "the paper's best")]
+    ("entry", "what"),
+    [
+        ([], "the tuned default"),
+        (["--entry", "HalfCheetah-v5-paper"], "the paper's best"),
+        (["--entry", "HalfCheetah-v5-crossq"], "the entry HalfCheetah-v5-crossq"),
+    ],
 )
 def test_shipped_model_plays_a_trained_cheetah(tmp_path: Path, entry: list[str], what: str) -> None:
     result = enjoy("-f", str(tmp_path / "no_runs"), "--no-render", "-n", "5000", *entry)

@@ -129,8 +129,15 @@ def test_the_round_is_the_records_table_and_the_rule_on_it(tmp_path: Path) -> No
     assert (
         f"The rule: mean {statistics.fmean(mine):,.0f} ≥ 5,500: met; worst seed 3,900 ≥ 4,000: not met; against "
         f"`HalfCheetah-v5` on 10 shared seeds {gain:+,.0f} on the mean, higher on 9, Welch's two-sided p = "
-        f"{welch:.2g}: met; 14.5 min alone ≤ 15: met."
-    ) in text
+        f"{welch:.2g}: met; 14.5 min alone ≤ 15: met. So, as the plan says: not all met: `HalfCheetah-v5-paper` "
+        f"ships as its own entry, its model the round's lower-median seed ({seeds[4]}: 6,400;"
+    ) in text  # the lower median of the ten: 3,900, 6,000, 6,100, 6,200, 6,400, ...
+    for r in records[:10]:
+        r["mean_return"] = max(r["mean_return"], 4100.0)  # every seed over 4,000: all four parts of the rule met
+    assert (
+        "all met: `HalfCheetah-v5-paper` becomes the default entry."
+        in report.round_lines(plan, records, alone, figure)[-3]
+    )
     kind = "AMD EPYC (family/model 25/1, AVX2)"
     assert (
         "Wall time (one thread, beside one other run): `HalfCheetah-v5`: 10.0 min a run (no time split recorded; "

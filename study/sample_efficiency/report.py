@@ -221,12 +221,14 @@ def round_lines(
     mean, worst = statistics.fmean(values), min(values)
     compared = holdout.compare(mine, theirs)
     timed = [r["wall_s"] / 60 for r in alone if r["what"] == f"entry {candidate}"]
+    passed = [mean >= rule["mean_at_least"], worst >= rule["every_seed_at_least"]]
     verdicts = [
-        f"mean {mean:,.0f} ≥ {rule['mean_at_least']:,}: {met(mean >= rule['mean_at_least'])}",
-        f"worst seed {worst:,.0f} ≥ {rule['every_seed_at_least']:,}: {met(worst >= rule['every_seed_at_least'])}",
+        f"mean {mean:,.0f} ≥ {rule['mean_at_least']:,}: {met(passed[0])}",
+        f"worst seed {worst:,.0f} ≥ {rule['every_seed_at_least']:,}: {met(passed[1])}",
     ]
     if compared is not None:
         beats = compared.gain > 0 and compared.p < rule["welch_two_sided_p_below"]
+        passed.append(beats)
         verdicts.append(
             f"against `{default}` on {compared.seeds} shared seeds {compared.gain:+,.0f} on the mean, higher on "
             f"{compared.wins}, Welch's two-sided p = {compared.p:.2g}: {met(beats)}"
@@ -234,20 +236,33 @@ def round_lines(
     if timed:
         minutes = timed[-1]
         budget = rule["minutes_alone_at_most"]
+        passed.append(minutes <= budget)
         verdicts.append(f"{minutes:.1f} min alone ≤ {budget}: {met(minutes <= budget)}")
     else:
         verdicts.append("minutes alone: not timed yet")
+    if len(values) == len(seeds) and compared is not None and compared.seeds == len(seeds):
+        if all(passed) and timed:
+            outcome = f"all met: `{candidate}` becomes the default entry."
+        else:
+            ranked = sorted(mine, key=mine.__getitem__)
+            typical = ranked[(len(ranked) - 1) // 2]  # the lower median, as holdout.ship picks it
+            outcome = (
+                f"not all met: `{candidate}` ships as its own entry, its model the round's lower-median seed "
+                f"({typical}: {mine[typical]:,.0f}; `python -m sb3_cheetah.enjoy --entry {candidate}`), and "
+                f"`{default}` stays the default."
+            )
+        verdicts_line = "The rule: " + "; ".join(verdicts) + ". So, as the plan says: " + outcome
+    else:
+        verdicts_line = f"The rule (so far: {len(values)} of {len(seeds)} seeds): " + "; ".join(verdicts) + "."
     figure.parent.mkdir(parents=True, exist_ok=True)
     holdout.plot_round(runs, lambda setting: name(setting).strip("`"), figure)  # Markdown's backticks off a plot
-    complete = len(values) == len(seeds) and compared is not None and compared.seeds == len(seeds)
-    state = "" if complete else f" (so far: {len(values)} of {len(seeds)} seeds)"
     return [
         *lines,
         holdout.round_table(runs, name),
         "",
         round_split(runs, name),
         "",
-        f"The rule{state}: " + "; ".join(verdicts) + ".",
+        verdicts_line,
         "",
         f"![the round's periodic evaluations]({figure.parent.name}/{figure.name})",
     ]
