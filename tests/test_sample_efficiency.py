@@ -161,3 +161,32 @@ def test_the_longer_runs_are_their_records_against_the_stretch_target() -> None:
     assert first.endswith(": final return 9000: 10,500, 9001: 9,800, 9002: 10,400; mean **10,233** ≥ 10,000: met.")
     assert "CrossQ, update-to-data 1 10,012" in rest[0]
     assert report.longer_lines(plan, [], anchors)[0].endswith("not run yet.")
+
+
+def test_a_confirmed_trial_is_one_row_over_all_its_tuning_seeds() -> None:
+    """The confirm study's reruns join their search trial's seeds: one row over the eight, best mean first; of two
+    attempts at one trial the finished one counts, and an attempt at a trial the search did not finish is left out."""
+
+    def trial(number: int, state: str, seeds: list[int], returns: list[float], **attrs) -> dict:
+        per_seed = {f"steps_per_s_{s}": 50.0 for s in seeds} | {f"cpu_{s}": [KIND] for s in seeds}
+        return {"number": number, "state": state, "params": {"update": "128x2"}, "system_attrs": {},
+                "user_attrs": {"seeds": seeds, "returns": returns, **per_seed, **attrs}}  # fmt: skip
+
+    search = [trial(11, "COMPLETE", [1, 2, 3], [6000.0, 5000.0, 6000.0]), trial(3, "COMPLETE", [1, 2, 3], [5800.0] * 3)]
+    search.append(trial(4, "FAIL", [1, 2, 3], [9000.0]))
+    more = [4, 5, 6, 7, 8]
+    confirm = [
+        trial(0, "FAIL", more, [100.0], search_trial=11),  # a dead worker's attempt, retried
+        trial(1, "COMPLETE", more, [-600.0, 6000.0, 6000.0, 6000.0, 6000.0], search_trial=11),
+        trial(2, "COMPLETE", more, [5800.0] * 5, search_trial=3),
+        trial(3, "COMPLETE", more, [9000.0] * 5, search_trial=4),
+    ]
+    rows = report.confirmed(search, confirm)
+    assert [r["number"] for r in rows] == [3, 11]  # 5,800 over eight seeds above trial 11's 5,050
+    assert rows[1]["user_attrs"]["seeds"] == [1, 2, 3, *more]
+    assert rows[1]["user_attrs"]["returns"] == [6000.0, 5000.0, 6000.0, -600.0, 6000.0, 6000.0, 6000.0, 6000.0]
+    table = report.trials_table(rows, {"update": "256x1"}, "CrossQ's numbers", [1, 2, 3, *more])
+    assert (
+        "| 11 | 128 × 2 updates per step | 6,000 | 5,000 | 6,000 | -600 | 6,000 | 6,000 | 6,000 | 6,000 | **5,050** ±"
+        in ("\n".join(table))
+    )

@@ -36,6 +36,8 @@ ROUND_RECORD = "sample-efficiency-round.jsonl"  # the round's runs (python -m st
 ALONE_RECORD = "sample-efficiency-alone.jsonl"  # runs timed alone (python -m study.sample_efficiency.alone)
 LONGER_RECORD = "sample-efficiency-300k.jsonl"  # the candidate at 300,000 steps (plan.yml's longer)
 FIGURE = Path("docs/sample-efficiency/round.png")
+# The pre-registered rounds in the order they were written (README.md beside this file), each with its figure.
+PLANS = {"plan.yml": FIGURE, "plan-2.yml": FIGURE.with_name("round-2.png")}
 
 # How each parameter of the sample-efficient space (sb3_cheetah.tune.sample_efficient) reads as a change.
 CHANGES = {
@@ -47,6 +49,7 @@ CHANGES = {
     "layer_norm": lambda v: "layer norm in both networks" if v == "both" else f"layer norm: {v}",
     "lr_schedule": lambda v: "rates decayed linearly to 0" if v == "linear" else "constant rates",
     "policy_delay": lambda v: f"the actor on one update in {v} (policy delay)" if v > 1 else "no policy delay",
+    "pre_tanh_penalty": lambda v: f"pre-tanh penalty λ {v:g}" if v else "no pre-tanh penalty",
 }
 
 
@@ -170,6 +173,30 @@ def alone_table(runs: list[dict[str, Any]]) -> list[str]:
             f"{r['final_return']:,.0f} | {r['cpu']['family_model']} | `{r['code']}` |"
         )
     return lines
+
+
+def confirmed(search: list[dict[str, Any]], confirm: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Each confirmed search trial as one trial over all its tuning seeds (the search's, then the confirm study's),
+    best mean first: of a trial's confirm attempts the finished one, else the one with the most seeds."""
+    finished = {t["number"]: t for t in search if t["state"] == "COMPLETE"}
+    chosen: dict[int, dict[str, Any]] = {}
+    for attempt in confirm:
+        number = attempt["user_attrs"].get("search_trial")
+        if number not in finished:
+            continue
+        rank = (attempt["state"] == "COMPLETE", len(attempt["user_attrs"].get("returns", [])))
+        had = chosen.get(number)
+        if had is None or rank > (had["state"] == "COMPLETE", len(had["user_attrs"].get("returns", []))):
+            chosen[number] = attempt
+    merged = []
+    for number, attempt in chosen.items():
+        first, more = finished[number]["user_attrs"], attempt["user_attrs"]
+        attrs = {**first, **more}  # their per-seed keys name their own seeds
+        attrs["seeds"] = [*first["seeds"], *more.get("seeds", [])]
+        attrs["returns"] = [*first["returns"], *more.get("returns", [])]
+        merged.append({"number": number, "params": finished[number]["params"], "state": attempt["state"],
+                       "user_attrs": attrs})  # fmt: skip
+    return sorted(merged, key=lambda t: (t["state"] != "COMPLETE", -statistics.fmean(t["user_attrs"]["returns"])))
 
 
 def round_split(runs: dict[str, list[dict[str, Any]]], name: Callable[[dict[str, Any]], str]) -> str:
@@ -317,21 +344,36 @@ class Records(NamedTuple):
     alone: list[dict[str, Any]]
     round_runs: list[dict[str, Any]]
     longer: list[dict[str, Any]]
+    confirm: list[dict[str, Any]]  # the crossq search's confirm study (README.md, section 3)
 
 
-def page(records: Records, plan: dict[str, Any], anchors: dict[str, Any], figure: Path = FIGURE) -> str:
+def rule_text(plan: dict[str, Any]) -> str:
+    """A round's seeds and rule, as committed before its first run."""
+    rule = plan["rule"]
+    return (
+        f"Seeds {plan['seeds'][0]}–{plan['seeds'][-1]}, the candidate against the default (`{plan['default']}`) on "
+        "the same seeds; the rule, committed before the round's first run: the candidate's mean final return "
+        f"≥ {rule['mean_at_least']:,}, every seed ≥ {rule['every_seed_at_least']:,}, above the default by Welch's "
+        f"two-sided t-test at p < {rule['welch_two_sided_p_below']}, and at most {rule['minutes_alone_at_most']} "
+        "minutes a run alone on the idle 2-core machine."
+    )
+
+
+def page(records: Records, plans: list[tuple[dict[str, Any], Path]], anchors: dict[str, Any]) -> str:
+    """The page, from the records, the rounds' plans (each with its figure's path) and the anchors."""
     trials, crossq, alone, round_runs = records.trials, records.crossq, records.alone, records.round_runs
     designed, sampled, default = split(STUDY, trials)
     cq_designed, cq_sampled, cq_first = split(CROSSQ_STUDY, crossq)
     cq_text = SEARCHES[CROSSQ_STUDY][2]
     seeds: list[int] = next((t["user_attrs"]["seeds"] for t in [*designed, *sampled, *cq_designed, *cq_sampled]), [])
-    rule = plan["rule"]
+    (plan, figure), *later = plans
+    confirm = confirmed(crossq, records.confirm)
     lines = [
         "# More return per environment step",
         "",
         "Written by `python -m study.sample_efficiency.report` from the records: the search on the tuning seeds",
-        f"(`docs/trials/{STUDY}.jsonl`), the round's plan (`study/sample_efficiency/plan.yml`) and the published",
-        "anchors (`study/sample_efficiency/anchors.yml`). The question, the options and the plan:",
+        f"(`docs/trials/{STUDY}.jsonl`), the rounds' plans (`study/sample_efficiency/plan.yml`, `plan-2.yml`) and",
+        "the published anchors (`study/sample_efficiency/anchors.yml`). The question, the options and the plan:",
         "[`study/sample_efficiency/README.md`](../study/sample_efficiency/README.md).",
         "",
         "## The ablation, on the tuning seeds",
@@ -371,14 +413,32 @@ def page(records: Records, plan: dict[str, Any], anchors: dict[str, Any], figure
         "",
         "## The pre-registered round",
         "",
-        f"Seeds {plan['seeds'][0]}–{plan['seeds'][-1]}, the candidate against the default (`{plan['default']}`) "
-        "on the same seeds; the rule, committed before the round's first run: the candidate's mean final return",
-        f"≥ {rule['mean_at_least']:,}, every seed ≥ {rule['every_seed_at_least']:,}, above the default by Welch's "
-        f"two-sided t-test at p < {rule['welch_two_sided_p_below']}, and at most {rule['minutes_alone_at_most']} "
-        "minutes a run alone on the idle 2-core machine.",
+        rule_text(plan),
         "",
         *round_lines(plan, round_runs, alone, figure),
         "",
+        "## Confirmed on more tuning seeds",
+        "",
+        f"The crossq search's {len(confirm) or 'four'} best trials on its three tuning seeds, each run again on "
+        "five more (`docs/trials/sb3_cheetah-tune-crossq-confirm.jsonl`; the study's README, section 3, written "
+        "before these runs): the next candidate is the highest mean over the eight within the time budget. "
+        "Columns as above.",
+        "",
+        *(trials_table(confirm, cq_first, cq_text, confirm[0]["user_attrs"]["seeds"]) if confirm else ["Not run yet."]),
+        "",
+        *(
+            line
+            for second, second_figure in later
+            for line in (
+                "## The second round",
+                "",
+                rule_text(second) + " Two rounds give a setting two chances to pass by luck: this one is read "
+                "beside the first.",
+                "",
+                *round_lines(second, round_runs, alone, second_figure),
+                "",
+            )
+        ),
         "## Longer",
         "",
         *longer_lines(plan, records.longer, anchors["anchors"]),
@@ -402,24 +462,38 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--page", default="docs/sample-efficiency.md")
     parser.add_argument("--ship", action="store_true", help="ship the candidate's lower-median round run as its model")
     parser.add_argument("--out", default="sweeps", help="the round's run folders (study.holdout run's --out)")
+    parser.add_argument(
+        "--plan", default="plan.yml", choices=list(PLANS), help="the round whose candidate --ship ships"
+    )
     args = parser.parse_args(argv)
 
     def records(study: str) -> list[dict[str, Any]]:
         path = Path(args.ledger) / f"{study}.jsonl"
         return sorted(ledger.read(path), key=lambda t: t["number"]) if path.is_file() else []
 
-    plan = yaml.safe_load((HERE / "plan.yml").read_text())
+    plans = [
+        (yaml.safe_load((HERE / name).read_text()), Path(args.page).parent / figure.relative_to("docs"))
+        for name, figure in PLANS.items()
+    ]
+    plan = plans[list(PLANS).index(args.plan)][0]
     anchors = yaml.safe_load((HERE / "anchors.yml").read_text())
     alone, round_runs, longer = (
         ledger.read(Path(args.ledger) / n) for n in (ALONE_RECORD, ROUND_RECORD, LONGER_RECORD)
     )
-    figure = Path(args.page).parent / FIGURE.relative_to("docs")
-    text = page(Records(records(STUDY), records(CROSSQ_STUDY), alone, round_runs, longer), plan, anchors, figure)
+    searches = (
+        records(STUDY),
+        records(CROSSQ_STUDY),
+        alone,
+        round_runs,
+        longer,
+        records(tune.confirm_name(CROSSQ_STUDY)),
+    )
+    text = page(Records(*searches), plans, anchors)
     if args.ship:  # before anything is written
         from study import holdout
 
         if not plan["candidate"]:
-            fail("ship=True is invalid: plan.yml names no candidate yet")
+            fail(f"ship=True is invalid: {args.plan} names no candidate yet")
         try:
             holdout.entry_runs(Path(args.out), plan["candidate"])
         except ValueError as error:
