@@ -14,6 +14,7 @@ go to every sweep command (e.g. ``--storage postgresql://...`` to share the look
 from __future__ import annotations
 
 import argparse
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -23,6 +24,7 @@ import optuna
 import yaml
 
 from sb3_cheetah import ledger, machine
+from sb3_cheetah.children import RECEIVED, interruptible
 from sb3_cheetah.errors import fail
 from sb3_cheetah.experiments import EXPERIMENTS_FILE, Table, effective, load_tables, study_name
 from sb3_cheetah.report import (
@@ -147,11 +149,24 @@ def main() -> int:
         if table != "best":
             cmd += ["--rows", *rows]
         print(" ".join(cmd[1:]), flush=True)
-        status = subprocess.call(cmd)
+        status = sweep(cmd)
         if status:
             return status
     return 0
 
 
+def sweep(cmd: list[str]) -> int:
+    """Run one sweep command to its end. On Ctrl-C or SIGTERM the signal goes to the sweep once (it runs in a session
+    of its own, so a terminal's Ctrl-C reaches it through this process only), which records what finished and stops
+    with a checkpoint; then this command stops too (:func:`~sb3_cheetah.children.interruptible`'s one line)."""
+    child = subprocess.Popen(cmd, start_new_session=True)
+    try:
+        return child.wait()
+    except KeyboardInterrupt:
+        child.send_signal(RECEIVED[-1] if RECEIVED else signal.SIGINT)
+        child.wait()
+        raise
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(interruptible(main))
