@@ -157,15 +157,15 @@ def main() -> int:
 
 def sweep(cmd: list[str]) -> int:
     """Run one sweep command to its end. On Ctrl-C or SIGTERM the signal goes to the sweep once (it runs in a session
-    of its own, so a terminal's Ctrl-C reaches it through this process only), which records what finished and stops
-    with a checkpoint; then this command stops too (:func:`~sb3_cheetah.children.interruptible`'s one line)."""
+    of its own, so a terminal's Ctrl-C reaches it through this process only), which records what finished, stops
+    with a checkpoint and says so in one line; then this command exits with the sweep's status (130, 143)."""
     child = subprocess.Popen(cmd, start_new_session=True)
     try:
         return child.wait()
     except KeyboardInterrupt:
-        child.send_signal(RECEIVED[-1] if RECEIVED else signal.SIGINT)
-        child.wait()
-        raise
+        signum = RECEIVED[-1] if RECEIVED else signal.SIGINT
+        child.send_signal(signum)
+        raise SystemExit(child.wait() or 128 + signum) from None  # the sweep's line said it: not a second one
 
 
 if __name__ == "__main__":
