@@ -140,9 +140,9 @@ def split(study: str, trials: list[dict[str, Any]]) -> tuple[list[dict[str, Any]
     file, space, _ = SEARCHES[study]
     finished = [t for t in trials if t["state"] in ("COMPLETE", "PRUNED")]
     points = tune.load_points(str(HERE / file), tune.SPACES[space])
-    order = {json.dumps(p, sort_keys=True): i for i, p in enumerate(points)}
-    designed = [t for t in finished if "fixed_params" in t["system_attrs"]]
     complete = tune.SPACES[space].completed  # a trial from before a choice joined the space, as it ran
+    order = {json.dumps(complete(p), sort_keys=True): i for i, p in enumerate(points)}  # as their trials' params
+    designed = [t for t in finished if "fixed_params" in t["system_attrs"]]
     done = {json.dumps(complete(t["params"]), sort_keys=True) for t in designed}
     unfinished: dict[str, dict[str, Any]] = {}  # a point no attempt finished: the attempt with the most seeds
     for t in trials:
