@@ -774,14 +774,20 @@ def entry_runs(out: Path, label: str) -> dict[int, tuple[Path, dict[str, Any]]]:
     return runs
 
 
+def lower_median(returns: dict[int, float]) -> int:
+    """The seed whose final return is the lower median of ``returns`` (a typical seed, not the best): the one
+    :func:`ship` ships."""
+    ranked = sorted(returns, key=returns.__getitem__)
+    return ranked[(len(ranked) - 1) // 2]
+
+
 def ship(out: Path, label: str, commit: str, models: Path, seeds: Sequence[int] | None = None) -> Path:
     """Ship the run of :func:`entry_runs` (of ``seeds`` only, if given) whose final return is the lower median (a
     typical seed, not the best) as ``<models>/<entry>.zip`` (weights only) with its provenance in ``<entry>.yml``."""
     runs = {s: r for s, r in entry_runs(out, label).items() if seeds is None or s in seeds}
     if not runs:
         raise ValueError(f"ship={label!r}: none of its finished runs is of the seeds {list(seeds or [])}")
-    ranked = sorted(runs, key=lambda seed: runs[seed][1]["mean_return"])
-    seed = ranked[(len(ranked) - 1) // 2]
+    seed = lower_median({s: final["mean_return"] for s, (_, final) in runs.items()})
     run, final = runs[seed]
     names = {"tuned": "the tuned default (HalfCheetah-v5)", "paper": "the paper's best configuration"}
     what = names.get(label, f"the entry {label}")

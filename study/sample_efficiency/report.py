@@ -271,8 +271,7 @@ def round_lines(
         if all(passed) and timed:
             outcome = f"all met: `{candidate}` becomes the default entry."
         else:
-            ranked = sorted(mine, key=mine.__getitem__)
-            typical = ranked[(len(ranked) - 1) // 2]  # the lower median, as holdout.ship picks it
+            typical = holdout.lower_median(mine)  # the seed holdout.ship ships
             outcome = (
                 f"not all met: `{candidate}` ships as its own entry, its model the round's lower-median seed "
                 f"({typical}: {mine[typical]:,.0f}; `python -m sb3_cheetah.enjoy --entry {candidate}`), and "
