@@ -20,6 +20,7 @@ message is one line naming the YAML key, the value and what is allowed. Files ar
 from __future__ import annotations
 
 import copy
+import functools
 import inspect
 import json
 import re
@@ -430,13 +431,20 @@ def read_yaml(path: str | Path, setting: str, what: str) -> Any:
     if not path.is_file():
         raise ConfigError(f"{setting}={str(path)!r} is invalid: no such file ({what})")
     try:
-        return yaml.safe_load(path.read_text())
+        return copy.deepcopy(_parse_yaml(path.read_text()))  # a copy: callers change what they get
     except (OSError, UnicodeDecodeError) as error:
         raise ConfigError(f"{setting}={str(path)!r} is invalid: not readable text ({type(error).__name__})") from None
     except yaml.YAMLError as error:
         where = getattr(error, "problem_mark", None)
         line = f" at line {where.line + 1}" if where is not None else ""
         raise ConfigError(f"{setting}={str(path)!r} is invalid: not YAML{line} ({what})") from None
+
+
+@functools.lru_cache(maxsize=64)
+def _parse_yaml(text: str) -> Any:
+    """``yaml.safe_load`` of a file's text, parsed once per text: PyYAML's pure-Python parser takes tens of
+    milliseconds for ``ddpg.yml``, which a report or a plan reads again for every row it resolves."""
+    return yaml.safe_load(text)
 
 
 def load_file(path: str | Path, setting: str = "conf_file") -> dict[str, Any]:

@@ -244,6 +244,7 @@ def test_a_second_install_of_the_same_source_reuses_the_build_and_another_source
     assert "building" not in out.stderr and built.stat().st_mtime_ns == before
     assert native.build_directory(native._SOURCE.read_bytes() + b"// changed\n") != folder
     assert native.build_directory(torch_dir=str(tmp_path / "another-venv" / "torch")) != folder
+    assert native.build_directory(ninja=str(tmp_path / "another-ninja")) != folder  # the system's beside the venv's
 
 
 def test_replaying_a_model_builds_nothing(tmp_path: Path) -> None:

@@ -7,7 +7,7 @@ same floats (``tests/test_fast.py`` checks that to the bit); what it saves is th
 own, each op whole on one thread (so again the same floats; its gain: ``fast`` against ``fast-1t``); when the two
 threads stall on each other (other programs busy on the CPU) it goes back to one. From that batch size up it runs
 on torch's intra-op threads, as the Python step does.
-torch's extension loader compiles it once per machine, torch installation and source (30–90 s, with the C++
+torch's extension loader compiles it once per machine, torch installation, ninja and source (30–90 s, with the C++
 compiler and ninja, announced in one line; the build is kept in :func:`build_directory`, which every install of the
 same source with the same torch shares), on the first training step: loading a model to replay it builds nothing.
 Where that fails (no compiler), or with ``SB3_CHEETAH_NATIVE=0``, the Python step runs, with one warning in the
@@ -20,6 +20,7 @@ import fcntl
 import functools
 import hashlib
 import os
+import shutil
 import sys
 import warnings
 from pathlib import Path
@@ -38,19 +39,25 @@ def module() -> Any | None:
     return _build()
 
 
-def build_directory(source: bytes | None = None, torch_dir: str | None = None) -> Path:
+def build_directory(source: bytes | None = None, torch_dir: str | None = None, ninja: str | None = None) -> Path:
     """Where the extension is built: ``$TORCH_EXTENSIONS_DIR`` (torch's own setting) or
     ``~/.cache/torch_extensions``, one folder per ``source`` (default: this install's ``native.cpp``), torch
-    version and torch installation (default: the imported torch's folder), named by their hash.
+    version, torch installation (default: the imported torch's folder) and ninja (default: the one on ``PATH``,
+    which torch's loader runs), named by their hash.
 
     Two installs of this package (two clones, a wheel beside a checkout) in one environment share one build; in two
     environments (two venvs) each has its own, since the build commands name that torch's headers and libraries
     (ninja rebuilds when a command changes); with different sources they build side by side. The source is
-    compiled from a copy inside the folder, so the commands do not name the install's path either.
+    compiled from a copy inside the folder, so the commands do not name the install's path either. Two ninjas
+    (the venv's, run with the venv active, and the system's, run without) build apart too: here (1.13 and 1.11)
+    each read the other's build log as a changed command, so in one folder every run that came after the other
+    ninja's compiled the update again, holding the build lock for 40-200 s.
     """
     root = os.environ.get("TORCH_EXTENSIONS_DIR") or Path.home() / ".cache" / "torch_extensions"
     key = hashlib.sha256(_SOURCE.read_bytes() if source is None else source)
     key.update(str(Path(th.__file__).resolve().parent if torch_dir is None else torch_dir).encode())
+    found = shutil.which("ninja") if ninja is None else ninja
+    key.update(str(Path(found).resolve() if found else "").encode())
     torch_version = th.__version__.replace(".", "_").replace("+", "_")
     return Path(root) / f"sb3_cheetah_update_{torch_version}_{key.hexdigest()[:12]}"
 
