@@ -386,14 +386,23 @@ def peer_run(
     return {"steps_per_s": learning_rate_from_sps(list(zip(steps_at, prints, strict=True)), start, end)}
 
 
+BUSY = "import os\nparent = os.getppid()\nwhile os.getppid() == parent:  # sb3_cheetah: busy\n    pass"
+"""A program that keeps one CPU busy until the process that started it ends (a benchmark or a test killed with
+SIGKILL cannot stop it, and a plain ``while True`` would spin on for good)."""
+
+
+def busy_command(cpus: set[int] | None = None) -> list[str]:
+    """The command of one :data:`BUSY` program, on ``cpus`` only if given."""
+    pin = f"os.sched_setaffinity(0, {sorted(cpus)})\n" if cpus else ""
+    return [sys.executable, "-c", BUSY.replace("import os\n", "import os\n" + pin, 1)]
+
+
 @contextlib.contextmanager
 def busy_processes(n: int, after: float = 0.0) -> Iterator[None]:
     """``n`` processes that keep one CPU each busy while the block runs (other programs on a shared machine),
     starting ``after`` seconds into it (other programs that start while a run goes on)."""
     procs: list[subprocess.Popen[bytes]] = []
-    start = threading.Timer(
-        after, lambda: procs.extend(subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n))
-    )
+    start = threading.Timer(after, lambda: procs.extend(subprocess.Popen(busy_command()) for _ in range(n)))
     start.start()
     try:
         yield

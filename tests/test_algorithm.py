@@ -15,7 +15,7 @@ import torch as th
 from stable_baselines3.common.evaluation import evaluate_policy
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from sb3_cheetah import threads
+from sb3_cheetah import bench, threads
 from sb3_cheetah.algorithm import PaperDDPG
 from sb3_cheetah.noise import AdaptiveGaussianNoise, GaussianNoise, OrnsteinUhlenbeckNoise
 
@@ -155,7 +155,7 @@ def test_load_of_others_sees_busy_programs_now_and_not_this_processs_threads() -
     seen = []
     for _ in range(3):
         before = threads.load_of_others()
-        busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+        busy = [subprocess.Popen(bench.busy_command()) for _ in range(2)]
         try:
             time.sleep(0.5)  # both started and spinning
             seen.append(threads.load_of_others() - before)

@@ -74,15 +74,31 @@ def test_learning_rate_from_cleanrls_cumulative_sps_prints() -> None:
 
 def test_busy_processes_run_during_the_block_and_are_gone_after() -> None:
     with bench.busy_processes(1):
-        children = subprocess.run(["pgrep", "-f", "while True: pass"], capture_output=True, text=True).stdout.split()
+        children = subprocess.run(["pgrep", "-f", "sb3_cheetah: busy"], capture_output=True, text=True).stdout.split()
         assert len(children) >= 1
-    after = subprocess.run(["pgrep", "-f", "while True: pass"], capture_output=True, text=True).stdout.split()
+    after = subprocess.run(["pgrep", "-f", "sb3_cheetah: busy"], capture_output=True, text=True).stdout.split()
     assert not set(children) & set(after)
+
+
+def test_a_busy_program_ends_with_the_process_that_started_it() -> None:
+    """Killed with SIGKILL (no ``finally`` runs), a benchmark's or a test's busy programs stop by themselves."""
+    code = f"import subprocess; p = subprocess.Popen({bench.busy_command()!r}); print(p.pid, flush=True)"
+    parent = subprocess.Popen([sys.executable, "-c", code + "; import time; time.sleep(60)"], stdout=subprocess.PIPE)
+    assert parent.stdout is not None
+    child = int(parent.stdout.readline())
+    time.sleep(0.5)
+    assert Path(f"/proc/{child}").exists()  # spinning while its parent lives
+    parent.kill()
+    parent.wait()
+    deadline = time.monotonic() + 10
+    while Path(f"/proc/{child}/stat").exists() and Path(f"/proc/{child}/stat").read_text().split()[2] != "Z":
+        assert time.monotonic() < deadline, "the busy program outlived its parent"
+        time.sleep(0.05)
 
 
 def test_busy_processes_that_arrive_later_start_after_their_delay_and_are_gone_after() -> None:
     def busy() -> set[str]:
-        return set(subprocess.run(["pgrep", "-f", "while True: pass"], capture_output=True, text=True).stdout.split())
+        return set(subprocess.run(["pgrep", "-f", "sb3_cheetah: busy"], capture_output=True, text=True).stdout.split())
 
     before = busy()
     with bench.busy_processes(2, after=1.0):

@@ -17,7 +17,7 @@ from stable_baselines3 import DDPG
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
-from sb3_cheetah import threads
+from sb3_cheetah import bench, threads
 from sb3_cheetah.algorithm import PaperDDPG
 from sb3_cheetah.buffers import FIFOReplayBuffer
 from sb3_cheetah.fast import Batch, BufferSampler, native
@@ -373,10 +373,7 @@ stalled = update.contended
 update.use_threads(2, 32)  # the next choice of two threads tries them again
 print(update.two_threads, stalled, steps, update.contended)
 """
-    busy = [
-        subprocess.Popen([sys.executable, "-c", f"import os; os.sched_setaffinity(0, {set(cpus)})\nwhile True: pass"])
-        for _ in range(3)
-    ]
+    busy = [subprocess.Popen(bench.busy_command(set(cpus))) for _ in range(3)]
     try:
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     finally:

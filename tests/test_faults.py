@@ -3,6 +3,7 @@ URLs and flags. Nothing is lost, and every foreseeable failure is one line. The 
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import shutil
@@ -314,16 +315,49 @@ def test_a_run_this_version_cannot_read_names_the_version_that_wrote_it(killed_r
         ("enjoy", ["--env", "HalfCheetah-v5", "-i", "PENDULUM", "--no-render", "-n", "10"], "invalid for HalfCheetah"),
     ],
 )
-def test_bad_input_is_one_line_and_writes_nothing(tmp_path: Path, module: str, args: list[str], said: str) -> None:
+def test_bad_input_is_one_line_and_writes_nothing(
+    tmp_path: Path, monkeypatch, capsys, module: str, args: list[str], said: str
+) -> None:
+    """Each command's ``main`` in this process (as ``python -m`` calls it; one subprocess a command below)."""
     if "--device" in args and __import__("torch").cuda.is_available():
         pytest.skip("this machine has a GPU")
+    args = bad_input_folder(tmp_path, args)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    monkeypatch.chdir(tmp_path)
+    try:
+        status = importlib.import_module(f"sb3_cheetah.{module}").main(args)
+    except SystemExit as exit_info:  # argparse's own refusals exit
+        status = exit_info.code
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert status == 2 and len(lines) == 1 and said in lines[0], (status, err[-2000:])
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
+
+
+def bad_input_folder(tmp_path: Path, args: list[str]) -> list[str]:
+    """The files the bad inputs name: garbage, a damaged zip, a real model of another environment."""
     (tmp_path / "GARBAGE").write_bytes(GARBAGE)
     (tmp_path / "corrupt.zip").write_bytes(b"PK\x03\x04 not really")
-    if "PENDULUM" in args:  # a real model of another environment
+    if "PENDULUM" in args:
         model = PaperDDPG("MlpPolicy", "Pendulum-v1", learning_starts=10, policy_kwargs={"net_arch": [8]})
         model.save(tmp_path / "pendulum.zip")
-        args = [a.replace("PENDULUM", "pendulum.zip") for a in args]
+    return [a.replace("PENDULUM", "pendulum.zip") for a in args]
+
+
+@pytest.mark.parametrize(
+    ("module", "args", "said"),
+    [
+        ("sweep", ["--table", "gamma", "--storage", "foo://bar"], "storage='foo://bar' is invalid"),
+        ("tune", ["--enqueue", "GARBAGE"], "enqueue='GARBAGE' is invalid"),
+        ("report", ["--ledger", "missing-folder"], "ledger='missing-folder' is invalid"),
+        ("enjoy", ["--env", "HalfCheetah-v5", "-i", "PENDULUM", "--no-render", "-n", "10"], "invalid for HalfCheetah"),
+    ],
+)
+def test_bad_input_as_a_user_sees_it_from_each_command(tmp_path: Path, module: str, args: list[str], said: str) -> None:
+    """``python -m sb3_cheetah.<command>``: one line, no traceback, status 2, nothing written (train's:
+    ``test_train.py``)."""
+    args = bad_input_folder(tmp_path, args)
     before = sorted(p.name for p in tmp_path.iterdir())
     line = one_line(run_cli(tmp_path, module, *args))
     assert said in line, line
-    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
