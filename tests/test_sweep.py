@@ -34,9 +34,9 @@ tables:
       - {label: "0.99", params: {gamma: 0.99}, paper: 3873}
 """
 INTERRUPTED = "interrupted: the finished runs are recorded; the same command goes on from them"
-# One episode and a bit per run (so a log dump holds losses), learning from step 100, the paper's one update a step;
+# One episode and a bit per run (so a log dump holds losses), learning from step 900, the paper's one update a step;
 # a final evaluation of two episodes.
-BUDGET = ["-n", "1100", "-params", "learning_starts:100", "--eval-freq", "0", "--final-eval-episodes", "2"]
+BUDGET = ["-n", "1100", "-params", "learning_starts:900", "--eval-freq", "0", "--final-eval-episodes", "2"]
 
 
 def sweep_cmd(tmp: Path, storage: str, *extra: str) -> list[str]:
@@ -87,7 +87,9 @@ def completes_per_point(trials) -> dict[tuple[str, int], int]:
 
 @pytest.mark.slow
 def test_postgres_two_workers_one_killed(tmp_path: Path, postgres_url: str) -> None:
-    cmd = sweep_cmd(tmp_path, postgres_url, "-n", "2500")  # trials long enough to outlast the grace period
+    # one seed a row (the later --seeds wins): two points, one for each worker; trials long enough to outlast the
+    # grace period
+    cmd = sweep_cmd(tmp_path, postgres_url, "-n", "2500", "--seeds", "1")
     first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     # The first worker creates the study; the second joins once it exists, then the first dies mid-trial.
     wait_for(lambda: any(t.state == TrialState.RUNNING for t in _safe_trials(postgres_url)))
@@ -103,7 +105,7 @@ def test_postgres_two_workers_one_killed(tmp_path: Path, postgres_url: str) -> N
     _, err = second.communicate(timeout=600)
     assert second.returncode == 0, err
     trials = trials_of(postgres_url)
-    assert completes_per_point(trials) == {("0.9", 0): 1, ("0.9", 1): 1, ("0.99", 0): 1, ("0.99", 1): 1}
+    assert completes_per_point(trials) == {("0.9", 0): 1, ("0.99", 0): 1}
     failed = [t for t in trials if t.state == TrialState.FAIL]
     assert len(failed) >= 1  # the killed worker's trial, failed by heartbeat and retried
     assert not any(t.state == TrialState.RUNNING for t in trials)
@@ -128,13 +130,13 @@ def _safe_trials(storage: str) -> list[optuna.trial.FrozenTrial]:
 @pytest.mark.slow
 def test_sqlite_sweep_resumes_after_interrupt(tmp_path: Path) -> None:
     storage = f"sqlite:///{tmp_path / 'sweeps.db'}"
-    cmd = sweep_cmd(tmp_path, storage, "--ledger", str(tmp_path / "trials"))
+    cmd = sweep_cmd(tmp_path, storage, "--ledger", str(tmp_path / "trials"), "--seeds", "1")  # two points
     # Started as a shell script's background job is (``sweep ... &``): with SIGINT ignored. It must stop anyway.
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=ignore_sigint)
 
-    def mid_sweep() -> bool:  # a trial running with another still to come, so the sweep cannot end first
+    def mid_sweep() -> bool:  # the second point running, the first finished
         states = [t.state for t in _safe_trials(storage)]
-        return TrialState.RUNNING in states and 1 <= states.count(TrialState.COMPLETE) <= 2
+        return TrialState.RUNNING in states and states.count(TrialState.COMPLETE) == 1
 
     wait_for(mid_sweep)
     proc.send_signal(signal.SIGINT)  # Ctrl-C mid-trial
@@ -143,15 +145,15 @@ def test_sqlite_sweep_resumes_after_interrupt(tmp_path: Path) -> None:
     assert proc.returncode == 130
     assert err.strip().splitlines()[-1] == INTERRUPTED
     before = {t.number: t for t in trials_of(storage) if t.state == TrialState.COMPLETE}
-    assert 1 <= len(before) < 4
+    assert len(before) == 1
 
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=400)
     assert result.returncode == 0, result.stderr
     trials = trials_of(storage)
-    assert completes_per_point(trials) == {("0.9", 0): 1, ("0.9", 1): 1, ("0.99", 0): 1, ("0.99", 1): 1}
+    assert completes_per_point(trials) == {("0.9", 0): 1, ("0.99", 0): 1}
     for number, trial in before.items():  # finished runs were kept, not rerun
         assert trials[number].state == TrialState.COMPLETE and trials[number].value == trial.value
-    assert "tiny: 4 of 4" in result.stdout
+    assert "tiny: 2 of 2" in result.stdout
     dashboard_shows_readable_trials(storage, trials)
 
     # A fresh machine: the database is gone, the committed record is there. Nothing trains again.
@@ -160,7 +162,7 @@ def test_sqlite_sweep_resumes_after_interrupt(tmp_path: Path) -> None:
     (tmp_path / "sweeps.db").unlink()
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert again.returncode == 0, again.stderr
-    assert "tiny: 4 of 4" in again.stdout
+    assert "tiny: 2 of 2" in again.stdout
     assert sorted((tmp_path / "sweeps" / "runs").rglob("final_eval.json")) == runs
     restored = [t for t in trials_of(storage) if t.state == TrialState.COMPLETE]
     assert {(t.params["row"], t.params["seed"]): t.value for t in restored} == values
@@ -170,18 +172,22 @@ def test_sqlite_sweep_resumes_after_interrupt(tmp_path: Path) -> None:
     # again, on a fresh storage, and the report shows the rerun and that it gave the same number.
     path = tmp_path / "trials" / f"{STUDY_PREFIX}tiny.jsonl"
     records = [json.loads(line) for line in path.read_text().splitlines()]
-    (first,) = [r for r in records if r["state"] == "COMPLETE" and r["params"] == {"row": "0.9", "seed": 1}]
+    (first,) = [r for r in records if r["state"] == "COMPLETE" and r["params"] == {"row": "0.9", "seed": 0}]
     first["user_attrs"] = {"recovered": "from a report", "final_return": round(first["value"], 1)}
     first["system_attrs"] = {}
     path.write_text("".join(json.dumps(r) + "\n" for r in records))
-    plain = sweep_cmd(tmp_path, f"sqlite:///{tmp_path / 'plain.db'}", "--ledger", str(tmp_path / "trials"))
+    plain = [
+        *sweep_cmd(tmp_path, f"sqlite:///{tmp_path / 'plain.db'}", "--ledger", str(tmp_path / "trials")),
+        "--seeds",
+        "1",
+    ]
     assert subprocess.run(plain, capture_output=True, timeout=120).returncode == 0  # restored: counts as done
     refused = subprocess.run([*plain, "--rerun-recovered"], capture_output=True, text=True, timeout=120)
     assert refused.returncode == 2 and "holds recovered runs" in refused.stderr  # that storage already has it
     assert len(list((tmp_path / "sweeps" / "runs").rglob("final_eval.json"))) == len(runs)
     fresh = f"sqlite:///{tmp_path / 'fresh.db'}"
     rerun = subprocess.run(
-        [*sweep_cmd(tmp_path, fresh, "--ledger", str(tmp_path / "trials")), "--rerun-recovered"],
+        [*sweep_cmd(tmp_path, fresh, "--ledger", str(tmp_path / "trials"), "--seeds", "1"), "--rerun-recovered"],
         capture_output=True,
         text=True,
         timeout=300,

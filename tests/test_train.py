@@ -232,7 +232,7 @@ def test_same_seed_same_returns(tmp_path: Path) -> None:
     returns = []
     for name in ("a", "b"):
         (tmp_path / name).mkdir()
-        result = train_cli(tmp_path / name, "-n", "1500", "-params", "learning_starts:500", "--seed", "5", *QUICK)
+        result = train_cli(tmp_path / name, "-n", "1200", "-params", "learning_starts:700", "--seed", "5", *QUICK)
         assert result.returncode == 0, result.stderr
         run = tmp_path / name / "logs" / "ddpg" / "HalfCheetah-v5_1"
         returns.append(

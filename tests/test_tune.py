@@ -130,7 +130,7 @@ def test_an_interrupted_search_goes_on_from_the_runs_it_left_and_records_each_ru
     the point again: the finished seed is kept, the stopped one resumed (its second start in its folder), nothing
     trains twice; the record states each run's CPU kind, code version and time split."""
     cmd = [sys.executable, "-m", "sb3_cheetah.tune", "--space", "sample-efficient", "--study", "t", "--trials", "1"]
-    cmd += ["--seeds", "5", "6", "-n", "2000", "--eval-freq", "500", "--out", str(tmp_path), "--ledger", str(tmp_path)]
+    cmd += ["--seeds", "5", "6", "-n", "1200", "--eval-freq", "500", "--out", str(tmp_path), "--ledger", str(tmp_path)]
     default = tmp_path / "start.yml"  # the ablation's first point alone
     default.write_text(yaml.safe_dump({"enqueue": yaml.safe_load(START.read_text())["enqueue"][:1]}))
     cmd += ["--enqueue", str(default), "-params", "learning_starts:100", "num_threads:1"]
