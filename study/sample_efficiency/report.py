@@ -418,10 +418,10 @@ def page(records: Records, plans: list[tuple[dict[str, Any], Path]], anchors: di
         "",
         "## Confirmed on more tuning seeds",
         "",
-        f"The crossq search's {len(confirm) or 'four'} best trials on its three tuning seeds, each run again on "
-        "five more (`docs/trials/sb3_cheetah-tune-crossq-confirm.jsonl`; the study's README, section 3, written "
-        "before these runs): the next candidate is the highest mean over the eight within the time budget. "
-        "Columns as above.",
+        "The crossq search's four best trials on its three tuning seeds, each run again on five more "
+        "(`docs/trials/sb3_cheetah-tune-crossq-confirm.jsonl`; the study's README, section 3, written before these "
+        f"runs; {len(confirm)} of the four begun): the next candidate is the highest mean over the eight within the "
+        "time budget. Columns as above.",
         "",
         *(trials_table(confirm, cq_first, cq_text, confirm[0]["user_attrs"]["seeds"]) if confirm else ["Not run yet."]),
         "",
