@@ -69,9 +69,3 @@ def postgres_url(tmp_path_factory) -> str:
     yield f"postgresql+psycopg2://postgres@127.0.0.1:{port}/postgres"
     subprocess.run([*as_user, pg_ctl, "-D", str(data), "-m", "fast", "-w", "stop"], capture_output=True)
     shutil.rmtree(root, ignore_errors=True)
-
-
-def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """The slow tests first (each file's in its order), the quick ones after: the two test processes
-    (``pytest -n 2``) then end on short tests together, rather than one on a long test while the other waits."""
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
