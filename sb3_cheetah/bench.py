@@ -386,15 +386,15 @@ def peer_run(
     return {"steps_per_s": learning_rate_from_sps(list(zip(steps_at, prints, strict=True)), start, end)}
 
 
-BUSY = "import os\nparent = os.getppid()\nwhile os.getppid() == parent:  # sb3_cheetah: busy\n    pass"
-"""A program that keeps one CPU busy until the process that started it ends (a benchmark or a test killed with
+BUSY = "parent = os.getppid()\nwhile os.getppid() == parent:  # sb3_cheetah: busy\n    pass"
+"""A loop that keeps one CPU busy until the process that started it ends (a benchmark or a test killed with
 SIGKILL cannot stop it, and a plain ``while True`` would spin on for good)."""
 
 
 def busy_command(cpus: set[int] | None = None) -> list[str]:
     """The command of one :data:`BUSY` program, on ``cpus`` only if given."""
     pin = f"os.sched_setaffinity(0, {sorted(cpus)})\n" if cpus else ""
-    return [sys.executable, "-c", BUSY.replace("import os\n", "import os\n" + pin, 1)]
+    return [sys.executable, "-c", f"import os\n{pin}{BUSY}"]
 
 
 @contextlib.contextmanager
