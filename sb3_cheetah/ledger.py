@@ -29,6 +29,7 @@ from optuna.trial import FrozenTrial, TrialState
 from sb3_cheetah.errors import fail
 
 FINISHED = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL)
+PUT_BACK = "put_back"  # a user attribute: a waiting point another command had enqueued, handed back untrained
 
 
 def _key(record: dict[str, Any]) -> str:
@@ -118,7 +119,12 @@ def save(study: optuna.Study, folder: Path) -> Path:
     """Merge the study's finished trials into ``folder/<study name>.jsonl`` (ordered by start time)."""
     # A trial failed before it started (a waiting one given up) ran nothing and has no start time to know it by.
     finished = study.get_trials(deepcopy=False, states=FINISHED)
-    trials = [to_record(t) for t in finished if t.datetime_start is not None and "unrecorded" not in t.system_attrs]
+    # Neither is a run: a stand-in for a trial the record lacks, a point handed back to the command that enqueued it.
+    trials = [
+        to_record(t)
+        for t in finished
+        if t.datetime_start is not None and "unrecorded" not in t.system_attrs and PUT_BACK not in t.user_attrs
+    ]
     return merge(folder / f"{study.study_name}.jsonl", trials, _key, lambda r: r["datetime_start"])
 
 

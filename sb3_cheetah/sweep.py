@@ -25,7 +25,7 @@ import statistics
 import sys
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -98,11 +98,14 @@ def open_study(
     return study
 
 
-def point_states(study: optuna.Study) -> dict[tuple[str, int], list[TrialState]]:
+def point_states(
+    study: optuna.Study, points: set[tuple[str, int]] | None = None
+) -> dict[tuple[str, int], list[TrialState]]:
+    """The states of each grid point's trials (``points``: only those)."""
     out: dict[tuple[str, int], list[TrialState]] = {}
     for trial in study.get_trials(deepcopy=False):
         params = trial.system_attrs.get("fixed_params", trial.params)
-        if "row" in params:
+        if "row" in params and (points is None or (params["row"], params["seed"]) in points):
             out.setdefault((params["row"], params["seed"]), []).append(trial.state)
     return out
 
@@ -118,6 +121,9 @@ class Objective:
     :param n_timesteps: overrides every row's total steps when > 0
     :param eval_freq: evaluation frequency passed to the training CLI
     :param final_eval_episodes: episodes of each run's final evaluation (the study's records: 10)
+    :param points: the (row, seed) points this command runs (None: every point of the study). A waiting point of
+        another command (other rows, or another machine's block of seeds on a shared storage) goes back to the end
+        of the queue untrained: Optuna hands out the oldest waiting trial, whoever enqueued it.
     """
 
     def __init__(
@@ -131,8 +137,10 @@ class Objective:
         eval_freq: int,
         final_eval_episodes: int = 10,
         in_round: bool = False,
+        points: set[tuple[str, int]] | None = None,
     ) -> None:
         self.table, self.seeds, self.base, self.out = table, seeds, base, out
+        self.points = points
         self.in_round = in_round
         self.extra, self.n_timesteps, self.eval_freq = extra, n_timesteps, eval_freq
         self.final_eval_episodes = final_eval_episodes
@@ -150,6 +158,10 @@ class Objective:
         seed = (
             trial.suggest_int("seed", 0, 2**31 - 1) if self.in_round else trial.suggest_categorical("seed", self.seeds)
         )
+        if self.points is not None and (label, seed) not in self.points:
+            trial.study.enqueue_trial({"row": label, "seed": seed}, user_attrs={"enqueued": True})
+            trial.set_user_attr(ledger.PUT_BACK, True)  # not a run: never recorded
+            raise optuna.TrialPruned("another command's point, put back in the queue")
         row = self.table.row(str(label))
         slug = "".join(c if c.isalnum() or c in "-." else "_" for c in row.label)
         point = self.out / self.table.name / slug / f"seed_{seed}"
@@ -170,18 +182,26 @@ class Objective:
         return float(final["mean_return"])
 
 
-def work(study: optuna.Study, objective: Objective, poll: float, wait: bool = True, record: Path | None = None) -> None:
+def work(
+    study: optuna.Study,
+    objective: Callable[[optuna.Trial], float],
+    poll: float,
+    wait: bool = True,
+    record: Path | None = None,
+    points: set[tuple[str, int]] | None = None,
+) -> None:
     """Run enqueued points of ``study`` until every point has completed, or none is left to run.
 
     :param wait: when the only points left are running in other workers, wait for them to finish or go stale
         (a stale one is enqueued again and run here); False: return, so that this worker can go on to another
         table meanwhile
     :param record: the ledger folder each finished point is saved to as it lands (None: none)
+    :param points: the points that count (None: all of the study's), as :class:`Objective`'s
     """
     while True:
         stop_if_signalled()
         fail_stale_trials(study)  # a dead worker's trial: failed, then re-enqueued by the retry callback
-        states = point_states(study)
+        states = point_states(study, points)
         pending = [s for s in states.values() if TrialState.COMPLETE not in s]
         if not pending:
             return
@@ -357,7 +377,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return run_workers([cmd] * args.workers)
     status = 0
     studies = []
-    for name, _, seeds in work_list:
+    for name, rows, seeds in work_list:
         table = tables[name]
         sampler = optuna.samplers.GridSampler(grid(table, seeds), seed=0)
         study = optuna.load_study(study_name=study_name(name, args.round), storage=storage, sampler=sampler)
@@ -371,15 +391,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.eval_freq,
             args.final_eval_episodes,
             in_round=args.round is not None,
+            points={(row, seed) for row in rows for seed in seeds},
         )
         studies.append((name, study, objective))
     # First every table's waiting points (a worker does not idle while another finishes a table's last run),
     # then, table by table, wait for what runs elsewhere: a dead worker's point comes back and runs here.
     for _, study, objective in studies:
-        work(study, objective, poll=min(args.heartbeat, 5), wait=False, record=record)
+        work(study, objective, poll=min(args.heartbeat, 5), wait=False, record=record, points=objective.points)
     for name, study, objective in studies:
-        work(study, objective, poll=min(args.heartbeat, 5), record=record)
-        states = point_states(study)
+        work(study, objective, poll=min(args.heartbeat, 5), record=record, points=objective.points)
+        states = point_states(study, objective.points)
         done = sum(TrialState.COMPLETE in s for s in states.values())
         print(f"{name}: {done} of {len(states)} row x seed runs complete ({url})")
         if done < len(states):

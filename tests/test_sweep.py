@@ -22,7 +22,7 @@ from sb3_cheetah import ledger, shipping
 from sb3_cheetah.children import RECEIVED, interruptible, trial_curves
 from sb3_cheetah.experiments import STUDY_PREFIX, Row, Table, load_tables, override
 from sb3_cheetah.report import write_report
-from sb3_cheetah.sweep import work
+from sb3_cheetah.sweep import Objective, point_states, work
 
 TINY = """
 base: HalfCheetah-v5-paper
@@ -397,3 +397,26 @@ def test_trained_by_reads_one_version_per_start(tmp_path: Path) -> None:
     # an earlier version's start whose command held a newline, then two starts of one version and a resume
     starts.write_text("d44692c\tpython -m sb3_cheetah.train -params noise:{a: 1,\n  b: 2}\n1545a7d\tx\n1545a7d\tx\n")
     assert shipping.trained_by(tmp_path, "HalfCheetah-v5") == ["d44692c", "1545a7d"]
+
+
+@pytest.mark.slow
+def test_a_command_runs_its_own_points_and_puts_back_the_others(tmp_path: Path) -> None:
+    # A stopped command (or another machine's, on a shared storage) left a point of another row waiting, first in
+    # the queue: a command for row 0.9 alone trains its point and hands the other back, untrained and unrecorded.
+    experiments = tmp_path / "experiments.yml"
+    experiments.write_text(TINY)
+    base, tables = load_tables(experiments)
+    study = optuna.create_study(study_name=STUDY_PREFIX + "tiny", direction="maximize")
+    for row in ("0.99", "0.9"):
+        study.enqueue_trial({"row": row, "seed": 0}, user_attrs={"enqueued": True})
+    ours = {("0.9", 0)}
+    runs_folder, extra = tmp_path / "runs", ["learning_starts:900"]
+    objective = Objective(tables["tiny"], [0], base, runs_folder, extra, 1100, 0, 2, points=ours)
+    work(study, objective, poll=0.1, record=tmp_path / "trials", points=ours)
+    states = point_states(study)
+    assert states[("0.9", 0)] == [TrialState.COMPLETE]
+    assert sorted(states[("0.99", 0)], key=str) == sorted([TrialState.PRUNED, TrialState.WAITING], key=str)
+    runs = [p.relative_to(runs_folder).parts[:2] for p in runs_folder.rglob("final_eval.json")]
+    assert runs == [("tiny", "0.9")]
+    records = ledger.read(tmp_path / "trials" / f"{STUDY_PREFIX}tiny.jsonl")
+    assert [(r["state"], r["params"]["row"]) for r in records] == [("COMPLETE", "0.9")]
