@@ -403,20 +403,48 @@ def enqueue_once(study: optuna.Study, points: list[dict[str, Any]], space: Space
             study.enqueue_trial(point)
 
 
-def open_confirm(storage: optuna.storages.BaseStorage, search: optuna.Study, top: int) -> optuna.Study:
-    """The confirm study, with the ``top`` best completed search settings enqueued (each once)."""
+def open_confirm(
+    storage: optuna.storages.BaseStorage, search: optuna.Study, top: int, space: Space | None = None
+) -> optuna.Study:
+    """The confirm study, with the ``top`` best completed search settings enqueued (each once), each whole.
+
+    Whole: a choice that joined the space after a search trial ran takes its value from before it joined
+    (``space.completed``). Left out of the enqueued point, Optuna's sampler would draw it, and the confirm would run
+    another setting than the search trial's. A waiting point enqueued without it is given up (failed before it
+    starts: never recorded) and enqueued whole; a confirm run of another setting never counts for the trial
+    (:func:`same_setting`).
+    """
     try:
         study = optuna.create_study(study_name=confirm_name(search.study_name), storage=storage, direction="maximize")
     except optuna.exceptions.DuplicatedStudyError:
         study = optuna.load_study(study_name=confirm_name(search.study_name), storage=storage)
     fail_stale_trials(study)
-    live = {TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING}
-    have = {t.user_attrs.get("search_trial") for t in study.get_trials(deepcopy=False) if t.state in live}
+    complete = (space or DDPG).completed
     best = sorted(search.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)), key=lambda t: -(t.value or 0))
-    for trial in best[:top]:
-        if trial.number not in have:
-            study.enqueue_trial(trial.params, user_attrs={"search_trial": trial.number, "enqueued": True})
+    wanted = {t.number: complete(t.params) for t in best[:top]}
+    live = {TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING}
+    have = set()
+    study_id = storage.get_study_id_from_name(study.study_name)
+    for t in study.get_trials(deepcopy=False):
+        number = t.user_attrs.get("search_trial")
+        params = t.params or t.system_attrs.get("fixed_params", {})
+        if t.state == TrialState.WAITING and number in wanted and params != wanted[number]:
+            storage.set_trial_state_values(
+                storage.get_trial_id_from_study_id_trial_number(study_id, t.number), TrialState.FAIL
+            )
+        elif t.state in live and number in wanted and params == wanted[number]:
+            have.add(number)
+    for number, point in wanted.items():
+        if number not in have:
+            study.enqueue_trial(point, user_attrs={"search_trial": number, "enqueued": True})
     return study
+
+
+def same_setting(params: dict[str, Any], other: dict[str, Any], space: Space | None = None) -> bool:
+    """Whether two trials' parameters are one setting (each completed by ``space``): a confirm attempt counts for
+    its search trial only then."""
+    complete = (space or DDPG).completed
+    return complete(params) == complete(other)
 
 
 def confirm_name(search: str) -> str:
@@ -456,10 +484,14 @@ def counted(study: optuna.Study) -> int:
 
 
 def best_setting(
-    storage: str | optuna.storages.BaseStorage, name: str = SEARCH_STUDY, number: int | None = None
+    storage: str | optuna.storages.BaseStorage,
+    name: str = SEARCH_STUDY,
+    number: int | None = None,
+    space: Space | None = None,
 ) -> tuple[dict[str, Any], list[float], int]:
     """The best setting of search ``name`` on the tuning seeds: the highest mean final return over all its tuning
-    seeds (search and confirm); with ``number``, that complete search trial's setting and returns."""
+    seeds (search and confirm: a confirm run of the same setting, :func:`same_setting`); with ``number``, that
+    complete search trial's setting and returns."""
     try:
         search = optuna.load_study(study_name=name, storage=storage)
     except KeyError:
@@ -471,7 +503,9 @@ def best_setting(
     try:
         confirm = optuna.load_study(study_name=confirm_name(name), storage=storage)
         for t in confirm.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
-            per_trial[t.user_attrs["search_trial"]][1].extend(t.user_attrs["returns"])
+            params, returns = per_trial[t.user_attrs["search_trial"]]
+            if same_setting(t.params, params, space):
+                returns.extend(t.user_attrs["returns"])
     except KeyError:
         pass
     if number is None:
@@ -531,7 +565,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.best:
         try:  # from what is recorded: a fresh machine has the record, not the database
             ledger.sync(storage, record, [args.study, confirm_name(args.study)])
-            params, returns, number = best_setting(storage, args.study, args.trial)
+            params, returns, number = best_setting(storage, args.study, args.trial, SPACES[args.space])
         except cfg.ConfigError as error:
             return fail(str(error))
         print(f"# search trial {number}: final returns {[round(r) for r in returns]} on the tuning seeds")
@@ -549,7 +583,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     spaces = {t.user_attrs.get("space", "ddpg") for t in began}
     if spaces - {args.space}:
         return fail(f"space={args.space!r} is invalid: {args.study}'s trials searched {', '.join(sorted(spaces))}")
-    study = open_confirm(storage, search, args.confirm) if args.confirm else search
+    study = open_confirm(storage, search, args.confirm, space) if args.confirm else search
     if args.workers > 1 and args.worker is None:
         child = [*(argv if argv is not None else sys.argv[1:]), "--workers", "1", "--worker"]
         return run_workers([[sys.executable, "-m", "sb3_cheetah.tune", *child, str(i)] for i in range(args.workers)])

@@ -190,3 +190,25 @@ def test_a_confirmed_trial_is_one_row_over_all_its_tuning_seeds() -> None:
         "| 11 | 128 × 2 updates per step | 6,000 | 5,000 | 6,000 | -600 | 6,000 | 6,000 | 6,000 | 6,000 | **5,050** ±"
         in ("\n".join(table))
     )
+
+
+def test_a_confirm_attempt_of_another_setting_is_left_out_and_said() -> None:
+    """Search trial 3 predates the penalty choice; an attempt that drew a penalty of 1e-3 for it ran another
+    setting: it does not join trial 3's seeds, and the page names it. One that set it to its earlier value, 0, does."""
+    search_attrs = {"seeds": [1], "returns": [5800.0], "steps_per_s_1": 50.0, "cpu_1": [KIND]}
+    search = [{"number": 3, "state": "COMPLETE", "params": {"update": "256x1"}, "user_attrs": search_attrs}]
+
+    def attempt(number: int, penalty: float, returns: list[float]) -> dict:
+        attrs = {"seeds": [2, 3], "returns": returns, "search_trial": 3, "setting": f"penalty {penalty}"}
+        params = {"update": "256x1", "policy_delay": 1, "pre_tanh_penalty": penalty}
+        return {"number": number, "state": "FAIL", "params": params, "user_attrs": attrs}
+
+    drawn, whole = attempt(1, 1e-3, [6989.3]), attempt(5, 0.0, [4000.0])
+    assert report.confirmed(search, [drawn]) == []
+    (row,) = report.confirmed(search, [drawn, whole])
+    assert row["user_attrs"]["returns"] == [5800.0, 4000.0]
+    (line, _) = report.left_out(search, [drawn, whole])
+    assert (
+        "1 confirm attempt(s) ran another setting" in line
+        and "attempt 1 for trial 3 (penalty 0.001): seed 2 6,989" in line
+    )

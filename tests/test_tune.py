@@ -234,3 +234,36 @@ def test_the_crossq_entry_is_its_search_trial_read_from_the_record_on_a_fresh_ma
     assert missing.returncode == 2 and missing.stderr.strip() == (
         "error: study='nope' is invalid: no such search in its record or database"
     )
+
+
+def test_a_confirm_runs_the_search_trials_setting_whole() -> None:
+    """A search trial from before the penalty and policy-delay choices joined the crossq space: its confirm point is
+    enqueued with their earlier values (left out, the sampler would draw them); a point enqueued without them
+    (as before this was fixed) is given up before it runs, and a confirm run of another setting never counts."""
+    space = tune.SPACES["crossq"]
+    storage = optuna.storages.InMemoryStorage()
+    search = optuna.create_study(study_name="s", storage=storage, direction="maximize")
+    old = {"update": "256x1", "actor_lr": 1e-3}
+    distributions = {
+        "update": optuna.distributions.CategoricalDistribution(["256x1", "128x2"]),
+        "actor_lr": optuna.distributions.FloatDistribution(1e-5, 1e-2, log=True),
+    }
+    search.add_trial(optuna.trial.create_trial(params=old, distributions=distributions, value=5000.0,
+                                               user_attrs={"returns": [5000.0]}))  # fmt: skip
+    confirm = optuna.create_study(study_name=tune.confirm_name("s"), storage=storage, direction="maximize")
+    confirm.enqueue_trial(old, user_attrs={"search_trial": 0, "enqueued": True})  # as before: not whole
+    tune.open_confirm(storage, search, 1, space)
+    whole = {**old, "policy_delay": 1, "pre_tanh_penalty": 0.0}
+    states = [(t.state, t.system_attrs["fixed_params"]) for t in confirm.get_trials()]
+    assert states == [(optuna.trial.TrialState.FAIL, old), (optuna.trial.TrialState.WAITING, whole)]
+    assert confirm.get_trials()[0].datetime_start is None  # given up before it ran: never recorded
+    tune.open_confirm(storage, search, 1, space)
+    assert len(confirm.get_trials()) == 2  # enqueued once
+    drawn = {**whole, "pre_tanh_penalty": 1e-3}
+    confirm.add_trial(optuna.trial.create_trial(
+        params=drawn, value=7000.0, user_attrs={"search_trial": 0, "returns": [7000.0]},
+        distributions={**distributions, "policy_delay": optuna.distributions.CategoricalDistribution([1, 2, 3]),
+                       "pre_tanh_penalty": optuna.distributions.CategoricalDistribution([0.0, 1e-3, 1e-2])},
+    ))  # fmt: skip
+    assert tune.best_setting(storage, "s", space=space)[1] == [5000.0]  # the other setting's 7,000 left out
+    assert not tune.same_setting(old, drawn, space) and tune.same_setting(old, whole, space)

@@ -175,14 +175,48 @@ def alone_table(runs: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def of_its_setting(attempt: dict[str, Any], search_trial: dict[str, Any]) -> bool:
+    """Whether a confirm attempt ran its search trial's setting (a choice the trial predates at its earlier value)."""
+    return tune.same_setting(attempt["params"], search_trial["params"], tune.SPACES["crossq"])
+
+
+def left_out(search: list[dict[str, Any]], confirm: list[dict[str, Any]]) -> list[str]:
+    """A sentence on the confirm attempts that ran another setting than their search trial's (none: no line)."""
+    finished = {t["number"]: t for t in search if t["state"] == "COMPLETE"}
+    other = [
+        a
+        for a in confirm
+        if a["user_attrs"].get("returns") and a["user_attrs"].get("search_trial") in finished
+        and not of_its_setting(a, finished[a["user_attrs"]["search_trial"]])
+    ]  # fmt: skip
+    if not other:
+        return []
+
+    def finished_seeds(attrs: dict[str, Any]) -> str:  # returns in seed order, as many as finished
+        return ", ".join(f"seed {s} {r:,.0f}" for s, r in zip(attrs["seeds"], attrs["returns"], strict=False))
+
+    runs = "; ".join(
+        f"attempt {a['number']} for trial {a['user_attrs']['search_trial']} ({a['user_attrs']['setting']}): "
+        + finished_seeds(a["user_attrs"])
+        for a in other
+    )
+    return [
+        f"Left out: {len(other)} confirm attempt(s) ran another setting than their search trial's (a choice the "
+        f"trial predates was drawn by the sampler, not set to its earlier value; since fixed: a confirm point is "
+        f"enqueued whole): {runs}.",
+        "",
+    ]
+
+
 def confirmed(search: list[dict[str, Any]], confirm: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Each confirmed search trial as one trial over all its tuning seeds (the search's, then the confirm study's),
-    best mean first: of a trial's confirm attempts the finished one, else the one with the most seeds."""
+    best mean first: of a trial's confirm attempts of its setting (:func:`~sb3_cheetah.tune.same_setting`) the
+    finished one, else the one with the most seeds."""
     finished = {t["number"]: t for t in search if t["state"] == "COMPLETE"}
     chosen: dict[int, dict[str, Any]] = {}
     for attempt in confirm:
         number = attempt["user_attrs"].get("search_trial")
-        if number not in finished:
+        if number not in finished or not of_its_setting(attempt, finished[number]):
             continue
         rank = (attempt["state"] == "COMPLETE", len(attempt["user_attrs"].get("returns", [])))
         had = chosen.get(number)
@@ -425,6 +459,7 @@ def page(records: Records, plans: list[tuple[dict[str, Any], Path]], anchors: di
         "",
         *(trials_table(confirm, cq_first, cq_text, confirm[0]["user_attrs"]["seeds"]) if confirm else ["Not run yet."]),
         "",
+        *left_out(crossq, records.confirm),
         *(
             line
             for second, second_figure in later
