@@ -209,6 +209,5 @@ def test_a_confirm_attempt_of_another_setting_is_left_out_and_said() -> None:
     assert row["user_attrs"]["returns"] == [5800.0, 4000.0]
     (line, _) = report.left_out(search, [drawn, whole])
     assert (
-        "1 confirm attempt(s) ran another setting" in line
-        and "attempt 1 for trial 3 (penalty 0.001): seed 2 6,989" in line
+        "1 confirm attempt of another setting" in line and "attempt 1 for trial 3 (penalty 0.001): seed 2 6,989" in line
     )

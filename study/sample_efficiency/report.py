@@ -201,9 +201,9 @@ def left_out(search: list[dict[str, Any]], confirm: list[dict[str, Any]]) -> lis
         for a in other
     )
     return [
-        f"Left out: {len(other)} confirm attempt(s) ran another setting than their search trial's (a choice the "
-        f"trial predates was drawn by the sampler, not set to its earlier value; since fixed: a confirm point is "
-        f"enqueued whole): {runs}.",
+        f"Left out: {len(other)} confirm {'attempt' if len(other) == 1 else 'attempts'} of another setting than "
+        "the search trial's (a choice the trial predates was drawn by the sampler instead of taking its earlier "
+        f"value; `tune --confirm` enqueues each point whole): {runs}.",
         "",
     ]
 
