@@ -65,9 +65,13 @@ def test_adaptive_noise_follows_num_timesteps_through_save_load(cheetah, tmp_pat
 def test_learns_pendulum() -> None:
     env = gym.make("Pendulum-v1")
     noise = GaussianNoise(sigma=0.1, shape=(1,))
+    # Small networks: the test is of learning, not of the cheetah's 400-300 (which takes eight times as long here).
+    # A random policy scores about -1,200; seeds 0-5 of this setting reached -126 to -214.
     settings = {"buffer_size": 15_000, "learning_starts": 1000, "batch_size": 64, "gamma": 0.98}
-    model = PaperDDPG(env=env, seed=0, device="cpu", action_noise=noise, **settings)
-    model.learn(15_000)
+    model = PaperDDPG(
+        env=env, seed=0, device="cpu", action_noise=noise, policy_kwargs={"net_arch": [64, 64]}, **settings
+    )
+    model.learn(10_000)
     mean_return, _ = evaluate_policy(model, gym.make("Pendulum-v1"), n_eval_episodes=10, deterministic=True)
     assert mean_return > -400
 
