@@ -21,7 +21,20 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from sb3_cheetah.algorithm import PaperDDPG
 from sb3_cheetah.checkpoints import model_path
 
-QUICK = ["--env", "Pendulum-v1", "-params", "learning_starts:200", "num_threads:1", "--seed", "1", "--verbose", "0"]
+# Small networks (the faults are of the files, not the updates): the default 400-300 take eight times as long.
+SMALL = "policy_kwargs:{net_arch: [64, 64]}"
+QUICK = [
+    "--env",
+    "Pendulum-v1",
+    "-params",
+    "learning_starts:200",
+    "num_threads:1",
+    SMALL,
+    "--seed",
+    "1",
+    "--verbose",
+    "0",
+]
 
 
 def train(tmp: Path, *args: str) -> subprocess.Popen:

@@ -24,6 +24,7 @@ RUN_ARGS = [
     "-params",
     "learning_starts:500",
     "num_threads:1",
+    "policy_kwargs:{net_arch: [64, 64]}",  # small networks: the test is of the files, not of the updates
     "--save-freq",
     "500",
     "--eval-freq",
