@@ -93,7 +93,9 @@ def test_a_round_stopped_mid_run_records_what_finished_and_goes_on_from_the_chec
     records it beside seed 4, in the round of both seeds; seed 4 is not trained again."""
     record = tmp_path / "record"
     cmd = [sys.executable, "-m", "study.holdout", "run", "--entry", "HalfCheetah-v5-paper", "--seeds", "4", "5"]
-    cmd += ["--out", str(tmp_path), "--ledger", str(record), "-params", "n_timesteps:2000", "learning_starts:900"]
+    # Four episodes: the signal comes after seed 5's first, three before its training ends. With two, one CI run
+    # found no checkpoint: the training had ended before the signal came (a finished run keeps no checkpoint).
+    cmd += ["--out", str(tmp_path), "--ledger", str(record), "-params", "n_timesteps:4000", "learning_starts:900"]
     cmd += ["num_threads:1"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=holdout.REPO)
     five = holdout.seed_folder(tmp_path, "HalfCheetah-v5-paper", 5)
@@ -118,7 +120,7 @@ def test_a_round_stopped_mid_run_records_what_finished_and_goes_on_from_the_chec
     assert [(r["seed"], r["round"]) for r in ledger.read(record / holdout.RECORD)] == [(4, [4, 5]), (5, [4, 5])]
     assert len((run / "HalfCheetah-v5" / "starts.txt").read_text().splitlines()) == 2  # resumed, not started again
     assert (run / "final_eval.json").is_file() and four.stat().st_mtime == stamp
-    assert all(r["curve"] == [[], []] for r in ledger.read(record / holdout.RECORD))  # 2,000 steps: none at 5,000
+    assert all(r["curve"] == [[], []] for r in ledger.read(record / holdout.RECORD))  # 4,000 steps: none at 5,000
     assert not (tmp_path / "sweeps.db").exists()  # an entry's round opens no search: two can start at once
     text = (record / holdout.RECORD).read_text()
     shutil.rmtree(tmp_path / "holdout")  # a fresh machine: the record, no run folders
