@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 import optuna
+import sqlalchemy
 from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback, fail_stale_trials
 
 from sb3_cheetah import checkpoints, shipping
@@ -51,13 +52,15 @@ def storage_for(url: str, heartbeat: int = 10, grace: int = 60) -> RDBStorage:
 
     :raises ConfigError: naming the URL, when it is not a database URL or its database cannot be reached
     """
+    sqlite = url.startswith("sqlite")
     try:
-        return RDBStorage(
+        storage = RDBStorage(
             url,
             heartbeat_interval=heartbeat,
             grace_period=grace,
             heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=3),
-            engine_kwargs={"pool_pre_ping": True},
+            # SQLite: a process waits this long for another's write lock (a merge of the record takes seconds)
+            engine_kwargs={"pool_pre_ping": True, **({"connect_args": {"timeout": 120}} if sqlite else {})},
         )
     except Exception as error:  # SQLAlchemy's: a bad URL, a missing driver or folder, a server that does not answer
         reason = (str(error).splitlines() or [""])[0][:160]
@@ -65,6 +68,26 @@ def storage_for(url: str, heartbeat: int = 10, grace: int = 60) -> RDBStorage:
             f"storage={url!r} is invalid: not a database Optuna can open ({type(error).__name__}: {reason}); e.g. "
             "sqlite:///sweeps/sweeps.db or postgresql+psycopg2://user:pw@host/db"
         ) from None
+    if sqlite:
+        serialize(storage.engine)
+    return storage
+
+
+def serialize(engine: sqlalchemy.engine.Engine) -> None:
+    """Make every transaction on a SQLite engine take the database's write lock at its start (``BEGIN
+    IMMEDIATE``). SQLite takes it only at a transaction's first write, and ignores the ``SELECT ... FOR UPDATE``
+    with which Optuna hands out a waiting trial, so two workers could both read a trial as waiting and both mark
+    it running: two trainings of one point in one folder. PostgreSQL locks the row and needs none of this."""
+
+    @sqlalchemy.event.listens_for(engine, "connect")
+    def _connect(dbapi_connection: Any, _record: Any) -> None:
+        dbapi_connection.isolation_level = None  # the driver begins no transaction of its own: _begin does
+
+    @sqlalchemy.event.listens_for(engine, "begin")
+    def _begin(connection: sqlalchemy.engine.Connection) -> None:
+        connection.exec_driver_sql("BEGIN IMMEDIATE")
+
+    engine.dispose()  # the connections opened before the listeners: new ones get them
 
 
 def open_storage(args: argparse.Namespace) -> tuple[Path, str, RDBStorage]:

@@ -19,7 +19,7 @@ import yaml
 from optuna.trial import TrialState, create_trial
 
 from sb3_cheetah import ledger, shipping
-from sb3_cheetah.children import RECEIVED, interruptible, trial_curves
+from sb3_cheetah.children import RECEIVED, interruptible, storage_for, trial_curves
 from sb3_cheetah.experiments import STUDY_PREFIX, Row, Table, load_tables, override
 from sb3_cheetah.report import write_report
 from sb3_cheetah.sweep import Objective, point_states, work
@@ -125,6 +125,38 @@ def _safe_trials(storage: str) -> list[optuna.trial.FrozenTrial]:
         return trials_of(storage)
     except KeyError:  # study not created yet
         return []
+
+
+POPPER = """
+import sys, time, optuna
+from sb3_cheetah.children import storage_for
+optuna.logging.set_verbosity(optuna.logging.WARNING)
+study = optuna.load_study(study_name="s", storage=storage_for(sys.argv[1]))
+while time.time() < float(sys.argv[2]):
+    pass
+while (trial := study.ask()).number < int(sys.argv[3]):
+    print(trial.suggest_int("x", 0, 1000), flush=True)
+    study.tell(trial, 0.0)
+study.tell(trial, state=optuna.trial.TrialState.FAIL)
+"""
+
+
+def test_sqlite_hands_each_waiting_trial_to_one_process(tmp_path: Path) -> None:
+    # Three processes popping enqueued trials at the same moment, as a sweep's or a confirm's workers do when they
+    # start: each trial once (SQLite would let two read one as waiting and both run it: 6-8 of 60 were popped
+    # twice so before the storage began its transactions IMMEDIATE)
+    url, n = f"sqlite:///{tmp_path / 'race.db'}", 60
+    study = optuna.create_study(study_name="s", storage=storage_for(url))
+    for x in range(n):
+        study.enqueue_trial({"x": x})
+    start = time.time() + 8  # every process started and connected first
+    procs = [
+        subprocess.Popen([sys.executable, "-c", POPPER, url, str(start), str(n)], stdout=subprocess.PIPE, text=True)
+        for _ in range(3)
+    ]
+    popped = [int(x) for proc in procs for x in proc.communicate(timeout=120)[0].split()]
+    assert all(proc.returncode == 0 for proc in procs)
+    assert sorted(popped) == list(range(n))
 
 
 @pytest.mark.slow
