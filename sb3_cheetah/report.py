@@ -229,9 +229,12 @@ class Plan:
     one_sided_best_from: int = 1  # the look from which a best claim's equivalence is one-sided (Rule)
     # (CPU kind, the first seed of its block): amendment 2 of the verdicts; none: every kind's block from first_seed
     blocks: tuple[tuple[str, int], ...] = ()
+    # the claims whose rows get chunks after the first looks (amendment 3; every claim is judged at every look
+    # its rows' chunks complete)
+    extended: tuple[str, ...] = ()
 
     def rule_at(self, look: int) -> Rule:
-        return replace(self.rule, one_sided_best=look >= self.one_sided_best_from)
+        return replace(self.rule.at(look), one_sided_best=look >= self.one_sided_best_from)
 
     def block_seed(self, kind: str) -> int | None:
         """The first seed of a kind's block (None: the kind has none, its runs do not count)."""
@@ -250,7 +253,7 @@ def shared_chunks(a: list[Run], b: list[Run], plan: Plan) -> list[Chunk]:
         found: dict[tuple[str, int], list[Run]] = {}
         for run in row:
             first = plan.block_seed(run.kind)
-            if first is not None and first <= run.seed < first + plan.rule.looks * plan.batch:
+            if first is not None and first <= run.seed < first + plan.rule.all_looks * plan.batch:
                 found.setdefault((run.kind, (run.seed - first) // plan.batch), []).append(run)
         return found
 
@@ -328,7 +331,7 @@ def judge(
         ran = [of(*r) for r in refs]
         shared = [shared_chunks(ran[0], other, plan) for other in ran[1:]]
         at, seen, found = shared, 0, NOT_RUN
-        for look in range(1, plan.rule.looks + 1):
+        for look in range(1, plan.rule.all_looks + 1):
             if any(len(chunks) < look for chunks in shared):
                 break
             at, seen = [chunks[:look] for chunks in shared], look
@@ -454,18 +457,27 @@ def kind_shift(base: str, tables: dict[str, Table], results: dict[str, list[RowR
 
 def rule_text(rule: Rule, rates: dict[tuple[str, str], float], blocked: dict[tuple[str, str], float], reps: int) -> str:
     """The rule in a paragraph and its simulated false-positive rate per verdict type."""
+    seeds = [str(5 * k) for k in range(1, rule.all_looks + 1)]
+    later = (
+        f" ({rule.looks} looks), then at {rule.later_level:g} at each of {rule.later_looks} later looks "
+        f"({', '.join(seeds[rule.looks :])} seeds a row; amendment 3: only the claims it names get their seeds, "
+        f"and Bonferroni's bound is {rule.alpha + rule.later_looks * rule.later_level:g}, so the simulation below "
+        "is the rate's check)"
+        if rule.later_looks
+        else ""
+    )
     head = (
         f"Each comparison is a one-sided exact Mann–Whitney U test at level {rule.alpha} / {rule.looks} looks = "
-        f"{rule.level:g}; equivalence is two one-sided tests within ±{rule.margin:,.0f}; a claim that a row is best "
-        "is contradicted through Holm's correction over the other rows, and equivalent (best or tied within the "
-        f"margin) when each other row is beaten or shown not better by {rule.margin:,.0f} or more "
-        "(`sb3_cheetah/verdict.py`). Only runs whose "
-        "record states the CPU kind and a clean code version count; each CPU kind is a block with seeds of its own, "
-        "a comparison's look k holds the first k chunks of 5 seeds that both its rows completed on one kind, and "
-        "every test is stratified by kind (van Elteren: the kinds' U statistics summed). Simulated false-positive "
-        "rate of each verdict type under its least favourable null, over the sequential plan's looks at 5, 10, 15 "
-        f"and 20 seeds ({reps} simulated plans; normal and collapsing returns, the larger), with one kind and with "
-        "two kinds in turn, the second moving every row by two margins and spreading it 1.5 times:"
+        f"{rule.at(1).level:g}{later}; equivalence is two one-sided tests within ±{rule.margin:,.0f}; a claim "
+        "that a row is best is contradicted through Holm's correction over the other rows, and equivalent (best or "
+        f"tied within the margin) when each other row is beaten or shown not better by {rule.margin:,.0f} or more "
+        "(`sb3_cheetah/verdict.py`). Only runs whose record states the CPU kind and a clean code version count; "
+        "each CPU kind is a block with seeds of its own, a comparison's look k holds the first k chunks of 5 seeds "
+        "that both its rows completed on one kind, and every test is stratified by kind (van Elteren: the kinds' "
+        "U statistics summed). Simulated false-positive rate of each verdict type under its least favourable "
+        f"null, over the sequential plan's looks at {', '.join(seeds[:-1])} and {seeds[-1]} seeds ({reps} "
+        "simulated plans; normal and collapsing returns, the larger), with one kind and with two kinds in turn, "
+        "the second moving every row by two margins and spreading it 1.5 times:"
         "\n\n| claim | verdict | one kind | two kinds as blocks |\n|---|---|---|---|\n"
     )
     return head + "\n".join(
@@ -856,7 +868,14 @@ def read_plan(path: Path) -> Plan:
     """A sequential plan file: its round, rule and looks."""
     try:
         plan = yaml.safe_load(path.read_text())
-        rule = Rule(float(plan["alpha"]), int(plan["looks"]), float(plan["margin"]))
+        later = plan.get("later") or {}
+        rule = Rule(
+            float(plan["alpha"]),
+            int(plan["looks"]),
+            float(plan["margin"]),
+            later_looks=int(later.get("looks", 0)),
+            later_level=float(later.get("level", 0.0)),
+        )
         return Plan(
             str(plan["round"]),
             rule,
@@ -864,6 +883,7 @@ def read_plan(path: Path) -> Plan:
             int(plan["batch"]),
             int(plan.get("one_sided_best_from", 1)),
             tuple((str(kind), int(seed)) for kind, seed in (plan.get("blocks") or {}).items()),
+            tuple(str(claim) for claim in later.get("claims", [])),
         )
     except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError, ValueError) as error:
         fail(

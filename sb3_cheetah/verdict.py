@@ -6,7 +6,10 @@ several blocks (CPU kinds, each with seeds of its own), it is the stratified tes
 the blocks' U statistics, whose exact null distribution is the convolution of theirs, so a block that shifts or
 spreads both rows cannot make a false positive. A sequential plan looks at the data ``looks`` times, and every test
 at every look is made at ``alpha / looks`` (Bonferroni over looks), so each verdict type's false-positive rate over
-all looks is at most ``alpha`` (checked by simulation in the tests, with one block and with two).
+all looks is at most ``alpha``. A plan may go on for ``later_looks`` more, each test at the smaller
+``later_level`` (the verdicts' amendment 3); each verdict type's rate over all the looks is then checked by
+simulation (:func:`false_positive_rates`, in the tests, with one block and with two), Bonferroni's bound being
+``alpha + later_looks · later_level``.
 
 - A beats B (``better``): *supported* when A beats B at that level, *contradicted* when B beats A, *equivalent*
   when two one-sided tests put A − B within ±``margin`` (TOST on shifted samples).
@@ -25,7 +28,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import stats
@@ -46,11 +49,23 @@ class Rule:
     # A best claim's equivalence: each row not beaten is shown not better by the margin (one-sided); False: as
     # first written, within ±margin by two one-sided tests (the verdicts' amendment 1, study/verdicts/README.md)
     one_sided_best: bool = True
+    # Looks after the first ``looks`` (amendment 3: 25 to 40 seeds), each test at each of them at ``later_level``
+    later_looks: int = 0
+    later_level: float = 0.0
+    look: int = 1  # the look whose tests this rule makes: 1 .. all_looks
+
+    @property
+    def all_looks(self) -> int:
+        return self.looks + self.later_looks
 
     @property
     def level(self) -> float:
-        """The level of every test at every look."""
-        return self.alpha / self.looks
+        """The level of every test at this look."""
+        return self.alpha / self.looks if self.look <= self.looks else self.later_level
+
+    def at(self, look: int) -> Rule:
+        """The rule of one look."""
+        return replace(self, look=look)
 
 
 @functools.cache
@@ -165,21 +180,28 @@ def verdict_of_pairs(kind: str, pairs: Sequence[tuple[Row, Row]], rule: Rule) ->
 
 def seeds_needed(a: Row, b: Row, rule: Rule, power: float = 0.8, best: bool = False) -> int | None:
     """Seeds a row for the comparison of A and B to be decided with ``power``, from the observed means and pooled
-    spread: a difference test when the rows differ by more than half the margin, else the equivalence test; for
+    spread, at the first looks' level (the later looks' where it takes more seeds than the first looks have): a
+    difference test when the rows differ by more than half the margin, else the equivalence test; for
     a ``best`` claim's A against another row B, the one-sided test that B is not better by the margin (normal
     approximation; Mann–Whitney's efficiency, 3/π of the t test's, included; a row's blocks pooled). None: never
     (the observed difference is the margin itself)."""
     a, b = pooled(a), pooled(b)
     diff = abs(float(np.mean(a)) - float(np.mean(b)))
     sd = math.sqrt((float(np.var(a, ddof=1)) + float(np.var(b, ddof=1))) / 2)
-    z = stats.norm.ppf(1 - rule.level) + stats.norm.ppf(power)
     if best:
         gap = rule.margin + float(np.mean(a)) - float(np.mean(b))
     else:
         gap = diff if diff > rule.margin / 2 else rule.margin - diff
     if gap <= 0:
         return None
-    return math.ceil(2 * (z * sd / gap) ** 2 * math.pi / 3)
+
+    def seeds(level: float) -> int:
+        z = stats.norm.ppf(1 - level) + stats.norm.ppf(power)
+        return math.ceil(2 * (z * sd / gap) ** 2 * math.pi / 3)
+
+    found = seeds(rule.at(1).level)
+    # beyond the first looks' seeds, the later looks' smaller level decides
+    return seeds(rule.later_level) if rule.later_looks and found > rule.looks * CHUNK else found
 
 
 def sequential(
@@ -190,16 +212,17 @@ def sequential(
     looks: Sequence[int],
     block: np.ndarray | None = None,
 ) -> str:
-    """The verdict of a sequential plan: looked at after each number of seeds in ``looks``, stopped once decided;
-    ``block`` gives each seed's block (a test stratified by it), none: one block."""
+    """The verdict of a sequential plan: looked at after each number of seeds in ``looks`` (look k at the rule's
+    level of look k), stopped once decided; ``block`` gives each seed's block (a test stratified by it), none: one
+    block."""
     found = OPEN
-    for n in looks:
+    for look, n in enumerate(looks, 1):
         if block is None:
-            found = verdict(kind, first[:n], [o[:n] for o in others], rule)
+            found = verdict(kind, first[:n], [o[:n] for o in others], rule.at(look))
         else:
             ids = np.unique(block[:n])
             split = [[row[:n][block[:n] == b] for b in ids] for row in (first, *others)]
-            found = verdict(kind, split[0], split[1:], rule)
+            found = verdict(kind, split[0], split[1:], rule.at(look))
         if found != OPEN:
             break
     return found
@@ -234,12 +257,14 @@ SECOND_BLOCK_SHIFT, SECOND_BLOCK_SPREAD, CHUNK = 2.0, 1.5, 5
 
 
 def false_positive_rates(
-    rule: Rule, looks: Sequence[int] = (5, 10, 15, 20), reps: int = 2000, seed: int = 0, two_blocks: bool = False
+    rule: Rule, looks: Sequence[int] | None = None, reps: int = 2000, seed: int = 0, two_blocks: bool = False
 ) -> dict[tuple[str, str], float]:
     """Each verdict type's simulated rate under its least favourable null (:data:`NULLS`), the larger over the two
-    distributions of :func:`draw`: how often the plan gives that verdict when it is false. ``two_blocks``: the
-    seeds come from two blocks in turn, the second moved as :data:`SECOND_BLOCK_SHIFT` and ``_SPREAD`` say, and
-    every test is stratified by block."""
+    distributions of :func:`draw`: how often the plan gives that verdict when it is false. ``looks``: the seeds a
+    row at each look (default: a chunk of :data:`CHUNK` more at each of the rule's looks, 5 to 40 with amendment
+    3's). ``two_blocks``: the seeds come from two blocks in turn, the second moved as :data:`SECOND_BLOCK_SHIFT`
+    and ``_SPREAD`` say, and every test is stratified by block."""
+    looks = looks or [CHUNK * k for k in range(1, rule.all_looks + 1)]
     block = (np.arange(max(looks)) // CHUNK) % 2 if two_blocks else None
     rates: dict[tuple[str, str], float] = {}
     for kind, wrong, first_shift, shifts in NULLS:

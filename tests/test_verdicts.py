@@ -112,21 +112,41 @@ def test_seeds_needed_from_power() -> None:
     assert v.seeds_needed(b, b, RULE, best=True) == int(np.ceil(2 * z**2 * np.pi / 3))
 
 
+def planned_rule() -> v.Rule:
+    from sb3_cheetah.report import read_plan
+    from study.verdicts.run import PLAN
+
+    return read_plan(PLAN).rule
+
+
+def test_the_plans_later_looks_test_at_their_own_level() -> None:
+    # amendment 3 of the verdicts: looks 1-4 at alpha / 4 as first written, looks 5-8 at 0.002
+    rule = planned_rule()
+    assert (rule.looks, rule.all_looks) == (4, 8)
+    assert [rule.at(k).level for k in range(1, 9)] == [0.0125] * 4 + [0.002] * 4
+    # a p-value of 0.005 decides at look 4, not at look 5
+    a, b = np.arange(9.0), np.arange(9.0) - 3.5
+    p = v.p_greater(a, b)
+    assert 0.002 < p <= 0.0125 and v.beats(a, b, rule.at(4)) and not v.beats(a, b, rule.at(5))
+
+
 @pytest.mark.slow
 def test_each_verdict_types_false_positive_rate_is_at_most_alpha() -> None:
-    rates = v.false_positive_rates(RULE, reps=1000)
+    # over the plan's eight looks (5 to 40 seeds a row); a plan that stops at 20 is never wrong more often
+    rule = planned_rule()
+    rates = v.false_positive_rates(rule, reps=1000)
     assert set(rates) == {(kind, wrong) for kind, wrong, *_ in v.NULLS}
     for key, rate in rates.items():
         assert rate <= 0.05, key
     # The simulation can fail: without the correction over looks, "A beats B" fires too often under a null.
-    uncorrected = v.false_positive_rates(v.Rule(alpha=0.05, looks=1, margin=1000.0), reps=400)
+    uncorrected = v.false_positive_rates(v.Rule(alpha=0.05, looks=1, margin=1000.0), looks=[5, 10, 15, 20], reps=400)
     assert uncorrected[("better", v.SUPPORTED)] > 0.05
 
 
 @pytest.mark.slow
 def test_each_verdict_types_false_positive_rate_is_at_most_alpha_with_two_cpu_kinds_as_blocks() -> None:
     # Amendment 2 of the verdicts: chunks of seeds from two kinds in turn, the second moving every row alike
-    rates = v.false_positive_rates(RULE, reps=1000, two_blocks=True)
+    rates = v.false_positive_rates(planned_rule(), reps=1000, two_blocks=True)
     for key, rate in rates.items():
         assert rate <= 0.05, key
 
@@ -205,3 +225,28 @@ def test_undecided_claims_get_the_chunk_each_comparison_needs_next_on_this_kinds
     groups = next_chunks(plan, {("best", "best"): best, ("optimizer", "RMSProp"): rms}, kind, first)
     found = {(t, r): seeds for t, seeds, rows in groups for r in rows}
     assert found[("optimizer", "RMSProp")] == plan["batch"] and found[("best", "best")] <= 2 * plan["batch"]
+
+
+def test_only_the_claims_of_amendment_3_get_seeds_after_the_fourth_look() -> None:
+    import yaml
+
+    from sb3_cheetah.report import Run
+    from study.verdicts.run import PLAN, next_chunks
+
+    plan = yaml.safe_load(PLAN.read_text())
+    kind = next(iter(plan["blocks"]))
+    first = plan["blocks"][kind]
+    assert "Adam beats RMSProp" in plan["later"]["claims"]
+    assert "OU θ 1, σ 0.1 beats the best Gaussian noise" not in plan["later"]["claims"]
+
+    def runs(values: list[float]) -> list[Run]:
+        return [Run(first + i, x, kind, "abc1234", "2026-01-01") for i, x in enumerate(values)]
+
+    # four chunks of each row, far too spread to decide: Adam (the best configuration) against RMSProp goes on to
+    # a fifth chunk, the best configuration against Gaussian noise (a claim not named) does not
+    best = runs([3000.0 + i for i in range(20)])
+    wide = runs([[-3000.0, 0.0, 3002.0, 6000.0, 9000.0][i % 5] + i for i in range(20)])
+    ran = {("best", "best"): best, ("optimizer", "RMSProp"): wide, ("gaussian", "mu 0, sigma 0.05"): wide}
+    found = {(t, r): seeds for t, seeds, rows in next_chunks(plan, ran, kind, first) for r in rows}
+    assert found[("optimizer", "RMSProp")] == found[("best", "best")] == 5 * plan["batch"]
+    assert found.get(("gaussian", "mu 0, sigma 0.05"), 0) <= 4 * plan["batch"]

@@ -88,7 +88,7 @@ def next_chunks(plan: dict[str, Any], runs: RoundRuns, kind: str, first_seed: in
 
     def chunks_here(row: list[Run]) -> int:
         seeds, count = {r.seed for r in row if r.kind == kind}, 0
-        while count < rules.rule.looks and all(
+        while count < rules.rule.all_looks and all(
             first_seed + count * rules.batch + i in seeds for i in range(rules.batch)
         ):
             count += 1
@@ -96,7 +96,9 @@ def next_chunks(plan: dict[str, Any], runs: RoundRuns, kind: str, first_seed: in
 
     need: dict[tuple[str, str], int] = {}
     for judged in judge(claims, base, tables, runs, rules):
-        if judged.found not in (OPEN, NOT_RUN) or judged.look >= rules.rule.looks:
+        # amendment 3 (README.md): the claims it names go on to the later looks, the others stop at the first ones
+        looks = rules.rule.all_looks if judged.claim["claim"] in rules.extended else rules.rule.looks
+        if judged.found not in (OPEN, NOT_RUN) or judged.look >= looks:
             continue
         ran = [of(*r) for r in judged.refs]
         for ref, row in zip(judged.refs[1:], ran[1:], strict=True):
@@ -104,7 +106,7 @@ def next_chunks(plan: dict[str, Any], runs: RoundRuns, kind: str, first_seed: in
                 continue  # this comparison has its next look's chunk: another one is behind
             # the first chunk here that one of the two rows lacks (the other row's, where it has it already)
             target = min(chunks_here(ran[0]), chunks_here(row)) + 1
-            if target > rules.rule.looks:
+            if target > looks:
                 continue
             for r in (judged.refs[0], ref):
                 key = planned_row(r, base, tables, plan["rows"])
@@ -119,7 +121,7 @@ def next_chunks(plan: dict[str, Any], runs: RoundRuns, kind: str, first_seed: in
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--seeds", type=int, help="seeds a row in this kind's block after this run (5, 10, 15 or 20)")
+    parser.add_argument("--seeds", type=int, help="seeds a row in this kind's block after this run (5, 10, ... 40)")
     parser.add_argument("--table", action="append", help="only these tables (default: every planned table)")
     parser.add_argument("--row", action="append", help="only these rows of a single --table")
     parser.add_argument(
@@ -133,8 +135,9 @@ def main() -> int:
     plan = yaml.safe_load(PLAN.read_text())
     if args.undecided and (args.table or args.row or args.seeds):
         parser.error("undecided=True is invalid with --seeds, --table or --row: it chooses the runs itself")
-    if not args.undecided and (args.seeds is None or args.seeds % plan["batch"] or not 0 < args.seeds <= plan["cap"]):
-        parser.error(f"seeds={args.seeds} is invalid: a multiple of {plan['batch']} up to {plan['cap']}")
+    cap = read_plan(PLAN).rule.all_looks * plan["batch"]  # 20, 40 with amendment 3's later looks
+    if not args.undecided and (args.seeds is None or args.seeds % plan["batch"] or not 0 < args.seeds <= cap):
+        parser.error(f"seeds={args.seeds} is invalid: a multiple of {plan['batch']} up to {cap}")
     runs = recorded_runs(plan, DEFAULT_STORAGE, Path("docs/trials"))
     first_seed = block_seed(plan, "--plan" in args.rest)
     if args.undecided:
