@@ -5,16 +5,17 @@ Each table of ``hyperparams/experiments.yml`` is one Optuna study whose grid, ``
 ``python -m sb3_cheetah.train`` in a child process and records the final deterministic return (10 episodes),
 its learning curves and its run folder as trial attributes.
 
-Exactly-once: the process that creates a study enqueues every grid point once; workers only pop enqueued
-trials, which the storage hands out atomically. A worker that dies mid-trial stops its heartbeat; after the
-grace period another worker (checking every ``poll`` seconds, also while its own trial trains) or the next
-``sweep`` command marks that trial failed and Optuna's :class:`~optuna.storages.RetryHeartbeatStaleTrialCallback`
-enqueues it again, up to three times per point. Points left failed by an
-interrupt (Ctrl-C) are re-enqueued when ``sweep`` starts again, so a finished row × seed is never rerun and an
-interrupted one is. Any machine that runs the same command with the same ``--storage`` (e.g. a PostgreSQL URL)
-joins the sweep. Finished points are also recorded in the committed ``docs/trials/`` (:mod:`sb3_cheetah.ledger`),
-so a sweep on a fresh machine, with an empty database, trains only what is not recorded there.
-"""
+Exactly-once: the process that creates a study enqueues every grid point once; workers only pop enqueued trials,
+which the storage hands out atomically (PostgreSQL locks the trial's row; on SQLite every transaction takes the
+database's write lock first: :func:`~sb3_cheetah.children.serialize`). A worker that dies mid-trial stops its
+heartbeat; after the grace period another worker (checking every ``poll`` seconds, also while its own trial trains)
+or the next ``sweep`` command marks that trial failed and Optuna's
+:class:`~optuna.storages.RetryHeartbeatStaleTrialCallback` enqueues it again, up to three times per point. Points
+left failed by an interrupt (Ctrl-C) are re-enqueued when ``sweep`` starts again, so a finished row × seed is never
+rerun and an interrupted one is. Any machine that runs the same command with the same ``--storage`` (e.g. a
+PostgreSQL URL) joins the sweep. Finished points are also recorded in the committed ``docs/trials/``
+(:mod:`sb3_cheetah.ledger`), so a sweep on a fresh machine, with an empty database, trains only what is not recorded
+there."""
 
 from __future__ import annotations
 
