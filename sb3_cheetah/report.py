@@ -459,7 +459,7 @@ def rule_text(rule: Rule, rates: dict[tuple[str, str], float], blocked: dict[tup
     """The rule in a paragraph and its simulated false-positive rate per verdict type."""
     seeds = [str(5 * k) for k in range(1, rule.all_looks + 1)]
     later = (
-        f" ({rule.looks} looks), then at {rule.later_level:g} at each of {rule.later_looks} later looks "
+        f", then at {rule.later_level:g} at each of {rule.later_looks} later looks "
         f"({', '.join(seeds[rule.looks :])} seeds a row; amendment 3: only the claims it names get their seeds, "
         f"and Bonferroni's bound is {rule.alpha + rule.later_looks * rule.later_level:g}, so the simulation below "
         "is the rate's check)"
