@@ -885,10 +885,10 @@ def read_plan(path: Path) -> Plan:
             tuple((str(kind), int(seed)) for kind, seed in (plan.get("blocks") or {}).items()),
             tuple(str(claim) for claim in later.get("claims", [])),
         )
-    except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError, ValueError) as error:
+    except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError, ValueError, AttributeError) as error:
         fail(
             f"verdicts={str(path)!r} is invalid: a readable YAML plan with round, alpha, looks, margin, first_seed "
-            f"and batch ({error})"
+            f"and batch, and optionally later: {{looks, level, claims}} ({error})"
         )
         raise  # fail exits
 
