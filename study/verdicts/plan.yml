@@ -15,6 +15,7 @@ one_sided_best_from: 2   # amendment 1 (README.md): from look 2 a best claim's e
 blocks:
   "AMD EPYC (family/model 25/1, AVX2)": 100
   "Intel(R) Xeon(R) Processor @ 2.60GHz (family/model 6/106, AVX512)": 200
+  "AMD EPYC (family/model 26/2, AVX512)": 300
 # Amendment 3 (README.md), committed before any run past 20 seeds a row: four later looks (25, 30, 35 and 40 seeds
 # a row; a block's seeds: first seed .. first seed + 39), each test at each of them at `level`; only the claims
 # named here get chunks past the first four looks (every claim is judged at each look its rows complete).
