@@ -97,6 +97,36 @@ HalfCheetah-v5-crossq:
     batch_norm: true
     optimizer_kwargs: {betas: [0.5, 0.999]}
 
+# DDPG with CrossQ's update and TD3's delayed policy updates: the critic batch-renormalised and no target networks
+# as above, one update a step on batches of 256, the actor and its optimizer stepped on every third critic update
+# (policy_delay). The crossq search's trial 12 (python -m sb3_cheetah.tune --space crossq --study
+# sb3_cheetah-tune-crossq --best --trial 12), chosen before its round by section 3 of
+# study/sample_efficiency/README.md: the highest mean over the eight tuning seeds 1100-1107 of the search's four
+# best trials (docs/sample-efficiency.md). Its round: study/sample_efficiency/plan-2.yml.
+HalfCheetah-v5-crossq-delay3:
+  n_timesteps: 50000
+  policy: MlpPolicy
+  learning_starts: 5000
+  buffer_size: 50000
+  replay_buffer_kwargs: {timeout_as_terminal: false}
+  batch_size: 256
+  gamma: 0.99
+  tau: 0.0015596463611928116
+  train_freq: 1
+  gradient_steps: 1
+  optimizer: adam
+  learning_rate: 0.001
+  target_networks: false
+  policy_delay: 3
+  noise: {type: adaptive-gaussian, sigma_max: 0.052461683612986525, sigma_min: 0.0, decay_period: 50000, mean: 0.0}
+  policy_kwargs:
+    net_arch: {pi: [400, 300], qf: [400, 300]}
+    init: paper
+    final_layer_bound: 3.0e-3
+    layer_norm: none
+    batch_norm: true
+    optimizer_kwargs: {betas: [0.5, 0.999]}
+
 # The 1M-step setting (docs/scale.md): CleanRL's DDPG for MuJoCo (256-256 networks with PyTorch's default init,
 # Adam 3e-4 for both networks, Gaussian noise 0.1, 25,000 random steps, a buffer that keeps every step), with the
 # actor updated at every gradient step as in DDPG (CleanRL's script delays it by default: TD3's trick), on batches

@@ -213,21 +213,24 @@ def test_a_point_that_ran_before_a_choice_joined_its_space_is_not_enqueued_again
     assert penalties == [0.0, 0.0, 0.0, 0.0, 1e-3, 1e-3]  # stated for every point, none left to TPE
 
 
-def test_the_crossq_entry_is_its_search_trial_read_from_the_record_on_a_fresh_machine(tmp_path: Path) -> None:
-    """``HalfCheetah-v5-crossq`` is the crossq search's trial 11 as ``--best --trial 11`` prints it from the committed
-    record alone (no database yet: the record is read first)."""
+@pytest.mark.parametrize(("entry", "trial"), [("HalfCheetah-v5-crossq", 11), ("HalfCheetah-v5-crossq-delay3", 12)])
+def test_the_crossq_entries_are_their_search_trials_read_from_the_record_on_a_fresh_machine(
+    tmp_path: Path, entry: str, trial: int
+) -> None:
+    """Each crossq entry is the crossq search's trial its comment names, as ``--best --trial N`` prints it from the
+    committed record alone (no database yet: the record is read first)."""
     ledger_dir = Path(__file__).parent.parent / "docs" / "trials"
     record = tmp_path / "trials"
     record.mkdir()
     (record / "sb3_cheetah-tune-crossq.jsonl").write_bytes((ledger_dir / "sb3_cheetah-tune-crossq.jsonl").read_bytes())
     cmd = [sys.executable, "-m", "sb3_cheetah.tune", "--space", "crossq", "--study", "sb3_cheetah-tune-crossq"]
     done = subprocess.run(
-        [*cmd, "--best", "--trial", "11", "--out", str(tmp_path / "out"), "--ledger", str(record)],
+        [*cmd, "--best", "--trial", str(trial), "--out", str(tmp_path / "out"), "--ledger", str(record)],
         capture_output=True,
         text=True,
     )
     assert done.returncode == 0, done.stderr
-    shipped = cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), "HalfCheetah-v5-crossq", cfg.DEFAULT_FILE)
+    shipped = cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), entry, cfg.DEFAULT_FILE)
     assert cfg.resolve(yaml.safe_load(done.stdout)) == cfg.resolve(shipped)
     missing = subprocess.run([*cmd[:-1], "nope", "--best", "--out", str(tmp_path / "o2"), "--ledger", str(record)],
                              capture_output=True, text=True)  # fmt: skip
