@@ -73,7 +73,7 @@ HalfCheetah-v5:
 # sb3_cheetah-tune-crossq --best --trial 11; tuning seeds 1100-1102), chosen by the rule of
 # study/sample_efficiency/README.md before its round; the default's buffer, random steps, gamma, init and noise.
 # tau stays as the default's: without target networks no soft update reads it.
-HalfCheetah-v5-crossq:
+HalfCheetah-v5-crossq: &crossq
   n_timesteps: 50000
   policy: MlpPolicy
   learning_starts: 5000
@@ -104,28 +104,10 @@ HalfCheetah-v5-crossq:
 # study/sample_efficiency/README.md: the highest mean over the eight tuning seeds 1100-1107 of the search's four
 # best trials (docs/sample-efficiency.md). Its round: study/sample_efficiency/plan-2.yml.
 HalfCheetah-v5-crossq-delay3:
-  n_timesteps: 50000
-  policy: MlpPolicy
-  learning_starts: 5000
-  buffer_size: 50000
-  replay_buffer_kwargs: {timeout_as_terminal: false}
+  <<: *crossq
   batch_size: 256
-  gamma: 0.99
-  tau: 0.0015596463611928116
-  train_freq: 1
   gradient_steps: 1
-  optimizer: adam
-  learning_rate: 0.001
-  target_networks: false
   policy_delay: 3
-  noise: {type: adaptive-gaussian, sigma_max: 0.052461683612986525, sigma_min: 0.0, decay_period: 50000, mean: 0.0}
-  policy_kwargs:
-    net_arch: {pi: [400, 300], qf: [400, 300]}
-    init: paper
-    final_layer_bound: 3.0e-3
-    layer_norm: none
-    batch_norm: true
-    optimizer_kwargs: {betas: [0.5, 0.999]}
 
 # The 1M-step setting (docs/scale.md): CleanRL's DDPG for MuJoCo (256-256 networks with PyTorch's default init,
 # Adam 3e-4 for both networks, Gaussian noise 0.1, 25,000 random steps, a buffer that keeps every step), with the
