@@ -34,3 +34,11 @@ enqueue:
   # lines were written: the penalty was designed from the tuning seeds, and any round of it has seeds of its own.)
   - {<<: *crossq, update: 128x2, pre_tanh_penalty: 0.001}  # 5: the round's candidate (point 2) with the penalty
   - {<<: *crossq, lr_schedule: linear, actor_lr: 0.00015963785939882458, critic_lr: 0.002833790310523676, pre_tanh_penalty: 0.001}  # 6: point 4 with it
+  # Added after the second round (plan-2.yml), before any run of them (README.md beside this file, section 4). Both
+  # come from the tuning seeds' record alone: the round's seeds choose nothing. The pre-tanh penalty against the
+  # saturated actor that lost tuning seeds 1101 (point 1), 1104 (point 2's confirm) and 1105 (point 0's confirm),
+  # none of the penalty's eight tuning seeds under point 6; on point 3 (the confirm's best, trial 12), which never
+  # had the penalty. Then the same with its rates decayed linearly to 0, against its evaluations' late drop on
+  # tuning seed 1102 (5,600 at 45,000 steps, 4,148 at 50,000).
+  - {<<: *crossq, policy_delay: 3, pre_tanh_penalty: 0.001}  # 7: point 3 with the penalty
+  - {<<: *crossq, policy_delay: 3, pre_tanh_penalty: 0.001, lr_schedule: linear}  # 8: point 7, rates decayed
