@@ -38,6 +38,7 @@ LONGER_RECORD = "sample-efficiency-300k.jsonl"  # the candidate at 300,000 steps
 FIGURE = Path("docs/sample-efficiency/round.png")
 # The pre-registered rounds in the order they were written (README.md beside this file), each with its figure.
 PLANS = {"plan.yml": FIGURE, "plan-2.yml": FIGURE.with_name("round-2.png")}
+ORDINALS = {2: ("second", "Two", "two"), 3: ("third", "Three", "three"), 4: ("fourth", "Four", "four")}
 
 # How each parameter of the sample-efficient space (sb3_cheetah.tune.sample_efficient) reads as a change.
 CHANGES = {
@@ -405,7 +406,7 @@ def page(records: Records, plans: list[tuple[dict[str, Any], Path]], anchors: di
         "# More return per environment step",
         "",
         "Written by `python -m study.sample_efficiency.report` from the records: the search on the tuning seeds",
-        f"(`docs/trials/{STUDY}.jsonl`), the rounds' plans (`study/sample_efficiency/plan.yml`, `plan-2.yml`) and",
+        f"(`docs/trials/{STUDY}.jsonl`), the rounds' plans (`study/sample_efficiency/{'`, `'.join(PLANS)}`) and",
         "the published anchors (`study/sample_efficiency/anchors.yml`). The question, the options and the plan:",
         "[`study/sample_efficiency/README.md`](../study/sample_efficiency/README.md).",
         "",
@@ -452,22 +453,22 @@ def page(records: Records, plans: list[tuple[dict[str, Any], Path]], anchors: di
         "",
         "## Confirmed on more tuning seeds",
         "",
-        "The crossq search's four best trials on its three tuning seeds, each run again on five more "
-        "(`docs/trials/sb3_cheetah-tune-crossq-confirm.jsonl`; the study's README, section 3, written before these "
-        f"runs; {len(confirm)} of the four begun): the next candidate is the highest mean over the eight within the "
-        "time budget. Columns as above.",
+        "The crossq search's best trials on its three tuning seeds (the four best by the study's README, section 3,"
+        " the six best by section 4, each written before these runs), each run again on five more "
+        f"(`docs/trials/sb3_cheetah-tune-crossq-confirm.jsonl`; {len(confirm)} begun): the next candidate is the "
+        "highest mean over the eight within the time budget. Columns as above.",
         "",
         *(trials_table(confirm, cq_first, cq_text, confirm[0]["user_attrs"]["seeds"]) if confirm else ["Not run yet."]),
         "",
         *left_out(crossq, records.confirm),
         *(
             line
-            for second, second_figure in later
+            for nth, (second, second_figure) in enumerate(later, start=2)
             for line in (
-                "## The second round",
+                f"## The {ORDINALS[nth][0]} round",
                 "",
-                rule_text(second) + " Two rounds give a setting two chances to pass by luck: this one is read "
-                "beside the first.",
+                rule_text(second) + f" {ORDINALS[nth][1]} rounds give a setting {ORDINALS[nth][2]} chances to pass by "
+                "luck: this one is read beside the earlier.",
                 "",
                 *round_lines(second, round_runs, alone, second_figure),
                 "",
