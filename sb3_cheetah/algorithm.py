@@ -83,7 +83,13 @@ class PaperDDPG(DDPG):
       SB3's update path run it (the C++ step does not: it computes eqs. 4, 5 and 11 with targets);
     * ``policy_delay`` > 1: TD3's delayed policy updates (Fujimoto et al. 2018, section 5.2; CrossQ takes 3): the
       actor and the targets are updated on every ``policy_delay``-th update only, the critic on each, as SB3's
-      ``TD3.train`` counts them; the updates without the actor take the fast update's Python step.
+      ``TD3.train`` counts them; the updates without the actor take the fast update's Python step;
+    * ``actor_average`` > 0 (with ``target_networks=False``): the policy that acts (exploration, ``predict``,
+      evaluations) is a Polyak average of the actor's weights, μ̄ ← τ̄ μ + (1 − τ̄) μ̄ after each actor update (eq. 11
+      with τ̄ for the actor alone; Nikishin et al. 2018, "Improving stability in deep RL with weight averaging"),
+      held in the policy's ``actor_target``, which CrossQ's update leaves unused otherwise; the critic's target and
+      the actor's loss still read the actor itself. It damps the swings of an actor that no target network slows.
+      Stock SB3's ``DDPG.load`` of such a model acts with the actor itself.
 
     Process-wide state it changes, and leaves so after ``learn`` (a model built later in the same process sees it):
     torch's intra-op thread count (``torch.set_num_threads``: ``num_threads``, or the default of
@@ -105,6 +111,8 @@ class PaperDDPG(DDPG):
     :param target_networks: eq. (4)'s target from target networks updated by eq. (11) (False: from the critic and
         actor themselves, CrossQ's update)
     :param policy_delay: critic updates per actor (and target) update (1: DDPG's one each)
+    :param actor_average: τ̄ of the acting actor's Polyak average (0: the actor itself acts; needs
+        ``target_networks=False``)
     :param args: see :class:`~stable_baselines3.DDPG`
     """
 
@@ -142,6 +150,7 @@ class PaperDDPG(DDPG):
         reset_interval: int = 0,
         target_networks: bool = True,
         policy_delay: int = 1,
+        actor_average: float = 0.0,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
         verbose: int = 0,
@@ -149,7 +158,9 @@ class PaperDDPG(DDPG):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ) -> None:
-        self.check_keywords(optimizer, batch_size, buffer_size, n_steps, reset_interval, policy_delay)
+        self.check_keywords(
+            optimizer, batch_size, buffer_size, n_steps, reset_interval, policy_delay, actor_average, target_networks
+        )
         policy_kwargs = dict(policy_kwargs or {})
         policy_kwargs.setdefault("optimizer_class", OPTIMIZERS[optimizer])
         super().__init__(
@@ -182,12 +193,20 @@ class PaperDDPG(DDPG):
         self.reset_interval = reset_interval
         self.target_networks = target_networks
         self.policy_delay = policy_delay  # (DDPG's constructor sets TD3's to 1)
+        self.actor_average = actor_average
         if _init_setup_model:
             self._setup_model()
 
     @staticmethod
     def check_keywords(
-        optimizer: str, batch_size: int, buffer_size: int, n_steps: int, reset_interval: int, policy_delay: int = 1
+        optimizer: str,
+        batch_size: int,
+        buffer_size: int,
+        n_steps: int,
+        reset_interval: int,
+        policy_delay: int = 1,
+        actor_average: float = 0.0,
+        target_networks: bool = True,
     ) -> None:
         """The constructor's checks of its own keywords that SB3 does not make, in one place: the YAML schema
         (:mod:`sb3_cheetah.config`) asks them too, before any environment exists.
@@ -204,6 +223,10 @@ class PaperDDPG(DDPG):
             raise ValueError(f"reset_interval={reset_interval}: must be >= 0 (0: no resets)")
         if policy_delay < 1:  # SB3's TD3 would divide by it
             raise ValueError(f"policy_delay={policy_delay}: must be >= 1 (1: an actor update with each critic update)")
+        if not 0 <= actor_average <= 1:
+            raise ValueError(f"actor_average={actor_average}: must be in [0, 1] (0: the actor itself acts)")
+        if actor_average and target_networks:  # there the actor's target is that average already, and eq. (4) reads it
+            raise ValueError(f"actor_average={actor_average}: needs target_networks=false")
 
     def _setup_model(self) -> None:
         if self.fast:
@@ -223,6 +246,11 @@ class PaperDDPG(DDPG):
             warnings.filterwarnings("ignore", message=r"`n_steps=\d+` is ignored", category=UserWarning)
             super()._setup_model()
         self.critic_lr_schedule = FloatSchedule(self.critic_learning_rate)
+        average = getattr(self, "actor_average", 0.0)  # (a model saved before the option: the actor acts)
+        if isinstance(self.policy, PaperPolicy):
+            self.policy.act_with_target = bool(average)
+        elif average:
+            raise ValueError(f"actor_average={average}: needs PaperPolicy (MlpPolicy or MultiInputPolicy)")
         for noise in member_noises(self.action_noise):
             if isinstance(noise, SeededNoise):
                 noise.fit_to(self.action_space.shape or ())  # type: ignore[union-attr]
@@ -247,12 +275,12 @@ class PaperDDPG(DDPG):
                 stacklevel=2,
             )
         elif self.fast:
-            update = FastUpdate(self.policy, self.lr_schedule(1), self.critic_lr_schedule(1), targets)
+            update = FastUpdate(self.policy, self.lr_schedule(1), self.critic_lr_schedule(1), targets, average)
             # The policy holds the optimizers over the flat parameters: SB3 saves, loads and schedules them.
             self.actor.optimizer, self.critic.optimizer = update.actor_optimizer, update.critic_optimizer
             seed = self.seed if self.seed is not None else int(np.random.SeedSequence().generate_state(1)[0])
             self._fast_update, self._sampler = update, BufferSampler(seed, self.device)
-            self._fast_actor = Actor(update.mu, self.device)
+            self._fast_actor = Actor(update.mu_target if average else update.mu, self.device)
 
     def seed_noise(self, seed: int) -> None:
         """Seed the noise generator(s) from ``seed``; each env's copy gets its own stream."""
@@ -449,6 +477,10 @@ class PaperDDPG(DDPG):
             self.actor.optimizer.zero_grad()
             actor_loss.backward()
             self.actor.optimizer.step()
+            if self.actor_average:  # the acting actor's average: one lerp per tensor, as the fast update's flat one
+                with th.no_grad():
+                    for param, average in zip(self.actor.parameters(), self.actor_target.parameters(), strict=True):
+                        average.lerp_(param, self.actor_average)
             actor_losses.append(actor_loss.item())
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         if actor_losses:

@@ -187,6 +187,7 @@ class Entry(BaseModel):
     reset_interval: Annotated[int, Field(ge=0)] = default(ALGORITHM, "reset_interval")
     target_networks: bool = default(ALGORITHM, "target_networks")
     policy_delay: PositiveInt = default(ALGORITHM, "policy_delay")
+    actor_average: Annotated[float, Field(ge=0, le=1)] = default(ALGORITHM, "actor_average")
 
 
 # Where an unknown key is reported, the keys allowed there.
@@ -338,7 +339,10 @@ def _check_relations(config: dict[str, Any]) -> None:
         if k not in allowed:
             takes = f"{config['optimizer']} takes {', '.join(allowed)}"
             raise ConfigError(f"policy_kwargs.optimizer_kwargs.{k}={v!r} is invalid: {takes}")
-    keywords = ("optimizer", "batch_size", "buffer_size", "n_steps", "reset_interval", "policy_delay")
+    keywords = (
+        *("optimizer", "batch_size", "buffer_size", "n_steps", "reset_interval"),
+        *("policy_delay", "actor_average", "target_networks"),
+    )
     policy = config["policy_kwargs"]
     try:
         PaperDDPG.check_keywords(*(config[k] for k in keywords))
@@ -491,6 +495,7 @@ LATER_SETTINGS: dict[tuple[str, ...], Any] = {
     ("target_networks",): True,
     ("policy_delay",): 1,
     ("policy_kwargs", "pre_tanh_penalty"): 0.0,
+    ("actor_average",): 0.0,
 }
 """Settings that joined the schema after runs were recorded, with the value those runs trained with (the
 constructor's default, then and now): a recorded configuration without one is the same setting as one that states

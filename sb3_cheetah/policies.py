@@ -10,6 +10,7 @@ import torch as th
 from sb3_contrib.common.torch_layers import BatchRenorm, BatchRenorm1d
 from stable_baselines3.common.policies import ContinuousCritic
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor
+from stable_baselines3.common.type_aliases import PyTorchObs
 from stable_baselines3.td3.policies import Actor, TD3Policy
 from torch import nn
 
@@ -245,6 +246,13 @@ class PaperPolicy(TD3Policy):
                     paper_init_(linear_layers(net), self.final_layer_bound)
             self.actor_target.load_state_dict(self.actor.state_dict())  # copies into the targets' own tensors
             self.critic_target.load_state_dict(self.critic.state_dict())
+
+    # Set by PaperDDPG (its actor_average): whether the actor's Polyak average in actor_target acts, not the actor.
+    act_with_target = False
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        # DDPG's actions are deterministic (noise is added outside), as in TD3Policy._predict.
+        return (self.actor_target if self.act_with_target else self.actor)(observation)
 
     def set_training_mode(self, mode: bool) -> None:
         # SB3 toggles the mode around every rollout step and update; walking the modules each time is not free.

@@ -209,6 +209,8 @@ def crossq(trial: optuna.Trial) -> dict[str, Any]:
     critic = SE_CRITICS[str(trial.suggest_categorical("critic", list(SE_CRITICS)))]
     # λ of the actor's pre-tanh penalty (PaperPolicy; SAC's first version: 1e-3): a later choice
     penalty = float(trial.suggest_categorical("pre_tanh_penalty", [0.0, 1e-3, 1e-2]))
+    # τ̄ of the acting actor's Polyak average (PaperDDPG's actor_average): a later choice
+    average = float(trial.suggest_categorical("actor_average", [0.0, 0.002, 0.005]))
     return {
         "batch_size": batch,
         "gradient_steps": steps,
@@ -216,6 +218,7 @@ def crossq(trial: optuna.Trial) -> dict[str, Any]:
         "critic_learning_rate": f"lin_{critic_lr}" if linear else critic_lr,
         "target_networks": False,
         "policy_delay": trial.suggest_categorical("policy_delay", [1, 2, 3]),  # CrossQ's 3; a later choice
+        **({"actor_average": average} if average else {}),  # 0: the command as before the choice joined
         "noise": noise("adaptive-gaussian", trial.suggest_float("noise_scale", 0.03, 0.3, log=True)),
         "policy_kwargs": {
             "layer_norm": "none",
@@ -229,8 +232,8 @@ def crossq(trial: optuna.Trial) -> dict[str, Any]:
 
 def crossq_completed(params: dict[str, Any]) -> dict[str, Any]:
     """A ``crossq`` trial's parameters with the choices that joined the space after it ran, as it ran (an actor
-    update with each critic update, no pre-tanh penalty)."""
-    return {"policy_delay": 1, "pre_tanh_penalty": 0.0, **params}
+    update with each critic update, no pre-tanh penalty, the actor itself acting)."""
+    return {"policy_delay": 1, "pre_tanh_penalty": 0.0, "actor_average": 0.0, **params}
 
 
 @dataclass(frozen=True)
@@ -432,7 +435,7 @@ def open_confirm(
             storage.set_trial_state_values(
                 storage.get_trial_id_from_study_id_trial_number(study_id, t.number), TrialState.FAIL
             )
-        elif t.state in live and number in wanted and params == wanted[number]:
+        elif t.state in live and number in wanted and complete(params) == wanted[number]:  # (ran as it was then)
             have.add(number)
     for number, point in wanted.items():
         if number not in have:

@@ -166,7 +166,11 @@ def test_an_interrupted_search_goes_on_from_the_runs_it_left_and_records_each_ru
 def test_the_crossq_searchs_first_point_is_crossqs_update_on_the_default_entry() -> None:
     space = tune.SPACES["crossq"]
     points = tune.load_points(str(START.with_name("crossq.yml")), space)
-    assert len(points) == 7 and points[1] == {**points[0], "lr_schedule": "linear"}
+    assert len(points) == 11 and points[1] == {**points[0], "lr_schedule": "linear"}
+    assert points[7] == {**points[3], "pre_tanh_penalty": 1e-3} and points[8] == {**points[7], "lr_schedule": "linear"}
+    assert [points[k] == {**points[7], "actor_average": v} for k, v in ((9, 0.005), (10, 0.002))] == [True, True]
+    averaged = cfg.resolve(tune.entry_of(points[9], space))
+    assert averaged["actor_average"] == 0.005 and "actor_average" not in tune.overrides(points[7], space)
     assert points[5] == {**points[2], "pre_tanh_penalty": 1e-3} and points[6] == {**points[4], "pre_tanh_penalty": 1e-3}
     penalised = cfg.resolve(tune.entry_of(points[5], space))["policy_kwargs"]
     assert (
@@ -192,16 +196,16 @@ def test_the_crossq_searchs_first_point_is_crossqs_update_on_the_default_entry()
 
 
 def test_a_point_that_ran_before_a_choice_joined_its_space_is_not_enqueued_again() -> None:
-    """The crossq search's first point ran before ``policy_delay`` and ``pre_tanh_penalty`` were choices; its
-    designed point states the first (1, as it ran) and leaves the second out (0, as it ran): the search enqueues
-    the points it has not run, not that one, each with every choice stated."""
+    """The crossq search's first point ran before ``policy_delay``, ``pre_tanh_penalty`` and ``actor_average`` were
+    choices; its designed point states the first (1, as it ran) and leaves the others out (0, as it ran): the
+    search enqueues the points it has not run, not that one, each with every choice stated."""
     space = tune.SPACES["crossq"]
     points = tune.load_points(str(START.with_name("crossq.yml")), space)
     study = optuna.create_study(direction="maximize")
     study.enqueue_trial(points[0])
     asked = study.ask()
     space.sample(asked)
-    later = ("policy_delay", "pre_tanh_penalty")  # choices that joined the space after the point ran
+    later = ("policy_delay", "pre_tanh_penalty", "actor_average")  # choices that joined the space after it ran
     as_it_ran = {k: v for k, v in asked.params.items() if k not in later}
     distributions = {k: v for k, v in asked.distributions.items() if k not in later}
     study.tell(asked, state=optuna.trial.TrialState.FAIL)
@@ -210,7 +214,42 @@ def test_a_point_that_ran_before_a_choice_joined_its_space_is_not_enqueued_again
     waiting = study.get_trials(states=(optuna.trial.TrialState.WAITING,))
     assert [t.system_attrs["fixed_params"] for t in waiting] == [space.completed(p) for p in points[1:]]
     penalties = [t.system_attrs["fixed_params"]["pre_tanh_penalty"] for t in waiting]
-    assert penalties == [0.0, 0.0, 0.0, 0.0, 1e-3, 1e-3]  # stated for every point, none left to TPE
+    assert penalties == [
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        1e-3,
+        1e-3,
+        1e-3,
+        1e-3,
+        1e-3,
+        1e-3,
+    ]  # stated for every point, none left to TPE
+    averages = [t.system_attrs["fixed_params"]["actor_average"] for t in waiting]
+    assert averages == [0.0] * 8 + [0.005, 0.002]
+
+
+def test_a_confirm_run_from_before_a_choice_joined_still_counts() -> None:
+    """A confirm run that finished before ``actor_average`` joined the crossq space ran with the actor acting (0):
+    it is the search trial's setting, so the confirm does not enqueue that trial again."""
+    space = tune.SPACES["crossq"]
+    storage = optuna.storages.InMemoryStorage()
+    search = optuna.create_study(study_name="s", storage=storage, direction="maximize")
+    old = {"update": "256x1", "policy_delay": 3, "pre_tanh_penalty": 1e-3}
+    distributions = {
+        "update": optuna.distributions.CategoricalDistribution(["256x1", "128x2"]),
+        "policy_delay": optuna.distributions.CategoricalDistribution([1, 2, 3]),
+        "pre_tanh_penalty": optuna.distributions.CategoricalDistribution([0.0, 1e-3, 1e-2]),
+    }
+    search.add_trial(optuna.trial.create_trial(params=old, distributions=distributions, value=5000.0,
+                                               user_attrs={"returns": [5000.0]}))  # fmt: skip
+    confirm = optuna.create_study(study_name=tune.confirm_name("s"), storage=storage, direction="maximize")
+    confirm.add_trial(optuna.trial.create_trial(params=old, distributions=distributions, value=6000.0,
+                                                user_attrs={"search_trial": 0, "returns": [6000.0]}))  # fmt: skip
+    tune.open_confirm(storage, search, 1, space)
+    assert [t.state for t in confirm.get_trials()] == [optuna.trial.TrialState.COMPLETE]
+    assert tune.best_setting(storage, "s", space=space)[1] == [5000.0, 6000.0]
 
 
 @pytest.mark.parametrize(("entry", "trial"), [("HalfCheetah-v5-crossq", 11), ("HalfCheetah-v5-crossq-delay3", 12)])
@@ -256,7 +295,7 @@ def test_a_confirm_runs_the_search_trials_setting_whole() -> None:
     confirm = optuna.create_study(study_name=tune.confirm_name("s"), storage=storage, direction="maximize")
     confirm.enqueue_trial(old, user_attrs={"search_trial": 0, "enqueued": True})  # as before: not whole
     tune.open_confirm(storage, search, 1, space)
-    whole = {**old, "policy_delay": 1, "pre_tanh_penalty": 0.0}
+    whole = {**old, "policy_delay": 1, "pre_tanh_penalty": 0.0, "actor_average": 0.0}
     states = [(t.state, t.system_attrs["fixed_params"]) for t in confirm.get_trials()]
     assert states == [(optuna.trial.TrialState.FAIL, old), (optuna.trial.TrialState.WAITING, whole)]
     assert confirm.get_trials()[0].datetime_start is None  # given up before it ran: never recorded
@@ -266,7 +305,8 @@ def test_a_confirm_runs_the_search_trials_setting_whole() -> None:
     confirm.add_trial(optuna.trial.create_trial(
         params=drawn, value=7000.0, user_attrs={"search_trial": 0, "returns": [7000.0]},
         distributions={**distributions, "policy_delay": optuna.distributions.CategoricalDistribution([1, 2, 3]),
-                       "pre_tanh_penalty": optuna.distributions.CategoricalDistribution([0.0, 1e-3, 1e-2])},
+                       "pre_tanh_penalty": optuna.distributions.CategoricalDistribution([0.0, 1e-3, 1e-2]),
+                       "actor_average": optuna.distributions.CategoricalDistribution([0.0, 0.002, 0.005])},
     ))  # fmt: skip
     assert tune.best_setting(storage, "s", space=space)[1] == [5000.0]  # the other setting's 7,000 left out
     assert not tune.same_setting(old, drawn, space) and tune.same_setting(old, whole, space)

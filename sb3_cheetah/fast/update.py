@@ -40,11 +40,22 @@ class FastUpdate:
     :param actor_lr: the actor's initial learning rate
     :param critic_lr: the critic's initial learning rate
     :param target_networks: False: CrossQ's update (:meth:`step` says how), on the Python step
+    :param actor_average: without target networks, τ̄ of the Polyak average of the actor kept in its target
+        after each actor update (:class:`~sb3_cheetah.PaperDDPG`'s ``actor_average``); 0: none
     """
 
-    def __init__(self, policy: TD3Policy, actor_lr: float, critic_lr: float, target_networks: bool = True) -> None:
+    def __init__(
+        self,
+        policy: TD3Policy,
+        actor_lr: float,
+        critic_lr: float,
+        target_networks: bool = True,
+        actor_average: float = 0.0,
+    ) -> None:
         self.online, (critic_flat, actor_flat) = flatten_modules_([policy.critic, policy.actor], True)
-        self.target, _ = flatten_modules_([policy.critic_target, policy.actor_target], False)
+        self.target, (_, actor_target_flat) = flatten_modules_([policy.critic_target, policy.actor_target], False)
+        self.actor_average = actor_average
+        self._actor_flats = (actor_target_flat.detach(), actor_flat.detach())  # views of the storages
         kwargs = policy.optimizer_kwargs
         self.actor_optimizer = make_optimizer(policy.optimizer_class, actor_flat, actor_lr, kwargs)
         self.critic_optimizer = make_optimizer(policy.optimizer_class, critic_flat, critic_lr, kwargs)
@@ -176,9 +187,13 @@ class FastUpdate:
         self.mu.backward(tanh_backward(d_actions, actions), mu_inputs)  # tanh' = 1 - tanh^2
         self.actor_step()
 
-        # Targets, eq. (11): x' <- τ x + (1 - τ) x', critic and actor in one op.
+        # Targets, eq. (11): x' <- τ x + (1 - τ) x', critic and actor in one op; without them, the acting actor's
+        # average, the same with τ̄ (one lerp as the SB3 path's per tensor: elementwise, so the same floats).
         if self.target_networks:
             self.target.lerp_(self.online, tau)
+        elif self.actor_average:
+            average, actor_flat = self._actor_flats
+            average.lerp_(actor_flat, self.actor_average)
         self._q_pi_sum.add_(q_pi)
         self._actor_count += 1
 

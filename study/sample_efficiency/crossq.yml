@@ -42,3 +42,10 @@ enqueue:
   # tuning seed 1102 (5,600 at 45,000 steps, 4,148 at 50,000).
   - {<<: *crossq, policy_delay: 3, pre_tanh_penalty: 0.001}  # 7: point 3 with the penalty
   - {<<: *crossq, policy_delay: 3, pre_tanh_penalty: 0.001, lr_schedule: linear}  # 8: point 7, rates decayed
+  # Added while points 7-8's confirm ran, before any run of them (README.md beside this file, section 5): the actor's
+  # Polyak average acts (PaperDDPG's actor_average, τ̄), against the swings of the periodic evaluations on tuning
+  # seeds without target networks (trial 12 on 1105: 3,596, 1,811, 2,889 at 30,000-40,000 steps; trial 17 on 1106:
+  # 3,475, 311, 5,123). τ̄ 0.005 is DDPG's own τ (about 200 actor updates, 600 steps at policy delay 3); 0.002 a
+  # longer average (1,500 steps), which lags the learning actor more.
+  - {<<: *crossq, policy_delay: 3, pre_tanh_penalty: 0.001, actor_average: 0.005}  # 9: point 7, its average acting
+  - {<<: *crossq, policy_delay: 3, pre_tanh_penalty: 0.001, actor_average: 0.002}  # 10: the same, a longer average

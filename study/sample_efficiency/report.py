@@ -51,6 +51,7 @@ CHANGES = {
     "lr_schedule": lambda v: "rates decayed linearly to 0" if v == "linear" else "constant rates",
     "policy_delay": lambda v: f"the actor on one update in {v} (policy delay)" if v > 1 else "no policy delay",
     "pre_tanh_penalty": lambda v: f"pre-tanh penalty λ {v:g}" if v else "no pre-tanh penalty",
+    "actor_average": lambda v: f"the actor's average acts (τ̄ {v:g})" if v else "the actor itself acts",
 }
 
 
