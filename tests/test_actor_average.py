@@ -3,11 +3,11 @@ weights, kept in the policy's ``actor_target``; the critic's target and the acto
 
 from __future__ import annotations
 
-import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
 from stable_baselines3.common.logger import configure
+from test_crossq import model as crossq_model
 
 from sb3_cheetah.algorithm import PaperDDPG
 from sb3_cheetah.config import ConfigError, resolve
@@ -16,18 +16,8 @@ AVERAGE = 0.1  # large, so that a few updates move the average far from both the
 
 
 def model(**kwargs: object) -> PaperDDPG:
-    settings: dict = {
-        "learning_starts": 0,
-        "batch_size": 8,
-        "buffer_size": 100,
-        "seed": 0,
-        "device": "cpu",
-        "target_networks": False,
-        "actor_average": AVERAGE,
-        "policy_delay": 2,
-        "policy_kwargs": {"net_arch": [32, 24], "batch_norm": True},
-    }
-    return PaperDDPG(env=gym.make("Pendulum-v1"), **{**settings, **kwargs})
+    """test_crossq's small CrossQ model on Pendulum, its average acting, the actor on every second update."""
+    return crossq_model(**{"actor_average": AVERAGE, "policy_delay": 2, **kwargs})
 
 
 def actor_weights(m: PaperDDPG, target: bool = False) -> list[np.ndarray]:
