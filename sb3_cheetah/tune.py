@@ -295,7 +295,7 @@ class Objective:
             folder = fresh_folder(self.out / f"trial_{trial.number}" / f"seed_{seed}")
             entry = self.space.base_entry
             cmd = train_command(entry, params, seed, folder, self.extra, self.n_timesteps, self.eval_freq)
-            if on_eval is None and (done := recorded_seed(trial, seed, cmd, folder)) is not None:
+            if on_eval is None and (done := recorded_seed(trial, seed, cmd, folder, self.space)) is not None:
                 values.append(take_seed(trial, done, seed))  # finished before an interrupt, on any machine
                 trial.set_user_attr("returns", values)
                 continue
@@ -332,15 +332,18 @@ SEED_ATTRS = ("command", "run", "cpu", "code", "steps_per_s", "time_split")
 """A seed's user attributes in a trial's record (``<name>_<seed>``), beside its place in ``returns``."""
 
 
-def recorded_seed(trial: optuna.Trial, seed: int, cmd: list[str], folder: Path) -> optuna.trial.FrozenTrial | None:
+def recorded_seed(
+    trial: optuna.Trial, seed: int, cmd: list[str], folder: Path, space: Space | None = None
+) -> optuna.trial.FrozenTrial | None:
     """A failed earlier attempt at the trial's setting whose record holds ``seed``'s finished run of the same
     training (its first command is ``cmd`` with that attempt's folder in ``folder``'s place). A fresh machine has
     lost that attempt's folders but not its record (``docs/trials``), so a point run again trains such a seed no
-    second time. None: none."""
+    second time. The setting is compared completed by ``space`` (:func:`same_setting`): an attempt from before a
+    choice joined the space lacks it in its parameters. None: none."""
     wanted = shipping.command_line(cmd)
     for other in trial.study.get_trials(deepcopy=False, states=(TrialState.FAIL,)):
         seeds, returns = other.user_attrs.get("seeds", []), other.user_attrs.get("returns", [])
-        if other.number == trial.number or other.params != trial.params or seed not in seeds:
+        if other.number == trial.number or not same_setting(other.params, trial.params, space) or seed not in seeds:
             continue
         first, run = other.user_attrs.get(f"command_{seed}"), other.user_attrs.get(f"run_{seed}")
         if seeds.index(seed) >= len(returns) or first is None or run is None:

@@ -84,11 +84,12 @@ def test_an_enqueued_point_and_its_retry_run_whole_and_a_sample_may_be_pruned() 
     assert not tune.designed(study.ask())  # TPE's own sample
 
 
-def test_a_point_run_again_on_a_fresh_machine_takes_the_seeds_its_record_finished(tmp_path: Path, monkeypatch) -> None:
-    """The earlier attempt finished seed 5 and was interrupted in seed 6 on a machine that is gone with its folders:
-    its record alone lets the retry take seed 5 as it finished and train seed 6 only (of the same training)."""
-    space = tune.SPACES["sample-efficient"]
-    point = tune.load_points(str(START), space)[0]
+def retry_trains(
+    tmp_path: Path, monkeypatch, space: tune.Space, point: dict, joined: str | None = None
+) -> optuna.Study:
+    """An earlier attempt at ``point`` that finished seed 5 and was interrupted in seed 6 on a machine that is gone
+    with its folders (its parameters without the choice ``joined``: it predates that choice); the point run again
+    for 2,000 steps (the same training) trains seed 6 only, for 3,000 (another) both. The study, for its record."""
     study = optuna.create_study(direction="maximize")
     study.enqueue_trial(point)
     earlier = study.ask()
@@ -97,10 +98,18 @@ def test_a_point_run_again_on_a_fresh_machine_takes_the_seeds_its_record_finishe
     cmd = tune.train_command(space.base_entry, params, 5, folder, ["num_threads:1"], 2000, 500)
     attrs = {"seeds": [5, 6], "returns": [1234.5], "command_5": shipping.command_line(cmd), "code_5": ["abc1234"]}
     attrs |= {"run_5": str(folder / "ddpg" / "HalfCheetah-v5_1"), "cpu_5": [machine.cpu_kind()], "steps_per_s_5": 300.0}
-    for key, value in attrs.items():
-        earlier.set_user_attr(key, value)
-    tune.store_curves(earlier, "curves_5", {"eval/mean_reward": [[500.0, 1.0]]})
     study.tell(earlier, state=optuna.trial.TrialState.FAIL)
+    kept = {k: v for k, v in earlier.params.items() if k != joined}
+    study = optuna.create_study(direction="maximize")  # the record as a fresh machine reads it
+    study.add_trial(
+        optuna.trial.create_trial(
+            state=optuna.trial.TrialState.FAIL,
+            params=kept,
+            distributions={k: earlier.distributions[k] for k in kept},
+            user_attrs=attrs,
+            system_attrs={"curves_5": {"eval/mean_reward": [[500.0, 1.0]]}},
+        )
+    )
     trained: list[str] = []
 
     def train(cmd: list[str], *args: object, **kwargs: object) -> None:
@@ -122,6 +131,22 @@ def test_a_point_run_again_on_a_fresh_machine_takes_the_seeds_its_record_finishe
     assert {k: retry[k] for k in attrs if k.endswith("_5")} == {k: v for k, v in attrs.items() if k.endswith("_5")}
     assert study.trials[1].system_attrs["curves_5"] == {"eval/mean_reward": [[500.0, 1.0]]}
     assert "from_trial_5" not in study.trials[2].user_attrs
+    return study
+
+
+def test_a_point_run_again_on_a_fresh_machine_takes_the_seeds_its_record_finished(tmp_path: Path, monkeypatch) -> None:
+    """Its record alone lets the retry take the seed it finished and train the other only."""
+    space = tune.SPACES["sample-efficient"]
+    retry_trains(tmp_path, monkeypatch, space, tune.load_points(str(START), space)[0])
+
+
+def test_an_attempt_from_before_a_choice_joined_gives_its_finished_seeds(tmp_path: Path, monkeypatch) -> None:
+    """A confirm attempt recorded before ``actor_average`` joined the crossq space lacks it among its parameters;
+    its setting is the same (the choice at its earlier value, 0), so its finished seed is not trained again."""
+    space = tune.SPACES["crossq"]
+    point = space.completed(tune.load_points(str(START.with_name("crossq.yml")), space)[7])  # as --confirm enqueues it
+    study = retry_trains(tmp_path, monkeypatch, space, point, joined="actor_average")
+    assert "actor_average" not in study.trials[0].params and study.trials[1].params["actor_average"] == 0.0
 
 
 @pytest.mark.slow
