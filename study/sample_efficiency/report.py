@@ -235,6 +235,20 @@ def confirmed(search: list[dict[str, Any]], confirm: list[dict[str, Any]]) -> li
     return sorted(merged, key=lambda t: (t["state"] != "COMPLETE", -statistics.fmean(t["user_attrs"]["returns"])))
 
 
+def highest(confirm: list[dict[str, Any]]) -> list[str]:
+    """The confirmed trial of the highest mean over all its seeds (``confirm``: :func:`confirmed`'s order), for the
+    README's step that reads it (which round, if any, it leads to)."""
+    done = [t for t in confirm if t["state"] == "COMPLETE"]
+    if not done:
+        return []
+    top = done[0]["user_attrs"]["returns"]
+    return [
+        f"Highest mean over its {len(top)} tuning seeds: trial {done[0]['number']} ({statistics.fmean(top):,.0f}); "
+        "the study's README (section 4, step 3) says what follows from it.",
+        "",
+    ]
+
+
 def round_split(runs: dict[str, list[dict[str, Any]]], name: Callable[[dict[str, Any]], str]) -> str:
     """Per setting of a round: its runs' mean wall time, the share of it in updates and in evaluations (runs
     recorded with a time split), the CPU kinds and code versions that ran them."""
@@ -455,12 +469,13 @@ def page(records: Records, plans: list[tuple[dict[str, Any], Path]], anchors: di
         "## Confirmed on more tuning seeds",
         "",
         "The crossq search's best trials on its three tuning seeds (the four best by the study's README, section 3,"
-        " the six best by section 4, each written before these runs), each run again on five more "
-        f"(`docs/trials/sb3_cheetah-tune-crossq-confirm.jsonl`; {len(confirm)} begun): the next candidate is the "
-        "highest mean over the eight within the time budget. Columns as above.",
+        " the six best by section 4, the eight best by section 5, each written before these runs), each run again on "
+        f"five more (`docs/trials/sb3_cheetah-tune-crossq-confirm.jsonl`; {len(confirm)} begun): the next candidate is "
+        "the highest mean over the eight within the time budget. Columns as above.",
         "",
         *(trials_table(confirm, cq_first, cq_text, confirm[0]["user_attrs"]["seeds"]) if confirm else ["Not run yet."]),
         "",
+        *highest(confirm),
         *left_out(crossq, records.confirm),
         *(
             line
