@@ -191,7 +191,10 @@ def test_an_interrupted_search_goes_on_from_the_runs_it_left_and_records_each_ru
 def test_the_crossq_searchs_first_point_is_crossqs_update_on_the_default_entry() -> None:
     space = tune.SPACES["crossq"]
     points = tune.load_points(str(START.with_name("crossq.yml")), space)
-    assert len(points) == 11 and points[1] == {**points[0], "lr_schedule": "linear"}
+    assert len(points) == 13 and points[1] == {**points[0], "lr_schedule": "linear"}
+    assert points[11] == {**points[7], "critic": "512-512"} and points[12] == {**points[3], "critic": "512-512"}
+    wide = cfg.resolve(tune.entry_of(points[12], space))["policy_kwargs"]["net_arch"]
+    assert wide == {"pi": [400, 300], "qf": [512, 512]}
     assert points[7] == {**points[3], "pre_tanh_penalty": 1e-3} and points[8] == {**points[7], "lr_schedule": "linear"}
     assert [points[k] == {**points[7], "actor_average": v} for k, v in ((9, 0.005), (10, 0.002))] == [True, True]
     averaged = cfg.resolve(tune.entry_of(points[9], space))

@@ -49,3 +49,9 @@ enqueue:
   # longer average (1,500 steps), which lags the learning actor more.
   - {<<: *crossq, policy_delay: 3, pre_tanh_penalty: 0.001, actor_average: 0.005}  # 9: point 7, its average acting
   - {<<: *crossq, policy_delay: 3, pre_tanh_penalty: 0.001, actor_average: 0.002}  # 10: the same, a longer average
+  # Added after section 5's confirm, before any run of them (README.md beside this file, section 6): CrossQ's wide
+  # critic (2,048 units in its paper) at the width this space allows within the time budget, 512-512 (about twice
+  # the 400-300 critic's multiply-adds), on point 7 (no seed of its eight lost to a saturated actor) and on point 3
+  # (trial 12, the highest mean over eight tuning seeds).
+  - {<<: *crossq, policy_delay: 3, pre_tanh_penalty: 0.001, critic: 512-512}  # 11: point 7, the critic 512-512
+  - {<<: *crossq, policy_delay: 3, critic: 512-512}  # 12: point 3, the critic 512-512
