@@ -253,9 +253,11 @@ def test_a_point_that_ran_before_a_choice_joined_its_space_is_not_enqueued_again
         1e-3,
         1e-3,
         1e-3,
+        1e-3,
+        0.0,
     ]  # stated for every point, none left to TPE
     averages = [t.system_attrs["fixed_params"]["actor_average"] for t in waiting]
-    assert averages == [0.0] * 8 + [0.005, 0.002]
+    assert averages == [0.0] * 8 + [0.005, 0.002, 0.0, 0.0]
 
 
 def test_a_confirm_run_from_before_a_choice_joined_still_counts() -> None:
