@@ -71,10 +71,12 @@ def setting(
     layer_norm: str = "none",
     crossq: bool = False,
     policy_delay: int = 1,
+    critic: list[int] | None = None,
 ) -> dict:
     """One benchmark setting: batch size, gradient steps per environment step, hidden layers, learning rate, noise
     (``ou``: the paper's OU θ 1 σ 0.1 dt 1; ``gaussian``: σ 0.1), layer norm (:class:`PaperPolicy`'s), CrossQ's
-    update (no target networks, the critic batch-renormalised) and the policy delay."""
+    update (no target networks, the critic batch-renormalised), the policy delay and the critic's hidden layers
+    where they differ from the actor's (``net_arch``)."""
     return dict(
         batch_size=batch_size,
         gradient_steps=gradient_steps,
@@ -84,6 +86,7 @@ def setting(
         layer_norm=layer_norm,
         crossq=crossq,
         policy_delay=policy_delay,
+        critic=critic,
     )
 
 
@@ -108,6 +111,8 @@ SETTINGS: dict[str, dict[str, Any]] = {
     "crossq-delay3": setting(256, 1, [400, 300], 1e-3, "gaussian", crossq=True, policy_delay=3),  # its point 4
     # HalfCheetah-v5-crossq (the crossq search's trial 11): CrossQ's update, two steps on batches of 128
     "crossq-128x2": setting(128, 2, [400, 300], 1e-3, "gaussian", crossq=True),
+    # the crossq search's points 11 and 12 (trials 24, 25): HalfCheetah-v5-crossq-delay3 with a 512-512 critic
+    "crossq-delay3-512": setting(256, 1, [400, 300], 1e-3, "gaussian", crossq=True, policy_delay=3, critic=[512, 512]),
 }
 VARIANT_TEXT = {
     "stock": "stable_baselines3.DDPG as users run it",
@@ -155,7 +160,7 @@ def make_model(variant: str, setting: str, learning_starts: int, device: str = "
         action_noise=noise or NormalActionNoise(zero, sigma),
         seed=seed,
         device=device,
-        policy_kwargs={"net_arch": s["net_arch"]},
+        policy_kwargs={"net_arch": {"pi": s["net_arch"], "qf": s["critic"]} if s["critic"] else s["net_arch"]},
     )
     if s["layer_norm"] != "none":  # SB3's MlpPolicy has no layer norm: both variants take PaperPolicy
         common["policy_kwargs"].update(layer_norm=s["layer_norm"], init="torch")
@@ -538,6 +543,7 @@ def setting_text(name: str) -> str:
     layer += ", CrossQ's update (no targets, critic batch-renormalised)" if s["crossq"] else ""
     layer += f", the actor on one update in {s['policy_delay']}" if s["policy_delay"] > 1 else ""
     net = "-".join(map(str, s["net_arch"]))
+    net += f" actor, {'-'.join(map(str, s['critic']))} critic" if s["critic"] else ""
     updates = f"batch {s['batch_size']} × {s['gradient_steps']} update(s) per step"
     return f"{updates}, {net} networks, {s['noise']} noise{layer}"
 

@@ -231,3 +231,15 @@ def test_two_versions_ratio_is_the_geometric_mean_over_rounds_with_its_interval(
     factors = (2.0, 0.5, 1.0)
     runs["fast@abc"] = [{"steps_per_s": r["steps_per_s"] * f} for r, f in zip(runs["fast"], factors, strict=True)]
     assert "paper 1.000× [" in bench.versions_text(["fast", "fast@abc"], record)  # 1/2, 2 and 1: their geometric mean
+
+
+@pytest.mark.parametrize("variant", ["stock", "fast"])
+def test_a_setting_with_its_own_critic_builds_that_critic_and_the_actor_it_names(variant: str) -> None:
+    """``crossq-delay3-512``: the actor 400-300, the critic 512-512, on both update paths; the page says so."""
+    model = bench.make_model(variant, "crossq-delay3-512", learning_starts=50)
+    widths = {
+        name: [m.out_features for m in net.modules() if isinstance(m, th.nn.Linear)]
+        for name, net in (("actor", model.actor), ("critic", model.critic))
+    }
+    assert widths == {"actor": [400, 300, 6], "critic": [512, 512, 1]}
+    assert "400-300 actor, 512-512 critic networks" in bench.setting_text("crossq-delay3-512")
