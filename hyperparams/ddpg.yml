@@ -109,6 +109,25 @@ HalfCheetah-v5-crossq-delay3:
   gradient_steps: 1
   policy_delay: 3
 
+# The same with a wider critic (512-512) and the actor's pre-tanh penalty (PaperPolicy's pre_tanh_penalty, 1e-3,
+# against an actor saturated at its bounds). The crossq search's trial 24 (python -m sb3_cheetah.tune --space crossq
+# --study sb3_cheetah-tune-crossq --best --trial 24), chosen before its round by section 6 of
+# study/sample_efficiency/README.md: the highest mean over the eight tuning seeds 1100-1107 of the search's ten best
+# trials (docs/sample-efficiency.md). Its round: study/sample_efficiency/plan-3.yml.
+HalfCheetah-v5-crossq-delay3-wide:
+  <<: *crossq
+  batch_size: 256
+  gradient_steps: 1
+  policy_delay: 3
+  policy_kwargs:
+    net_arch: {pi: [400, 300], qf: [512, 512]}
+    init: paper
+    final_layer_bound: 3.0e-3
+    layer_norm: none
+    batch_norm: true
+    pre_tanh_penalty: 1.0e-3
+    optimizer_kwargs: {betas: [0.5, 0.999]}
+
 # The 1M-step setting (docs/scale.md): CleanRL's DDPG for MuJoCo (256-256 networks with PyTorch's default init,
 # Adam 3e-4 for both networks, Gaussian noise 0.1, 25,000 random steps, a buffer that keeps every step), with the
 # actor updated at every gradient step as in DDPG (CleanRL's script delays it by default: TD3's trick), on batches

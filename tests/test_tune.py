@@ -282,7 +282,10 @@ def test_a_confirm_run_from_before_a_choice_joined_still_counts() -> None:
     assert tune.best_setting(storage, "s", space=space)[1] == [5000.0, 6000.0]
 
 
-@pytest.mark.parametrize(("entry", "trial"), [("HalfCheetah-v5-crossq", 11), ("HalfCheetah-v5-crossq-delay3", 12)])
+@pytest.mark.parametrize(
+    ("entry", "trial"),
+    [("HalfCheetah-v5-crossq", 11), ("HalfCheetah-v5-crossq-delay3", 12), ("HalfCheetah-v5-crossq-delay3-wide", 24)],
+)
 def test_the_crossq_entries_are_their_search_trials_read_from_the_record_on_a_fresh_machine(
     tmp_path: Path, entry: str, trial: int
 ) -> None:

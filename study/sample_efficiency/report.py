@@ -37,7 +37,11 @@ ALONE_RECORD = "sample-efficiency-alone.jsonl"  # runs timed alone (python -m st
 LONGER_RECORD = "sample-efficiency-300k.jsonl"  # the candidate at 300,000 steps (plan.yml's longer)
 FIGURE = Path("docs/sample-efficiency/round.png")
 # The pre-registered rounds in the order they were written (README.md beside this file), each with its figure.
-PLANS = {"plan.yml": FIGURE, "plan-2.yml": FIGURE.with_name("round-2.png")}
+PLANS = {
+    "plan.yml": FIGURE,
+    "plan-2.yml": FIGURE.with_name("round-2.png"),
+    "plan-3.yml": FIGURE.with_name("round-3.png"),
+}
 ORDINALS = {2: ("second", "Two", "two"), 3: ("third", "Three", "three"), 4: ("fourth", "Four", "four")}
 
 # How each parameter of the sample-efficient space (sb3_cheetah.tune.sample_efficient) reads as a change.
@@ -469,7 +473,8 @@ def page(records: Records, plans: list[tuple[dict[str, Any], Path]], anchors: di
         "## Confirmed on more tuning seeds",
         "",
         "The crossq search's best trials on its three tuning seeds (the four best by the study's README, section 3,"
-        " the six best by section 4, the eight best by section 5, each written before these runs), each run again on "
+        " the six best by section 4, the eight best by section 5, the ten best by section 6, each written before these"
+        " runs), each run again on "
         f"five more (`docs/trials/sb3_cheetah-tune-crossq-confirm.jsonl`; {len(confirm)} begun): the next candidate is "
         "the highest mean over the eight within the time budget. Columns as above.",
         "",
