@@ -781,23 +781,54 @@ def lower_median(returns: dict[int, float]) -> int:
     return ranked[(len(ranked) - 1) // 2]
 
 
-def ship(out: Path, label: str, commit: str, models: Path, seeds: Sequence[int] | None = None) -> Path:
-    """Ship the run of :func:`entry_runs` (of ``seeds`` only, if given) whose final return is the lower median (a
-    typical seed, not the best) as ``<models>/<entry>.zip`` (weights only) with its provenance in ``<entry>.yml``."""
+def ship_choice(local: dict[int, float], recorded: dict[int, float]) -> tuple[int, dict[int, float]]:
+    """The seed to ship, the lower median of the local runs' final returns and the committed record's ``recorded``
+    ones together (a round's seeds may have been trained on machines whose run folders are gone; the record's value
+    is the one kept where both have a seed), with those returns. Its run must be local: a ``ValueError`` names it
+    when it is not."""
+    returns = local | recorded
+    seed = lower_median(returns)
+    if seed not in local:
+        raise ValueError(f"its lower-median seed {seed} has no finished run here (local: {sorted(local)})")
+    return seed, returns
+
+
+def shipped_seed(
+    out: Path, label: str, seeds: Sequence[int] | None = None, recorded: dict[int, float] | None = None
+) -> tuple[int, dict[int, float], dict[int, tuple[Path, dict[str, Any]]]]:
+    """:func:`ship_choice` over ``label``'s finished runs under ``out`` (of ``seeds`` only, if given), with the
+    runs themselves."""
     runs = {s: r for s, r in entry_runs(out, label).items() if seeds is None or s in seeds}
     if not runs:
         raise ValueError(f"ship={label!r}: none of its finished runs is of the seeds {list(seeds or [])}")
-    seed = lower_median({s: final["mean_return"] for s, (_, final) in runs.items()})
+    try:
+        seed, returns = ship_choice({s: final["mean_return"] for s, (_, final) in runs.items()}, recorded or {})
+    except ValueError as error:
+        raise ValueError(f"ship={label!r}: {error}") from None
+    return seed, returns, runs
+
+
+def ship(
+    out: Path,
+    label: str,
+    commit: str,
+    models: Path,
+    seeds: Sequence[int] | None = None,
+    recorded: dict[int, float] | None = None,
+) -> Path:
+    """Ship the run of :func:`shipped_seed` (a typical seed, not the best) as ``<models>/<entry>.zip`` (weights
+    only) with its provenance in ``<entry>.yml``."""
+    seed, returns, runs = shipped_seed(out, label, seeds, recorded)
     run, final = runs[seed]
     names = {"tuned": "the tuned default (HalfCheetah-v5)", "paper": "the paper's best configuration"}
     what = names.get(label, f"the entry {label}")
     provenance = {
-        "setting": f"{what}, the lower median of its {len(runs)} holdout seeds",
+        "setting": f"{what}, the lower median of its {len(returns)} holdout seeds",
         "command": (run / "HalfCheetah-v5" / "command.txt").read_text().strip(),
         "seed": seed,
         "final_mean_return": final["mean_return"],
         "final_returns": final["returns"],
-        "seeds_of_this_entry": {s: round(runs[s][1]["mean_return"], 1) for s in sorted(runs)},
+        "seeds_of_this_entry": {s: round(returns[s], 1) for s in sorted(returns)},
         "code_version": commit,
     }
     return shipping.ship(run, ENTRIES.get(label, label), provenance, models)

@@ -86,6 +86,18 @@ def test_any_entry_runs_into_a_record_of_its_own_and_bad_input_is_refused(
     assert run["label"] == "HalfCheetah-v5-paper" and "--entry HalfCheetah-v5-paper" in run["command"]
 
 
+def test_the_shipped_seed_is_the_lower_median_of_the_record_and_the_local_runs_together() -> None:
+    # The third round's returns (docs/trials/sample-efficiency-round.jsonl); only 9202-9209 were trained here.
+    recorded = {9200: 6583.4, 9201: 5865.4, 9202: 6333.9, 9203: 4850.3, 9204: 5774.7}
+    recorded |= {9205: 5592.0, 9206: 6195.3, 9207: 5919.3, 9208: 6856.4, 9209: 6831.0}
+    local = {s: v for s, v in recorded.items() if s >= 9202}
+    seed, returns = holdout.ship_choice(local, recorded)
+    assert seed == 9207 and returns == recorded  # sorted, the fifth of ten: 4,850 5,592 5,775 5,865 5,919 ...
+    assert holdout.ship_choice({9203: 4850.3}, {})[0] == 9203  # without a record: the local runs alone
+    with pytest.raises(ValueError, match="lower-median seed 9201 has no finished run here"):
+        holdout.ship_choice({9200: 6583.4}, {9201: 5865.4, 9203: 4850.3})  # the median's folder is elsewhere
+
+
 @pytest.mark.slow
 def test_a_round_stopped_mid_run_records_what_finished_and_goes_on_from_the_checkpoint(tmp_path: Path) -> None:
     """Ctrl-C while seed 5 trains and seed 4 has finished (one worker): exit 130, seed 4 in the record at once, seed

@@ -545,19 +545,25 @@ def main(argv: list[str] | None = None) -> int:
         records(tune.confirm_name(CROSSQ_STUDY)),
     )
     text = page(Records(*searches), plans, anchors)
+    # the round's record gives every seed's return: some were trained where their run folders are gone
+    recorded = {r["seed"]: r["mean_return"] for r in round_runs if r["label"] == plan["candidate"]}
+    recorded = {s: v for s, v in recorded.items() if s in plan["seeds"]}
     if args.ship:  # before anything is written
         from study import holdout
 
         if not plan["candidate"]:
             fail(f"ship=True is invalid: {args.plan} names no candidate yet")
         try:
-            holdout.entry_runs(Path(args.out), plan["candidate"])
+            holdout.shipped_seed(Path(args.out), plan["candidate"], plan["seeds"], recorded)
         except ValueError as error:
             fail(str(error))
     files.atomic_text(Path(args.page), text)
     print(args.page)
     if args.ship:
-        print(holdout.ship(Path(args.out), plan["candidate"], shipping.code_version(), holdout.MODELS, plan["seeds"]))
+        shipped = holdout.ship(
+            Path(args.out), plan["candidate"], shipping.code_version(), holdout.MODELS, plan["seeds"], recorded
+        )
+        print(shipped)
     return 0
 
 
