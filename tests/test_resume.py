@@ -115,16 +115,21 @@ def test_checkpoint_is_model_and_buffer_of_one_step(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_kill_9_never_leaves_a_model_without_its_buffer(tmp_path: Path) -> None:
-    # Killed at moments spread over a checkpoint interval (some land inside a write).
-    for attempt, delay in enumerate((0.1, 0.5, 0.9, 1.4)):
+    # Killed at moments spread over a checkpoint interval, measured on this machine (the last two bracket the
+    # 1,500-step checkpoint's write); four intervals are left to run, so every kill lands mid-run.
+    for attempt, fraction in enumerate((0.05, 0.5, 0.97, 1.03)):
         tmp = tmp_path / str(attempt)
         tmp.mkdir()
         run = tmp / "logs" / "ddpg" / "Pendulum-v1_1"
         proc = train(tmp, *RUN_ARGS)
         wait_for(model_path(run, 500))
-        time.sleep(delay)
+        start = time.monotonic()
+        wait_for(model_path(run, 1000))
+        interval = time.monotonic() - start
+        time.sleep(fraction * interval)
         proc.kill()
         proc.wait()
+        assert proc.returncode == -signal.SIGKILL  # killed, not finished
         newest = checkpoint_steps(run)[0]
         model = PaperDDPG.load(model_path(run, newest), device="cpu")
         model.load_replay_buffer(buffer_path(run, newest))
