@@ -41,8 +41,9 @@ paper: &paper
 HalfCheetah-v5-paper: *paper
 HalfCheetah-v4: *paper
 
-# The default: search trial 47 (python -m sb3_cheetah.tune, tuning seeds 1000-1002), the setting of trial 45 with
-# its critic's hidden layers layer-normalised (Linear -> LayerNorm -> ReLU). Trial 45 had replaced the earlier
+# The earlier default (HalfCheetah-v5 until the sample-efficiency study's third round replaced it, below): search
+# trial 47 (python -m sb3_cheetah.tune, tuning seeds 1000-1002), the setting of trial 45 with its critic's hidden
+# layers layer-normalised (Linear -> LayerNorm -> ReLU). Trial 45 had replaced the earlier
 # default (Gaussian 0.1, batch 64 x 2, lr 1e-3, tau 0.005: search trial 0) on the fresh seeds 4000-4009 (a higher
 # mean with Welch's p < 0.05); trial 47 replaced trial 45 after it met both targets (mean >= 3,873, worst seed >=
 # 2,500) on the fresh seeds 6000-6009 and 7000-7009, where trial 45 missed the worst-seed one, with a higher mean
@@ -50,7 +51,7 @@ HalfCheetah-v4: *paper
 # four gradient steps on batches of 32 per environment step, separate learning rates for actor and critic that
 # fall linearly to 0 over the run, a slower target update (tau 0.0016), Gaussian noise whose sigma falls linearly
 # from 0.052 to 0 instead of the paper's OU (i.i.d. U[0, 0.1), docs/noise.md), and the critic's layer norm.
-HalfCheetah-v5:
+HalfCheetah-v5-layernorm:
   n_timesteps: 50000
   policy: MlpPolicy
   learning_starts: 5000
@@ -71,8 +72,8 @@ HalfCheetah-v5:
 # Q(s', mu(s')) from one pass, so both share its statistics), Adam's beta1 0.5, rates 1e-3 constant, two updates a
 # step on batches of 128. The crossq search's trial 11 (python -m sb3_cheetah.tune --space crossq --study
 # sb3_cheetah-tune-crossq --best --trial 11; tuning seeds 1100-1102), chosen by the rule of
-# study/sample_efficiency/README.md before its round; the default's buffer, random steps, gamma, init and noise.
-# tau stays as the default's: without target networks no soft update reads it.
+# study/sample_efficiency/README.md before its round; the earlier default's buffer, random steps, gamma, init and
+# noise. tau stays as that entry's: without target networks no soft update reads it.
 HalfCheetah-v5-crossq: &crossq
   n_timesteps: 50000
   policy: MlpPolicy
@@ -113,8 +114,9 @@ HalfCheetah-v5-crossq-delay3:
 # against an actor saturated at its bounds). The crossq search's trial 24 (python -m sb3_cheetah.tune --space crossq
 # --study sb3_cheetah-tune-crossq --best --trial 24), chosen before its round by section 6 of
 # study/sample_efficiency/README.md: the highest mean over the eight tuning seeds 1100-1107 of the search's ten best
-# trials (docs/sample-efficiency.md). Its round: study/sample_efficiency/plan-3.yml.
-HalfCheetah-v5-crossq-delay3-wide:
+# trials (docs/sample-efficiency.md). Its round: study/sample_efficiency/plan-3.yml, which met the rule that makes it
+# the default (study/sample_efficiency/README.md, sections 2 and 7).
+HalfCheetah-v5-crossq-delay3-wide: &default
   <<: *crossq
   batch_size: 256
   gradient_steps: 1
@@ -127,6 +129,10 @@ HalfCheetah-v5-crossq-delay3-wide:
     batch_norm: true
     pre_tanh_penalty: 1.0e-3
     optimizer_kwargs: {betas: [0.5, 0.999]}
+
+# The default, what `python -m sb3_cheetah.train` runs: the setting above (docs/sample-efficiency.md; what to expect
+# of it: its fourth round, study/sample_efficiency/plan-4.yml).
+HalfCheetah-v5: *default
 
 # The 1M-step setting (docs/scale.md): CleanRL's DDPG for MuJoCo (256-256 networks with PyTorch's default init,
 # Adam 3e-4 for both networks, Gaussian noise 0.1, 25,000 random steps, a buffer that keeps every step), with the

@@ -90,9 +90,10 @@ def setting(
     )
 
 
-# The paper's best configuration (batch 32), the default entry's update (four gradient steps on batches of 32, the
-# critic layer-normalised; its stock variant is SB3's DDPG class on PaperPolicy's networks, as SB3's MlpPolicy has
-# no layer norm), the same update without the layer norm, the earlier default's (two on batches of 64), the zoo's
+# The paper's best configuration (batch 32), the searches' tuned update ("default": HalfCheetah-v5-layernorm, the
+# default entry when it was named; four gradient steps on batches of 32, the critic layer-normalised; its stock
+# variant is SB3's DDPG class on PaperPolicy's networks, as SB3's MlpPolicy has no layer norm), the same update
+# without the layer norm, the default before it ("earlier-default": two on batches of 64), the zoo's
 # batch 256, and CleanRL's DDPG (256-256, Adam 3e-4, Gaussian 0.1) at its batch 256, at 32 and at the 1M entry's
 # 128. An update's cost depends on the batch, the gradient steps and the networks, not on the learning rates, τ or
 # the noise's schedule.
@@ -111,7 +112,8 @@ SETTINGS: dict[str, dict[str, Any]] = {
     "crossq-delay3": setting(256, 1, [400, 300], 1e-3, "gaussian", crossq=True, policy_delay=3),  # its point 4
     # HalfCheetah-v5-crossq (the crossq search's trial 11): CrossQ's update, two steps on batches of 128
     "crossq-128x2": setting(128, 2, [400, 300], 1e-3, "gaussian", crossq=True),
-    # the crossq search's points 11 and 12 (trials 24, 25): HalfCheetah-v5-crossq-delay3 with a 512-512 critic
+    # the crossq search's points 11 and 12 (trials 24, 25): HalfCheetah-v5-crossq-delay3 with a 512-512 critic, the
+    # update of the default entry HalfCheetah-v5 (whose actor's pre-tanh penalty adds one term to a loss)
     "crossq-delay3-512": setting(256, 1, [400, 300], 1e-3, "gaussian", crossq=True, policy_delay=3, critic=[512, 512]),
 }
 VARIANT_TEXT = {

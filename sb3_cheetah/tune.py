@@ -167,8 +167,8 @@ SE_CRITICS = {"400-300": [400, 300], "512-512": [512, 512], "1024-1024": [1024, 
 
 
 def sample_efficient(trial: optuna.Trial) -> dict[str, Any]:
-    """The ``sample-efficient`` space: overrides of the default entry (``HalfCheetah-v5``), whose other settings
-    (buffer 50,000, 5,000 random steps, γ 0.99, the paper's init, the critic layer-normalised) stay."""
+    """The ``sample-efficient`` space: overrides of the earlier default entry (``HalfCheetah-v5-layernorm``), whose
+    other settings (buffer 50,000, 5,000 random steps, γ 0.99, the paper's init, the critic layer-normalised) stay."""
     batch, steps = SE_UPDATES[str(trial.suggest_categorical("update", list(SE_UPDATES)))]
     actor_lr = trial.suggest_float("actor_lr", 5e-5, 1e-3, log=True)
     critic_lr = trial.suggest_float("critic_lr", 3e-4, 5e-3, log=True)
@@ -198,9 +198,9 @@ CROSSQ_UPDATES = {"256x1": (256, 1), "128x2": (128, 2), "256x2": (256, 2), "512x
 
 
 def crossq(trial: optuna.Trial) -> dict[str, Any]:
-    """The ``crossq`` space: overrides of the default entry (``HalfCheetah-v5``) that give it CrossQ's update
-    (``target_networks=False``, ``batch_norm``; Bhatt et al. 2024); its other settings (buffer 50,000, 5,000 random
-    steps, γ 0.99, the paper's init, the adaptive Gaussian noise) stay."""
+    """The ``crossq`` space: overrides of the earlier default entry (``HalfCheetah-v5-layernorm``) that give it
+    CrossQ's update (``target_networks=False``, ``batch_norm``; Bhatt et al. 2024); its other settings (buffer
+    50,000, 5,000 random steps, γ 0.99, the paper's init, the adaptive Gaussian noise) stay."""
     batch, steps = CROSSQ_UPDATES[str(trial.suggest_categorical("update", list(CROSSQ_UPDATES)))]
     actor_lr = trial.suggest_float("actor_lr", 1e-4, 3e-3, log=True)
     critic_lr = trial.suggest_float("critic_lr", 3e-4, 3e-3, log=True)
@@ -250,8 +250,8 @@ class Space:
 DDPG = Space(BASE_ENTRY, sample, describe, completed)
 SPACES = {
     "ddpg": DDPG,
-    "sample-efficient": Space("HalfCheetah-v5", sample_efficient, describe_params),
-    "crossq": Space("HalfCheetah-v5", crossq, describe_params, crossq_completed),
+    "sample-efficient": Space("HalfCheetah-v5-layernorm", sample_efficient, describe_params),
+    "crossq": Space("HalfCheetah-v5-layernorm", crossq, describe_params, crossq_completed),
 }
 
 

@@ -61,8 +61,10 @@ TUNING = yaml.safe_load((REPO / "study" / "tuning.yml").read_text())
 SEARCH_STUDY: str = TUNING["study"]
 CONFIRM_STUDY = confirm_name(SEARCH_STUDY)
 EARLIER_DEFAULTS: list[dict[str, Any]] = TUNING["earlier_defaults"]
-ENTRIES = {"tuned": "HalfCheetah-v5", "paper": "HalfCheetah-v5-paper"}
+# "tuned": the searches' choice, the default until the sample-efficiency study replaced it (its name since then)
+ENTRIES = {"tuned": "HalfCheetah-v5-layernorm", "paper": "HalfCheetah-v5-paper"}
 RECORD = "holdout.jsonl"
+ROUND_RECORD = "sample-efficiency-round.jsonl"  # the sample-efficiency study's rounds (study/sample_efficiency)
 Setting = dict[str, Any]
 Record = dict[str, Any]
 
@@ -382,7 +384,7 @@ def trial_rows(search: optuna.Study, confirm: dict[int, list[float]]) -> str:
 
 
 def default_trial(search: optuna.Study) -> int:
-    """The search trial whose setting the ``HalfCheetah-v5`` entry is (compared as resolved settings)."""
+    """The search trial whose setting the ``tuned`` entry is (compared as resolved settings)."""
     tuned = key(cfg.entry_setting(ENTRIES["tuned"]))
     for t in search.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
         if key(trial_setting(t.params)) == tuned:
@@ -404,12 +406,15 @@ def confirm_returns(storage: str) -> tuple[dict[int, list[float]], list[int]]:
     return returns, sorted(seeds)
 
 
-def documented(grouped: dict[tuple[int, ...], dict[str, list[Record]]]) -> dict[str, Any]:
-    """``holdout.yml``: for each entry, its runs of every round, by seed (more seeds place a run better)."""
+def documented(records: list[Record]) -> dict[str, Any]:
+    """``holdout.yml``: for each HalfCheetah-v5 entry of ``ddpg.yml``, the holdout runs of its setting in ``records``
+    (every round of either study, under any label), by seed: more seeds place a run better."""
     reference: dict[str, Any] = {}
-    for name in ENTRIES.values():
+    for name in cfg.load_file(cfg.DEFAULT_FILE):
+        if not name.startswith("HalfCheetah-v5"):  # the rounds ran HalfCheetah-v5
+            continue
         k = key(cfg.entry_setting(name))
-        runs = sorted((r for by_setting in grouped.values() for r in by_setting.get(k, [])), key=lambda r: r["seed"])
+        runs = sorted((r for r in records if key(r["setting"]) == k), key=lambda r: r["seed"])
         if not runs:
             continue
         versions = [r["code_version"] for r in runs]
@@ -598,7 +603,7 @@ def write_report(storage: str, record: Path, docs: Path, commit: str) -> Path:
     if overlap:
         raise ValueError(f"holdout seeds {overlap} overlap the tuning seeds: they cannot tell a setting's quality")
     runs_done, hours = search_hours(search)
-    pooled = documented(grouped)
+    pooled = documented([*records, *ledger.read(record / ROUND_RECORD)])
     # The latest round of the default and the paper's entry: its training time, two runs at a time.
     entries = {key(cfg.entry_setting(n)) for n in ENTRIES.values()}
     latest = [runs for runs in grouped.values() if entries <= set(runs)][-1:]
@@ -654,8 +659,10 @@ is the mean of 10 deterministic episodes after 50,000 steps.
 
 ## The result on fresh seeds
 
-`HalfCheetah-v5` is the tuned setting (the default of `python -m sb3_cheetah.train`); the paper's best
-configuration is `--entry HalfCheetah-v5-paper`, unchanged. A setting is tried on seeds never used in tuning
+`HalfCheetah-v5-layernorm` is the tuned setting: the default of `python -m sb3_cheetah.train` (`HalfCheetah-v5`)
+from this search until the sample-efficiency study's third round replaced it by another update
+([sample-efficiency.md](sample-efficiency.md)); the paper's best configuration is `--entry HalfCheetah-v5-paper`,
+unchanged. A setting is tried on seeds never used in tuning
 (the search's seeds are {tuning_seeds}{confirm}), ten at a time, with the paper's entry on the same seeds beside
 it. A round's seeds are never trained on by the search, but a round that was seen before a setting or a rule was
 written (its curves, its worst seeds) helped design them and does not test them; and when a round decides that a
@@ -678,18 +685,18 @@ steps.
 
 ```bash
 python -m study.holdout run --label tuned --seeds 4000 4001 4002 4003 4004 4005 4006 4007 4008 4009 \\
-    --workers 2 -params num_threads:1    # an entry (tuned: HalfCheetah-v5, the default when the round ran)
+    --workers 2 -params num_threads:1    # an entry (tuned: HalfCheetah-v5-layernorm, then HalfCheetah-v5)
 python -m study.holdout run --label paper --seeds 4000 4001 4002 4003 4004 4005 4006 4007 4008 4009 \\
     --workers 2 -params num_threads:1
 python -m study.holdout run --trial 45 --seeds 4000 4001 4002 4003 4004 4005 4006 4007 4008 4009 \\
     --workers 2 -params num_threads:1    # a search trial's setting
-python -m study.holdout report --ship tuned    # this page; the default's lower-median run as its model
+python -m study.holdout report --ship tuned    # this page; the tuned setting's lower-median run as its model
 ```
 
 ## The tuned setting
 
-The default is search trial {number}: {adoption}. Its final returns on the tuning seeds: {returns}. As the
-`HalfCheetah-v5` entry of `hyperparams/ddpg.yml`:
+The tuned setting is search trial {number}: {adoption}. Its final returns on the tuning seeds: {returns}. As
+the `HalfCheetah-v5-layernorm` entry of `hyperparams/ddpg.yml`:
 
 ```yaml
 {entry}
@@ -820,7 +827,7 @@ def ship(
     only) with its provenance in ``<entry>.yml``."""
     seed, returns, runs = shipped_seed(out, label, seeds, recorded)
     run, final = runs[seed]
-    names = {"tuned": "the tuned default (HalfCheetah-v5)", "paper": "the paper's best configuration"}
+    names = {"tuned": "the earlier tuned default (HalfCheetah-v5-layernorm)", "paper": "the paper's best configuration"}
     what = names.get(label, f"the entry {label}")
     provenance = {
         "setting": f"{what}, the lower median of its {len(returns)} holdout seeds",
@@ -839,7 +846,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="train an entry, or a search trial's setting, on holdout seeds")
     what = run.add_mutually_exclusive_group(required=True)
-    what.add_argument("--label", choices=list(ENTRIES), help="an entry: tuned (HalfCheetah-v5) or paper")
+    what.add_argument("--label", choices=list(ENTRIES), help="an entry: tuned (HalfCheetah-v5-layernorm) or paper")
     what.add_argument("--trial", type=int, help="the setting of this search trial")
     what.add_argument("--entry", help="any entry of ddpg.yml, labelled by its name (e.g. a pre-registered round's)")
     run.add_argument("--seeds", type=int, nargs="+", required=True)

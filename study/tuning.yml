@@ -1,4 +1,5 @@
-# The search that chose the default entry (HalfCheetah-v5) and the settings this study names (docs/tuning.md).
+# The search that chose the tuned default (HalfCheetah-v5-layernorm, the default entry until the sample-efficiency
+# study replaced it) and the settings this study names (docs/tuning.md).
 # The search: python -m sb3_cheetah.tune --study sb3_cheetah-tune-3 --enqueue study/tuning.yml --workers 2
 #   -params num_threads:1. Three tuning seeds a trial (1000-1002). The two searches before it (two seeds a trial;
 #   their database was lost before trials were recorded in docs/trials, docs/tuning-earlier.md) are present only

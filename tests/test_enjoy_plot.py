@@ -127,7 +127,7 @@ def test_an_unknown_entry_is_named_with_the_shipped_ones(tmp_path: Path) -> None
     assert result.stderr.strip().splitlines() == [
         "error: entry='HalfCheetah-v5-1m' is invalid: no shipped model of that name (shipped: HalfCheetah-v5, "
         "HalfCheetah-v5-1M, HalfCheetah-v5-crossq, HalfCheetah-v5-crossq-delay3, HalfCheetah-v5-crossq-delay3-wide, "
-        "HalfCheetah-v5-paper)"
+        "HalfCheetah-v5-layernorm, HalfCheetah-v5-paper)"
     ]
 
 
@@ -149,11 +149,11 @@ def test_plot_data_match_event_files(run: Path, tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("entry", "what"),
     [
-        ([], "the tuned default"),
+        ([], "the default (HalfCheetah-v5"),  # the model of HalfCheetah-v5-crossq-delay3-wide (the same file)
         (["--entry", "HalfCheetah-v5-paper"], "the paper's best"),
         (["--entry", "HalfCheetah-v5-crossq"], "the entry HalfCheetah-v5-crossq"),
         (["--entry", "HalfCheetah-v5-crossq-delay3"], "the entry HalfCheetah-v5-crossq-delay3"),
-        (["--entry", "HalfCheetah-v5-crossq-delay3-wide"], "the entry HalfCheetah-v5-crossq-delay3-wide"),
+        (["--entry", "HalfCheetah-v5-layernorm"], "the earlier tuned default"),
     ],
 )
 def test_shipped_model_plays_a_trained_cheetah(tmp_path: Path, entry: list[str], what: str) -> None:

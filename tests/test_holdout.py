@@ -169,8 +169,8 @@ def test_the_default_entry_is_found_among_the_search_trials() -> None:
     for point in points:
         study.enqueue_trial(point)
     study.optimize(lambda trial: (tune.sample(trial), 0.0)[1], n_trials=len(points))
-    # The default (HalfCheetah-v5) is the search's trial 47: batch 32 × 4 updates, decaying Gaussian noise, the
-    # critic layer-normalised.
+    # The tuned default (HalfCheetah-v5-layernorm) is the search's trial 47: batch 32 × 4 updates, decaying
+    # Gaussian noise, the critic layer-normalised.
     number = holdout.default_trial(study)
     assert number == len(points) - 1 and study.trials[number].params == TUNED_POINT
     assert study.trials[number].params["update"] == "32x4" and study.trials[number].params["layer_norm"] == "critic"
@@ -265,16 +265,22 @@ def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatc
     records += [run(first, s, v, first_round) for s, v in zip(first_round, earlier_finals, strict=True)]
     records += [run(earlier, s, v + 2000.0, first_round) for s, v in zip(first_round, earlier_finals, strict=True)]
     ledger.merge(tmp_path / holdout.RECORD, records, holdout.run_key, lambda r: r["seed"])
+    # the sample-efficiency study's round of the default entry since (its record is the other file)
+    since = cfg.entry_setting("HalfCheetah-v5")
+    rounds = [run(since, s, 6000.0 + s, [9300, 9301]) for s in (9300, 9301)]
+    ledger.merge(tmp_path / holdout.ROUND_RECORD, rounds, holdout.run_key, lambda r: r["seed"])
     monkeypatch.setattr(holdout, "REFERENCE_FILE", tmp_path / "holdout.yml")
     text = holdout.write_report(storage, tmp_path, tmp_path / "docs", "abc1234").read_text()
 
     # mean 5,500, sd 3,027.65, t(0.975, 9) = 2.2622: ± 2,166
     header = next(line for line in text.splitlines() if line.startswith("| seed | "))
-    assert header.startswith("| seed | tuned (HalfCheetah-v5), search trial 2 | paper (HalfCheetah-v5-paper) | ")
+    assert header.startswith(
+        "| seed | tuned (HalfCheetah-v5-layernorm), search trial 2 | paper (HalfCheetah-v5-paper) | "
+    )
     assert {"search trial 3", "search trial 1"} <= {c.strip() for c in header.split("|")}
     assert "| 3003 | 4,000 | 2,000 | " in text and "| 3009 | 10,000 | 12,000 | " in text
     assert "**5,500 ± 2,166** (worst 1,000; 10.0 min per run, two at a time)" in text
-    assert "tuned (HalfCheetah-v5), search trial 2: Against the targets: mean 5,500" in text
+    assert "tuned (HalfCheetah-v5-layernorm), search trial 2: Against the targets: mean 5,500" in text
     assert "worst seed 1,000 ≥ 2,500 — not met; mean ≥ 4,800 (gymnasium's reward threshold) — met" in text
     assert "higher on 7 of 10 seeds, +2,500 on the mean" in text  # 5,500 against 3,000
     # The runner-up (3,000 on 3000–3003) against the default there (1,000 … 4,000): t = 500 / √(1,666,667 / 4),
@@ -290,9 +296,9 @@ def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatc
     # √(3,027.65² / 10 + 234.76² / 10) = 4.394 on 9.11 degrees of freedom, two-sided p = 0.0017; trial 1 had
     # replaced trial 0 on 1500–1509 (+2,000 with the same spread: t = 19.05, p < 0.0005).
     assert (
-        "The default is search trial 2: search trial 0 was the earlier searches' choice; search trial 1 replaced "
+        "The tuned setting is search trial 2: search trial 0 was the earlier searches' choice; search trial 1 replaced "
         "search trial 0 when it beat it on the fresh seeds 1500–1509: +2,000 on the mean, Welch's p = 0.000; then "
-        "tuned (HalfCheetah-v5), search trial 2 replaced search trial 1 when it beat it on the fresh seeds "
+        "tuned (HalfCheetah-v5-layernorm), search trial 2 replaced search trial 1 when it beat it on the fresh seeds "
         "3000–3009: +4,220 on the mean, Welch's p = 0.002." in text
     )
     # The search's best (trial 3) does not replace the default on that evidence.
@@ -302,10 +308,14 @@ def test_the_report_tables_each_round_from_the_record(tmp_path: Path, monkeypatc
     assert (tmp_path / "docs" / "tuning" / "holdout-3000.png").stat().st_size > 10_000
     reference = yaml.safe_load((tmp_path / "holdout.yml").read_text())
     # Pooled over its rounds: 500 and 1,000 … 10,000, mean 5,045, sd 3,243.9, t(0.975, 10) = 2.2281: ± 2,179.
-    assert "| `HalfCheetah-v5` | 2000, 3000–3009 | **5,045 ± 2,179** (11 seeds) | 500 to 10,000 |" in text
-    # Every round's seeds of an entry place a run's final return.
-    assert reference["HalfCheetah-v5"]["seeds"] == [2000, *seeds]
-    assert reference["HalfCheetah-v5"]["returns"][0] == 500.0 and reference["HalfCheetah-v5"]["returns"][-1] == 10000.0
+    assert "| `HalfCheetah-v5-layernorm` | 2000, 3000–3009 | **5,045 ± 2,179** (11 seeds) | 500 to 10,000 |" in text
+    # Every round's seeds of an entry place a run's final return, the other study's rounds too, under each name
+    # of the setting.
+    tuned_reference = reference["HalfCheetah-v5-layernorm"]
+    assert tuned_reference["seeds"] == [2000, *seeds]
+    assert tuned_reference["returns"][0] == 500.0 and tuned_reference["returns"][-1] == 10000.0
+    for name in ("HalfCheetah-v5", "HalfCheetah-v5-crossq-delay3-wide"):
+        assert reference[name]["seeds"] == [9300, 9301] and reference[name]["returns"] == [15300.0, 15301.0]
     assert reference["HalfCheetah-v5-paper"]["commit"] == "abc1234"
     # A holdout seed that a trial tuned on is refused.
     ledger.merge(tmp_path / holdout.RECORD, [run(paper, 1001, 1.0)], holdout.run_key, lambda r: r["seed"])

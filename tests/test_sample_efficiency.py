@@ -40,7 +40,8 @@ def test_the_ablation_rows_are_the_recorded_seeds_and_the_search_follows(tmp_pat
     rows = [line for line in text.splitlines() if line[:5] in ("| 0 |", "| 1 |", "| 2 |")]
     sd = statistics.stdev(finals[1])
     assert rows == [
-        "| 0 | the default (`HalfCheetah-v5`) | 4,100 | 4,500 | 3,900 | **4,167** ± 306 | 3,900 | 8.3 | 60% | 1/2 |",
+        "| 0 | the earlier default (`HalfCheetah-v5-layernorm`) | 4,100 | 4,500 | 3,900 | **4,167** ± 306 | 3,900 "
+        "| 8.3 | 60% | 1/2 |",
         f"| 1 | 3-step targets | 5,200 | 4,800 | 5,600 | **5,200** ± {sd:,.0f} | 4,800 | 8.3 | 60% | 1/2 |",
         "| 2 | 32 × 8 updates per step | 4,700 | – | – | (4,700 on 1 of 3 seeds) | – | – | – | 1/2 |",
     ]  # an unfinished point: the seeds it finished, no summary
@@ -62,9 +63,9 @@ def test_a_search_trials_run_alone_is_the_setting_its_record_ran() -> None:
     cmd, seed = alone.trial_command(records, alone.SEARCH, first["number"], None, Path("here"))
     recorded = first["user_attrs"]["command_1100"].split(" -params ")
     ours = " ".join(cmd[1:]).split(" -params ")
-    assert seed == 1100 and ours[0] == recorded[0].removeprefix("python ").replace(
-        "-f sweeps/tune/search/trial_0/seed_1100", "-f here"
-    )
+    # the space's base entry ran as HalfCheetah-v5, the same setting's name until the promotion renamed it
+    then = recorded[0].removeprefix("python ").replace("--entry HalfCheetah-v5 ", "--entry HalfCheetah-v5-layernorm ")
+    assert seed == 1100 and ours[0] == then.replace("-f sweeps/tune/search/trial_0/seed_1100", "-f here")
     assert ours[1] == recorded[1].removeprefix("num_threads:1 ").replace(
         "target_networks:false", "target_networks:false policy_delay:1"
     )
@@ -116,7 +117,7 @@ def test_the_round_is_the_records_table_and_the_rule_on_it(tmp_path: Path) -> No
             for s, v in zip(seeds, values, strict=True)
         ]  # fmt: skip
 
-    records = runs("HalfCheetah-v5-paper", mine) + runs("HalfCheetah-v5", theirs)
+    records = runs("HalfCheetah-v5-paper", mine) + runs(plan["default"], theirs)
     for r in records[:10]:
         r["time_split_s"] = {"updates": 540.0, "evaluations": 30.0, "rest": 30.0}
     alone = [{"what": "entry HalfCheetah-v5-paper", "wall_s": 14.5 * 60}]
@@ -128,7 +129,7 @@ def test_the_round_is_the_records_table_and_the_rule_on_it(tmp_path: Path) -> No
     gain = statistics.fmean(mine) - statistics.fmean(theirs)
     assert (
         f"The rule: mean {statistics.fmean(mine):,.0f} ≥ 5,500: met; worst seed 3,900 ≥ 4,000: not met; against "
-        f"`HalfCheetah-v5` on 10 shared seeds {gain:+,.0f} on the mean, higher on 9, Welch's two-sided p = "
+        f"`HalfCheetah-v5-layernorm` on 10 shared seeds {gain:+,.0f} on the mean, higher on 9, Welch's two-sided p = "
         f"{welch:.2g}: met; 14.5 min alone ≤ 15: met. So, as the plan says: not all met: `HalfCheetah-v5-paper` "
         f"ships as its own entry, its model the round's lower-median seed ({seeds[4]}: 6,400;"
     ) in text  # the lower median of the ten: 3,900, 6,000, 6,100, 6,200, 6,400, ...
@@ -140,12 +141,25 @@ def test_the_round_is_the_records_table_and_the_rule_on_it(tmp_path: Path) -> No
     )
     kind = "AMD EPYC (family/model 25/1, AVX2)"
     assert (
-        "Wall time (one thread, beside one other run): `HalfCheetah-v5`: 10.0 min a run (no time split recorded; "
-        f"10 runs on {kind}; code abc1234); `HalfCheetah-v5-paper`: 10.0 min a run (90% of it in updates, 5% in "
-        f"evaluations; 10 runs on {kind}; code abc1234)."
+        "Wall time (one thread, beside one other run): `HalfCheetah-v5-layernorm`: 10.0 min a run (no time split "
+        f"recorded; 10 runs on {kind}; code abc1234); `HalfCheetah-v5-paper`: 10.0 min a run (90% of it in updates, "
+        f"5% in evaluations; 10 runs on {kind}; code abc1234)."
     ) in text
     # before the round: the plan's candidate and nothing else
     assert report.round_lines(plan, [], [], figure)[-1] == "The round has not run yet."
+    # a round without a rule (plan-4.yml): the same table and comparison, and no verdict
+    undecided = "\n".join(report.round_lines(plan | {"rule": None}, records, alone, figure))
+    now = [r["mean_return"] for r in records[:10]]
+    welch = stats.ttest_ind(now, theirs, equal_var=False).pvalue
+    assert f"| {seeds[3]} | 4,550 | 4,100 |" in undecided and "So, as the plan says" not in undecided
+    assert (
+        f"The plan has no rule: this round decides nothing. Against `HalfCheetah-v5-layernorm` on 10 shared seeds: "
+        f"{statistics.fmean(now) - statistics.fmean(theirs):+,.0f} on the mean, higher on 9, Welch's two-sided "
+        f"p = {welch:.2g}."
+    ) in undecided
+    assert "this round decides nothing (so far: 9 of 10 seeds)." in "\n".join(
+        report.round_lines(plan | {"rule": None}, records[1:], alone, figure)
+    )
 
 
 def test_the_longer_runs_are_their_records_against_the_stretch_target() -> None:

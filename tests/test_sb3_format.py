@@ -8,8 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch as th
+import yaml
 from stable_baselines3 import DDPG
 
+from sb3_cheetah import config as cfg
 from sb3_cheetah.algorithm import PaperDDPG
 from sb3_cheetah.fast import layout
 
@@ -117,6 +119,14 @@ def test_stock_sb3_replays_the_shipped_models(name: str) -> None:
     ours = PaperDDPG.load(MODELS / f"{name}.zip", device="cpu")
     obs = np.random.default_rng(0).normal(size=(20, 17)).astype(np.float32)
     same_actions(stock, ours, obs)
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in MODELS.glob("*.zip")))
+def test_each_shipped_model_was_trained_with_its_entrys_setting(name: str) -> None:
+    """A model's name is the ``ddpg.yml`` entry ``enjoy --entry`` plays it for: its provenance's setting is that
+    entry's (a renamed or promoted entry takes its model with it)."""
+    trained_with = yaml.safe_load((MODELS / f"{name}.yml").read_text())["config"]
+    assert cfg.setting_key(cfg.canonical(trained_with)) == cfg.setting_key(cfg.entry_setting(name))
 
 
 def test_saved_optimizer_state_shares_no_memory_with_the_live_one(tmp_path: Path) -> None:

@@ -44,17 +44,20 @@ def test_default_command_writes_zoo_layout_and_tensorboard(tmp_path: Path) -> No
     for name in ("HalfCheetah-v5.zip", "best_model.zip", "evaluations.npz", "final_eval.json", "0.monitor.csv"):
         assert (run / name).is_file(), name
     config = yaml.safe_load((run / "HalfCheetah-v5" / "config.yml").read_text())
-    # The default entry is the tuned setting (search trial 47), every key explicit in config.yml.
-    assert config["policy_kwargs"]["layer_norm"] == "critic" and config["policy_kwargs"]["net_arch"] == [400, 300]
+    # The default entry is the crossq search's trial 24 (the third round's candidate), every key explicit in
+    # config.yml: CrossQ's update (no target networks, a batch-renormalised 512-512 critic, Adam β1 0.5), the actor
+    # on every third update with a pre-tanh penalty.
+    policy = config["policy_kwargs"]
+    assert policy["net_arch"] == {"pi": [400, 300], "qf": [512, 512]} and policy["layer_norm"] == "none"
+    assert policy["batch_norm"] is True and policy["pre_tanh_penalty"] == 1e-3
+    assert policy["optimizer_kwargs"] == {"betas": [0.5, 0.999]} and config["target_networks"] is False
     sigma = {"sigma_max": 0.052461683612986525, "sigma_min": 0.0, "decay_period": 50_000, "mean": 0.0}
     assert config["noise"] == {"type": "adaptive-gaussian", **sigma}
-    assert (config["buffer_size"], config["batch_size"], config["learning_starts"]) == (50_000, 32, 1000)
-    assert config["gradient_steps"] == 4 and config["replay_buffer_kwargs"] == {"timeout_as_terminal": False}
-    assert config["n_timesteps"] == 2500 and config["tau"] == 0.0015596463611928116 and config["optimizer"] == "adam"
-    assert (config["learning_rate"], config["critic_learning_rate"]) == (
-        "lin_0.00015963785939882458",
-        "lin_0.002833790310523676",
-    )
+    assert (config["buffer_size"], config["batch_size"], config["learning_starts"]) == (50_000, 256, 1000)
+    assert config["gradient_steps"] == 1 and config["policy_delay"] == 3
+    assert config["replay_buffer_kwargs"] == {"timeout_as_terminal": False}
+    assert config["n_timesteps"] == 2500 and config["optimizer"] == "adam"
+    assert (config["learning_rate"], config["critic_learning_rate"]) == (0.001, None)
     # What the entry leaves out is the constructor's default, written out.
     assert config["optimize_memory_usage"] is False and config["num_threads"] is None
     args = yaml.safe_load((run / "HalfCheetah-v5" / "args.yml").read_text())
@@ -86,7 +89,7 @@ def test_default_command_writes_zoo_layout_and_tensorboard(tmp_path: Path) -> No
     hparams = plugin_data_pb2.HParamsPluginData.FromString(
         acc.PluginTagToContent("hparams")["_hparams_/session_start_info"]
     ).session_start_info.hparams
-    assert hparams["batch_size"].number_value == 32 and hparams["noise.type"].string_value == "adaptive-gaussian"
+    assert hparams["batch_size"].number_value == 256 and hparams["noise.type"].string_value == "adaptive-gaussian"
     evaluations = np.load(run / "evaluations.npz")
     np.testing.assert_array_equal(evaluations["timesteps"], [1000, 2000])
     assert "Final return" in result.stdout and "tensorboard --logdir" in result.stdout

@@ -31,8 +31,10 @@ def test_every_sample_of_a_space_is_an_entry_the_schema_accepts(name: str) -> No
         resolved = cfg.resolve(entry)  # raises ConfigError on anything the schema refuses
         assert space.describe(trial.params)
         study.tell(trial, 0.0)
-    if name == "sample-efficient":  # the default entry, changed by the new options only where sampled
-        default = cfg.resolve(cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), "HalfCheetah-v5", cfg.DEFAULT_FILE))
+    if name == "sample-efficient":  # its base entry, changed by the new options only where sampled
+        default = cfg.resolve(
+            cfg.select_entry(cfg.load_file(cfg.DEFAULT_FILE), tune.SPACES[name].base_entry, cfg.DEFAULT_FILE)
+        )
         assert resolved["buffer_size"] == default["buffer_size"] and resolved["gamma"] == default["gamma"]
         assert {t.params["n_steps"] for t in study.trials} == {1, 2, 3, 5}
 
@@ -68,7 +70,7 @@ def test_the_ablations_first_point_is_the_default_entry_itself() -> None:
     space = tune.SPACES["sample-efficient"]
     points = tune.load_points(str(START), space)
     assert len(points) == 8 and points[1] == {**points[0], "n_steps": 3}
-    default = cfg.entry_setting("HalfCheetah-v5")
+    default = cfg.entry_setting(space.base_entry)
     assert cfg.setting_key(cfg.canonical(cfg.resolve(tune.entry_of(points[0], space)))) == cfg.setting_key(default)
     wider = cfg.resolve(tune.entry_of(points[5], space))["policy_kwargs"]["net_arch"]
     assert wider == {"pi": [400, 300], "qf": [512, 512]}
@@ -208,12 +210,12 @@ def test_the_crossq_searchs_first_point_is_crossqs_update_on_the_default_entry()
     assert points[3] == {**points[0], "policy_delay": 3}
     resolved = cfg.resolve(tune.entry_of(points[0], space))
     assert resolved["policy_delay"] == 1 and cfg.resolve(tune.entry_of(points[3], space))["policy_delay"] == 3
-    default = cfg.entry_setting("HalfCheetah-v5")
+    default = cfg.entry_setting(space.base_entry)
     rates = cfg.resolve(tune.entry_of(points[4], space))
     assert (rates["learning_rate"], rates["critic_learning_rate"]) == (
         default["learning_rate"], default["critic_learning_rate"]
     )  # fmt: skip
-    default = cfg.entry_setting("HalfCheetah-v5")
+    default = cfg.entry_setting(space.base_entry)
     assert resolved["target_networks"] is False and resolved["batch_size"] == 256 and resolved["gradient_steps"] == 1
     policy = resolved["policy_kwargs"]
     assert policy["batch_norm"] is True and policy["layer_norm"] == "none"
@@ -284,7 +286,12 @@ def test_a_confirm_run_from_before_a_choice_joined_still_counts() -> None:
 
 @pytest.mark.parametrize(
     ("entry", "trial"),
-    [("HalfCheetah-v5-crossq", 11), ("HalfCheetah-v5-crossq-delay3", 12), ("HalfCheetah-v5-crossq-delay3-wide", 24)],
+    [
+        ("HalfCheetah-v5-crossq", 11),
+        ("HalfCheetah-v5-crossq-delay3", 12),
+        ("HalfCheetah-v5-crossq-delay3-wide", 24),
+        ("HalfCheetah-v5", 24),  # the default since the third round
+    ],
 )
 def test_the_crossq_entries_are_their_search_trials_read_from_the_record_on_a_fresh_machine(
     tmp_path: Path, entry: str, trial: int

@@ -1,6 +1,7 @@
 """Did a change move a number? Seeded short runs of this tree and of an earlier commit, on this machine, to the bit.
 
     python tools/compare_numbers.py REF [--entries HalfCheetah-v5-paper HalfCheetah-v5] [--steps 3000] [--seed 7]
+    python tools/compare_numbers.py REF --entries NEW=OLD   # an entry renamed: this tree's NEW against REF's OLD
 
 REF is any git revision (``main``, ``HEAD~1``, a hash). The earlier commit is checked out in a temporary git
 worktree and run from there; both versions train each entry with the same seed and command on this machine, and
@@ -65,7 +66,9 @@ def same(a: object, b: object) -> bool:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("ref", help="the earlier git revision to compare with")
-    parser.add_argument("--entries", nargs="+", default=["HalfCheetah-v5-paper", "HalfCheetah-v5"])
+    parser.add_argument(
+        "--entries", nargs="+", default=["HalfCheetah-v5-paper", "HalfCheetah-v5"], help="NAME or NEW=OLD"
+    )
     parser.add_argument("--steps", type=int, default=3000, help="environment steps per run (a third random)")
     parser.add_argument("--seed", type=int, default=7)
     args = parser.parse_args(argv)
@@ -86,12 +89,13 @@ def main(argv: list[str] | None = None) -> int:
         )
         try:
             differ = False
-            for entry in args.entries:
+            for i, entry in enumerate(args.entries):
                 runs = {}
-                for name, code in (("ref", worktree), ("tree", ROOT)):
-                    folder = Path(tmp) / f"{name}-{entry}"
+                new, _, old = entry.partition("=")
+                for name, code, named in (("ref", worktree, old or new), ("tree", ROOT, new)):
+                    folder = Path(tmp) / f"{name}-{i}"
                     folder.mkdir()
-                    runs[name] = numbers(train(code, entry, args.steps, args.seed, folder))
+                    runs[name] = numbers(train(code, named, args.steps, args.seed, folder))
                 for key in runs["ref"]:
                     equal = same(runs["ref"][key], runs["tree"][key])
                     differ |= not equal

@@ -1,14 +1,16 @@
 config:
-  batch_size: 32
+  actor_average: 0.0
+  batch_size: 256
   buffer_size: 50000
-  critic_learning_rate: lin_0.002833790310523676
+  critic_learning_rate: null
   env_kwargs: {}
   fast: true
   gamma: 0.99
-  gradient_steps: 4
-  learning_rate: lin_0.00015963785939882458
+  gradient_steps: 1
+  learning_rate: 0.001
   learning_starts: 5000
   n_envs: 1
+  n_steps: 1
   n_timesteps: 50000
   noise:
     decay_period: 50000
@@ -20,63 +22,64 @@ config:
   optimize_memory_usage: false
   optimizer: adam
   policy: MlpPolicy
+  policy_delay: 3
   policy_kwargs:
+    batch_norm: true
     final_layer_bound: 0.003
     init: paper
-    layer_norm: critic
+    layer_norm: none
     net_arch:
-    - 400
-    - 300
-    optimizer_kwargs: null
+      pi:
+      - 400
+      - 300
+      qf:
+      - 512
+      - 512
+    optimizer_kwargs:
+      betas:
+      - 0.5
+      - 0.999
+    pre_tanh_penalty: 0.001
   replay_buffer_kwargs:
     timeout_as_terminal: false
+  reset_interval: 0
+  target_networks: false
   tau: 0.0015596463611928116
   train_freq: 1
 provenance:
-  code_version: 6159c68
-  command: 'python -m sb3_cheetah.train --algo ddpg --env HalfCheetah-v5
-    --entry HalfCheetah-v5-paper -f sweeps/holdout/trial-47/seed_6005 --seed
-    6005 --verbose 0 --eval-freq 5000 --final-eval-episodes 10 -params num_threads:1
-    buffer_size:50000 learning_starts:5000 batch_size:32 gradient_steps:4 learning_rate:lin_0.00015963785939882458
-    critic_learning_rate:lin_0.002833790310523676 tau:0.0015596463611928116 gamma:0.99
-    noise:{decay_period: 50000, mean: 0.0, sigma_max: 0.052461683612986525, sigma_min:
-    0.0, type: adaptive-gaussian} policy_kwargs:{init: paper, layer_norm: critic,
-    net_arch: [400, 300]}'
-  final_mean_return: 4087.9153206
+  code_version: d3831da
+  command: python -m sb3_cheetah.train --algo ddpg --env HalfCheetah-v5 --entry HalfCheetah-v5-crossq-delay3-wide
+    -f sweeps/holdout/HalfCheetah-v5-crossq-delay3-wide/seed_9207 --seed 9207 --verbose
+    0 --eval-freq 5000 --final-eval-episodes 10 -params num_threads:1
+  cpu:
+  - capability: AVX512
+    family_model: 26/2
+    model_name: AMD EPYC
+  final_mean_return: 5919.3309234
   final_returns:
-  - 4028.434849
-  - 4127.817641
-  - 4180.493307
-  - 4060.263443
-  - 4163.66655
-  - 3987.990398
-  - 4096.910247
-  - 4132.488615
-  - 4050.943935
-  - 4050.144221
-  seed: 6005
+  - 5796.469526
+  - 6078.532084
+  - 5815.662701
+  - 6031.780263
+  - 6150.696353
+  - 5996.800027
+  - 5819.857861
+  - 5876.368709
+  - 5799.336262
+  - 5827.805448
+  seed: 9207
   seeds_of_this_entry:
-    6000: 5157.1
-    6001: 4220.9
-    6002: 5164.7
-    6003: 4093.3
-    6004: 2993.7
-    6005: 4087.9
-    6006: 2513.9
-    6007: 5004.8
-    6008: 3504.4
-    6009: 3907.6
-    7000: 3866.6
-    7001: 2627.3
-    7002: 4365.2
-    7003: 4670.8
-    7004: 2975.3
-    7005: 5798.3
-    7006: 4550.7
-    7007: 4141.8
-    7008: 4004.8
-    7009: 3389.4
-  setting: the tuned default (HalfCheetah-v5), the lower median of its 20 holdout
-    seeds
+    9200: 6583.4
+    9201: 5865.4
+    9202: 6333.9
+    9203: 4850.3
+    9204: 5774.7
+    9205: 5592.0
+    9206: 6195.3
+    9207: 5919.3
+    9208: 6856.4
+    9209: 6831.0
+  setting: the default (HalfCheetah-v5, the setting of HalfCheetah-v5-crossq-delay3-wide),
+    the lower median of its third round's 10 holdout seeds
   trained_by_code_versions:
-  - da160ce
+  - d3831da

@@ -1,7 +1,7 @@
 # The second pre-registered round (README.md beside this file, section 3). Its seeds, settings and rule are
 # committed before its runs; the candidate is written here, and committed, before the round's first run.
 seeds: [9100, 9101, 9102, 9103, 9104, 9105, 9106, 9107, 9108, 9109]
-default: HalfCheetah-v5
+default: HalfCheetah-v5-layernorm   # HalfCheetah-v5 when the round ran (the same setting; README.md, section 7)
 beside: []
 # Chosen by section 3's steps 1-2, written and committed here before the round's first run: the highest mean over
 # the eight tuning seeds 1100-1107 of the crossq search's four best trials on 1100-1102 (trials 3, 11, 12 and 17),

@@ -1,7 +1,7 @@
 # The third pre-registered round (README.md beside this file, sections 4 and 6). Its seeds, settings and rule are
 # committed before its runs; the candidate is written here, and committed, before the round's first run.
 seeds: [9200, 9201, 9202, 9203, 9204, 9205, 9206, 9207, 9208, 9209]
-default: HalfCheetah-v5
+default: HalfCheetah-v5-layernorm   # HalfCheetah-v5 when the round ran (the same setting; README.md, section 7)
 beside: []
 # Chosen by section 6's steps 2-3, written and committed here before the round's first run: the highest mean over
 # the eight tuning seeds 1100-1107 of the crossq search's ten best trials on 1100-1102, the search's trial 24 (point

@@ -1,6 +1,6 @@
 # The pre-registered round of the sample-efficient setting (README.md beside this file). Committed before its runs.
 seeds: [9000, 9001, 9002, 9003, 9004, 9005, 9006, 9007, 9008, 9009]
-default: HalfCheetah-v5
+default: HalfCheetah-v5-layernorm   # HalfCheetah-v5 when the round ran (the same setting; README.md, section 7)
 beside: [HalfCheetah-v5-paper]   # also run on the round's seeds and shown beside (not part of the rule)
 # The setting chosen on the tuning seeds, written and committed here before the round's first run: the crossq
 # search's trial 11 (two updates a step on batches of 128), the highest mean of both searches' trials finished on

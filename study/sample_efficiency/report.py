@@ -22,17 +22,18 @@ from sb3_cheetah import config as cfg
 from sb3_cheetah import files, ledger, machine, shipping, tune
 from sb3_cheetah.errors import fail
 from sb3_cheetah.stats import met
+from study import holdout
 
 HERE = Path(__file__).parent
 STUDY = "sb3_cheetah-tune-se"
 CROSSQ_STUDY = "sb3_cheetah-tune-crossq"
 # Each search: its study, designed points, space, and what its first point is (what the others change)
 SEARCHES = {
-    STUDY: ("start.yml", "sample-efficient", "the default (`HalfCheetah-v5`)"),
+    STUDY: ("start.yml", "sample-efficient", "the earlier default (`HalfCheetah-v5-layernorm`)"),
     CROSSQ_STUDY: ("crossq.yml", "crossq", "CrossQ's numbers (`crossq.yml`'s first point)"),
 }
 N_TIMESTEPS = 50_000
-ROUND_RECORD = "sample-efficiency-round.jsonl"  # the round's runs (python -m study.holdout run --record ...)
+ROUND_RECORD = holdout.ROUND_RECORD  # the rounds' runs (python -m study.holdout run --record ...)
 ALONE_RECORD = "sample-efficiency-alone.jsonl"  # runs timed alone (python -m study.sample_efficiency.alone)
 LONGER_RECORD = "sample-efficiency-300k.jsonl"  # the candidate at 300,000 steps (plan.yml's longer)
 FIGURE = Path("docs/sample-efficiency/round.png")
@@ -41,6 +42,7 @@ PLANS = {
     "plan.yml": FIGURE,
     "plan-2.yml": FIGURE.with_name("round-2.png"),
     "plan-3.yml": FIGURE.with_name("round-3.png"),
+    "plan-4.yml": FIGURE.with_name("round-4.png"),
 }
 ORDINALS = {2: ("second", "Two", "two"), 3: ("third", "Three", "three"), 4: ("fourth", "Four", "four")}
 
@@ -279,8 +281,6 @@ def round_lines(
     plan: dict[str, Any], records: list[dict[str, Any]], alone: list[dict[str, Any]], figure: Path
 ) -> list[str]:
     """The round's table (a row per seed, a column per setting), the rule's verdicts and its curves (``figure``)."""
-    from study import holdout
-
     if not plan["candidate"]:
         return ["Candidate: not chosen yet."]
     candidate, default = plan["candidate"], plan["default"]
@@ -301,6 +301,13 @@ def round_lines(
     values = list(mine.values())
     mean, worst = statistics.fmean(values), min(values)
     compared = holdout.compare(mine, theirs)
+    if rule is None:  # a round that decides nothing: what it measured, beside the default it ran with
+        return [
+            *lines,
+            *descriptive_lines(runs, name, compared, default, len(values), len(seeds)),
+            "",
+            *figure_lines(runs, name, figure),
+        ]
     timed = [r["wall_s"] / 60 for r in alone if r["what"] == f"entry {candidate}"]
     passed = [mean >= rule["mean_at_least"], worst >= rule["every_seed_at_least"]]
     verdicts = [
@@ -334,8 +341,6 @@ def round_lines(
         verdicts_line = "The rule: " + "; ".join(verdicts) + ". So, as the plan says: " + outcome
     else:
         verdicts_line = f"The rule (so far: {len(values)} of {len(seeds)} seeds): " + "; ".join(verdicts) + "."
-    figure.parent.mkdir(parents=True, exist_ok=True)
-    holdout.plot_round(runs, lambda setting: name(setting).strip("`"), figure)  # Markdown's backticks off a plot
     return [
         *lines,
         holdout.round_table(runs, name),
@@ -344,8 +349,41 @@ def round_lines(
         "",
         verdicts_line,
         "",
-        f"![the round's periodic evaluations]({figure.parent.name}/{figure.name})",
+        *figure_lines(runs, name, figure),
     ]
+
+
+def descriptive_lines(
+    runs: dict[str, list[dict[str, Any]]],
+    name: Callable[[dict[str, Any]], str],
+    compared: Any,
+    default: str,
+    done: int,
+    planned: int,
+) -> list[str]:
+    """A round without a rule: its table and time split, and the candidate against ``default`` as figures only."""
+    so_far = "" if done == planned else f" (so far: {done} of {planned} seeds)"
+    against = (
+        f" Against `{default}` on {compared.seeds} shared seeds: {compared.gain:+,.0f} on the mean, higher on "
+        f"{compared.wins}, Welch's two-sided p = {compared.p:.2g}."
+        if compared is not None
+        else ""
+    )
+    return [
+        holdout.round_table(runs, name),
+        "",
+        round_split(runs, name),
+        "",
+        f"The plan has no rule: this round decides nothing{so_far}.{against}",
+    ]
+
+
+def figure_lines(
+    runs: dict[str, list[dict[str, Any]]], name: Callable[[dict[str, Any]], str], figure: Path
+) -> list[str]:
+    figure.parent.mkdir(parents=True, exist_ok=True)
+    holdout.plot_round(runs, lambda setting: name(setting).strip("`"), figure)  # Markdown's backticks off a plot
+    return [f"![the round's periodic evaluations]({figure.parent.name}/{figure.name})"]
 
 
 def longer_lines(plan: dict[str, Any], records: list[dict[str, Any]], anchors: list[dict[str, Any]]) -> list[str]:
@@ -403,6 +441,13 @@ class Records(NamedTuple):
 def rule_text(plan: dict[str, Any]) -> str:
     """A round's seeds and rule, as committed before its first run."""
     rule = plan["rule"]
+    if rule is None:
+        return (
+            f"Seeds {plan['seeds'][0]}–{plan['seeds'][-1]}, `{plan['candidate']}` (the default's setting since the "
+            f"third round) beside the earlier default (`{plan['default']}`) on the same seeds, committed before the "
+            "round's first run, with no rule: it decides nothing, so it is an unbiased estimate of both (README.md "
+            "beside the plans, section 7)."
+        )
     return (
         f"Seeds {plan['seeds'][0]}–{plan['seeds'][-1]}, the candidate against the default (`{plan['default']}`) on "
         "the same seeds; the rule, committed before the round's first run: the candidate's mean final return "
@@ -488,8 +533,13 @@ def page(records: Records, plans: list[tuple[dict[str, Any], Path]], anchors: di
             for line in (
                 f"## The {ORDINALS[nth][0]} round",
                 "",
-                rule_text(second) + f" {ORDINALS[nth][1]} rounds give a setting {ORDINALS[nth][2]} chances to pass by "
-                "luck: this one is read beside the earlier.",
+                rule_text(second)
+                + (
+                    f" {ORDINALS[nth][1]} rounds give a setting {ORDINALS[nth][2]} chances to pass by luck: this one "
+                    "is read beside the earlier."
+                    if second["rule"]
+                    else ""
+                ),
                 "",
                 *round_lines(second, round_runs, alone, second_figure),
                 "",
@@ -546,13 +596,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     text = page(Records(*searches), plans, anchors)
     # the round's record gives every seed's return: some were trained where their run folders are gone
-    recorded = {r["seed"]: r["mean_return"] for r in round_runs if r["label"] == plan["candidate"]}
-    recorded = {s: v for s, v in recorded.items() if s in plan["seeds"]}
+    mine = [r for r in round_runs if r["label"] == plan["candidate"] and r["seed"] in plan["seeds"]]
+    recorded = {r["seed"]: r["mean_return"] for r in mine}
     if args.ship:  # before anything is written
-        from study import holdout
-
         if not plan["candidate"]:
             fail(f"ship=True is invalid: {args.plan} names no candidate yet")
+        if plan["rule"] is None:
+            fail(f"ship=True is invalid: {args.plan} decides nothing (no rule), so it ships no model")
         try:
             holdout.shipped_seed(Path(args.out), plan["candidate"], plan["seeds"], recorded)
         except ValueError as error:

@@ -2,7 +2,7 @@
 # (python -m sb3_cheetah.tune --space sample-efficient --enqueue study/sample_efficiency/start.yml ...).
 # Each point is a trial's parameters in the sample-efficient space of sb3_cheetah.tune.
 enqueue:
-  # 0: the default entry (HalfCheetah-v5) itself
+  # 0: the default entry then (HalfCheetah-v5, since named HalfCheetah-v5-layernorm) itself
   - &default
     update: 32x4
     actor_lr: 0.00015963785939882458
