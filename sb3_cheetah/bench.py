@@ -539,6 +539,17 @@ Variants:
 """
 
 
+# The entries of ddpg.yml whose update a setting times (the names of the records stay as they were measured).
+ENTRIES = {
+    "paper": "HalfCheetah-v5-paper",
+    "default": "HalfCheetah-v5-layernorm",
+    "1M": "HalfCheetah-v5-1M",
+    "crossq-128x2": "HalfCheetah-v5-crossq",
+    "crossq-delay3": "HalfCheetah-v5-crossq-delay3",
+    "crossq-delay3-512": "HalfCheetah-v5",
+}
+
+
 def setting_text(name: str) -> str:
     s = SETTINGS[name]
     layer = ", critic layer norm" if s["layer_norm"] != "none" else ""
@@ -547,7 +558,8 @@ def setting_text(name: str) -> str:
     net = "-".join(map(str, s["net_arch"]))
     net += f" actor, {'-'.join(map(str, s['critic']))} critic" if s["critic"] else ""
     updates = f"batch {s['batch_size']} × {s['gradient_steps']} update(s) per step"
-    return f"{updates}, {net} networks, {s['noise']} noise{layer}"
+    entry = f" (`{ENTRIES[name]}`'s update)" if name in ENTRIES else ""
+    return f"{updates}, {net} networks, {s['noise']} noise{layer}{entry}"
 
 
 def versions_text(variants: list[str], record: dict[str, Any]) -> str:
