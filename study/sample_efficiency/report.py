@@ -297,17 +297,32 @@ def round_lines(
     mine, theirs = by_name.get(f"`{candidate}`", {}), by_name.get(f"`{default}`", {})
     if not mine:
         return [*lines, "The round has not run yet."]
-    rule = plan["rule"]
+    compared = holdout.compare(mine, theirs)
+    if plan["rule"] is None:  # a round that decides nothing: what it measured, beside the default it ran with
+        verdicts_line = undecided_line(compared, default, len(mine), len(seeds))
+    else:
+        verdicts_line = rule_line(plan, mine, compared, alone)
+    figure.parent.mkdir(parents=True, exist_ok=True)
+    holdout.plot_round(runs, lambda setting: name(setting).strip("`"), figure)  # Markdown's backticks off a plot
+    return [
+        *lines,
+        holdout.round_table(runs, name),
+        "",
+        round_split(runs, name),
+        "",
+        verdicts_line,
+        "",
+        f"![the round's periodic evaluations]({figure.parent.name}/{figure.name})",
+    ]
+
+
+def rule_line(
+    plan: dict[str, Any], mine: dict[int, float], compared: holdout.Comparison | None, alone: list[dict[str, Any]]
+) -> str:
+    """The plan's rule on the candidate's finals ``mine`` (``compared``: against the default on shared seeds)."""
+    candidate, default, rule, seeds = plan["candidate"], plan["default"], plan["rule"], plan["seeds"]
     values = list(mine.values())
     mean, worst = statistics.fmean(values), min(values)
-    compared = holdout.compare(mine, theirs)
-    if rule is None:  # a round that decides nothing: what it measured, beside the default it ran with
-        return [
-            *lines,
-            *descriptive_lines(runs, name, compared, default, len(values), len(seeds)),
-            "",
-            *figure_lines(runs, name, figure),
-        ]
     timed = [r["wall_s"] / 60 for r in alone if r["what"] == f"entry {candidate}"]
     passed = [mean >= rule["mean_at_least"], worst >= rule["every_seed_at_least"]]
     verdicts = [
@@ -328,40 +343,22 @@ def round_lines(
         verdicts.append(f"{minutes:.1f} min alone ≤ {budget}: {met(minutes <= budget)}")
     else:
         verdicts.append("minutes alone: not timed yet")
-    if len(values) == len(seeds) and compared is not None and compared.seeds == len(seeds):
-        if all(passed) and timed:
-            outcome = f"all met: `{candidate}` becomes the default entry."
-        else:
-            typical = holdout.lower_median(mine)  # the seed holdout.ship ships
-            outcome = (
-                f"not all met: `{candidate}` ships as its own entry, its model the round's lower-median seed "
-                f"({typical}: {mine[typical]:,.0f}; `python -m sb3_cheetah.enjoy --entry {candidate}`), and "
-                f"`{default}` stays the default."
-            )
-        verdicts_line = "The rule: " + "; ".join(verdicts) + ". So, as the plan says: " + outcome
+    if not (len(values) == len(seeds) and compared is not None and compared.seeds == len(seeds)):
+        return f"The rule (so far: {len(values)} of {len(seeds)} seeds): " + "; ".join(verdicts) + "."
+    if all(passed) and timed:
+        outcome = f"all met: `{candidate}` becomes the default entry."
     else:
-        verdicts_line = f"The rule (so far: {len(values)} of {len(seeds)} seeds): " + "; ".join(verdicts) + "."
-    return [
-        *lines,
-        holdout.round_table(runs, name),
-        "",
-        round_split(runs, name),
-        "",
-        verdicts_line,
-        "",
-        *figure_lines(runs, name, figure),
-    ]
+        typical = holdout.lower_median(mine)  # the seed holdout.ship ships
+        outcome = (
+            f"not all met: `{candidate}` ships as its own entry, its model the round's lower-median seed "
+            f"({typical}: {mine[typical]:,.0f}; `python -m sb3_cheetah.enjoy --entry {candidate}`), and "
+            f"`{default}` stays the default."
+        )
+    return "The rule: " + "; ".join(verdicts) + ". So, as the plan says: " + outcome
 
 
-def descriptive_lines(
-    runs: dict[str, list[dict[str, Any]]],
-    name: Callable[[dict[str, Any]], str],
-    compared: Any,
-    default: str,
-    done: int,
-    planned: int,
-) -> list[str]:
-    """A round without a rule: its table and time split, and the candidate against ``default`` as figures only."""
+def undecided_line(compared: holdout.Comparison | None, default: str, done: int, planned: int) -> str:
+    """A round without a rule: the candidate against ``default`` as figures only."""
     so_far = "" if done == planned else f" (so far: {done} of {planned} seeds)"
     against = (
         f" Against `{default}` on {compared.seeds} shared seeds: {compared.gain:+,.0f} on the mean, higher on "
@@ -369,21 +366,7 @@ def descriptive_lines(
         if compared is not None
         else ""
     )
-    return [
-        holdout.round_table(runs, name),
-        "",
-        round_split(runs, name),
-        "",
-        f"The plan has no rule: this round decides nothing{so_far}.{against}",
-    ]
-
-
-def figure_lines(
-    runs: dict[str, list[dict[str, Any]]], name: Callable[[dict[str, Any]], str], figure: Path
-) -> list[str]:
-    figure.parent.mkdir(parents=True, exist_ok=True)
-    holdout.plot_round(runs, lambda setting: name(setting).strip("`"), figure)  # Markdown's backticks off a plot
-    return [f"![the round's periodic evaluations]({figure.parent.name}/{figure.name})"]
+    return f"The plan has no rule: this round decides nothing{so_far}.{against}"
 
 
 def longer_lines(plan: dict[str, Any], records: list[dict[str, Any]], anchors: list[dict[str, Any]]) -> list[str]:
