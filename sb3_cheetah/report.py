@@ -17,6 +17,7 @@ import itertools
 import json
 import math
 import statistics
+import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -582,7 +583,13 @@ def plot_curves(lines: list[tuple[str, RowResult]], path: Path, title: str, pane
         path.unlink(missing_ok=True)
         return False
     plt = _pyplot()
-    fig, axes = plt.subplots(len(panels), 1, figsize=(7, 2.5 * len(panels)), sharex=True, squeeze=False)
+    # the legend goes below the panels, off the data (a table can have many rows), in as many columns as the longest
+    # label leaves room for at 7 points across the figure's 7 inches (about 100 characters with the line handles);
+    # the figure grows by its rows (0.16 inch each) so that the panels keep their height
+    ncol = max(1, min(3, 100 // (max(len(name) for name, _ in lines) + len(" (10 seeds)") + 6)))
+    legend_in = 0.15 + 0.16 * math.ceil(len(lines) / ncol)
+    height = 2.5 * len(panels) + legend_in
+    fig, axes = plt.subplots(len(panels), 1, figsize=(7, height), sharex=True, squeeze=False)
     for name, row in lines:
         for ax, (tag, ylabel) in zip(axes[:, 0], panels, strict=True):
             band = aggregate([c.get(tag, []) for c in row.curves])
@@ -593,10 +600,9 @@ def plot_curves(lines: list[tuple[str, RowResult]], path: Path, title: str, pane
             ax.set_ylabel(ylabel)
             ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("environment steps")
-    axes[0, 0].set_title(title, fontsize=9)
-    # below the panels, off the data (a table can have many rows)
-    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="lower center", ncol=3, fontsize=7, frameon=False)
-    fig.tight_layout(rect=(0, 0.04 + 0.035 * math.ceil(len(lines) / 3), 1, 1))
+    axes[0, 0].set_title(textwrap.fill(title, 90), fontsize=9)  # wrapped: a long title is not cut at the edge
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="lower center", ncol=ncol, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, legend_in / height, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return True
